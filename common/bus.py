@@ -1,0 +1,280 @@
+"""The zenoh layer every process stands on: configuration, sessions, liveliness.
+
+One visible place builds the zenoh configuration (:func:`zenoh_config`); processes take the
+same flags (:func:`add_bus_arguments`): ``--connect``, ``--listen``, ``--mode`` and
+``--multicast-scouting`` (multicast scouting is off unless asked, so nothing leaves loopback by
+accident).  :func:`open_session` retries a client's connection for a bounded time, so services
+started before their router (docker compose) come up once it does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import re
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import zenoh
+
+log = logging.getLogger(__name__)
+
+MODES = ("client", "peer", "router")
+_ENDPOINT = re.compile(r"^(?P<proto>tcp|udp|tls|quic|ws|unixsock-stream)/(?P<addr>[^?#]+)(?:[?#].*)?$")
+_HOSTPORT = re.compile(r"^(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>\d{1,5})$")
+#: reconnect fast after a router restart (REFERENCE-zenoh.md section 4: outage <= 0.5 s after it is back)
+FAST_RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
+
+
+class BusError(Exception):
+    """A bus problem with a one-line message meant for the user (bad endpoint, port in use, no router)."""
+
+
+def parse_endpoint(text: str) -> str:
+    """Validate a zenoh endpoint such as ``tcp/127.0.0.1:7447`` and return it; raise BusError if malformed."""
+    if not isinstance(text, str):
+        raise BusError(f"malformed endpoint {text!r}")
+    text = text.strip()
+    m = _ENDPOINT.match(text)
+    if not m:
+        raise BusError(f"malformed endpoint {text!r}: expected <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447")
+    if m.group("proto") != "unixsock-stream":
+        hp = _HOSTPORT.match(m.group("addr"))
+        if not hp:
+            raise BusError(f"malformed endpoint {text!r}: expected <host>:<port> after {m.group('proto')}/")
+        port = int(hp.group("port"))
+        if port > 65535:
+            raise BusError(f"malformed endpoint {text!r}: port {port} is not in 0..65535")
+    return text
+
+
+def _split_endpoints(values: Iterable[str] | str | None) -> list[str]:
+    if values is None:
+        return []
+    if isinstance(values, str):
+        values = [values]
+    out: list[str] = []
+    for v in values:
+        out.extend(p for p in (s.strip() for s in str(v).split(",")) if p)
+    return [parse_endpoint(e) for e in out]
+
+
+@dataclass(slots=True)
+class BusConfig:
+    """How a process joins the bus.
+
+    Parameters
+    ----------
+    mode : {"client", "peer", "router"}
+        zenoh mode.  ``router`` hosts a router inside this process's own session.
+    connect, listen : list of str
+        zenoh endpoints.  A connecting peer or client listens nowhere (``listen=[]``), which keeps
+        a peer star a star (REFERENCE-zenoh.md pitfall 3).
+    multicast : bool
+        Multicast scouting (off by default: explicit endpoints only).
+    lowlatency : bool
+        ``transport.unicast.lowlatency`` with QoS off; every node of a link must agree.
+    lease_ms : int or None
+        Transport lease; a frozen process's liveliness token vanishes after about this long.
+    """
+
+    mode: str = "client"
+    connect: list[str] = field(default_factory=list)
+    listen: list[str] = field(default_factory=list)
+    multicast: bool = False
+    lowlatency: bool = False
+    lease_ms: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise BusError(f"unknown zenoh mode {self.mode!r}: use one of {', '.join(MODES)}")
+        self.connect = _split_endpoints(self.connect)
+        self.listen = _split_endpoints(self.listen)
+        if self.mode == "client" and not self.connect:
+            raise BusError("client mode needs --connect ENDPOINT (or ZENOH_CONNECT)")
+
+
+def zenoh_config(cfg: BusConfig) -> zenoh.Config:
+    """Build the zenoh configuration for ``cfg`` (the one place that knows zenoh's config keys)."""
+    zc = zenoh.Config()
+
+    def put(key: str, value: object) -> None:
+        zc.insert_json5(key, json.dumps(value))
+
+    put("mode", cfg.mode)
+    put("connect/endpoints", cfg.connect)
+    put("listen/endpoints", cfg.listen)
+    put("scouting/multicast/enabled", cfg.multicast)
+    put("connect/retry", FAST_RETRY)
+    if cfg.mode == "peer":
+        # a star: connecting peers must not mesh with each other through gossip
+        put("scouting/gossip/enabled", False)
+    if cfg.lowlatency:
+        put("transport/unicast/lowlatency", True)
+        put("transport/unicast/qos/enabled", False)
+    if cfg.lease_ms is not None:
+        put("transport/link/tx/lease", int(cfg.lease_ms))
+    return zc
+
+
+_log_initialised = False
+
+
+def _init_zenoh_log() -> None:
+    global _log_initialised
+    if not _log_initialised:
+        try:
+            zenoh.init_log_from_env_or("error")
+        except Exception:  # already initialised by someone else
+            pass
+        _log_initialised = True
+
+
+def _explain(exc: Exception, cfg: BusConfig) -> str:
+    text = str(exc).split(" at /")[0].strip()
+    if "Address already in use" in text or "Can not create a new TCP listener" in text:
+        return f"cannot listen on {', '.join(cfg.listen)}: address already in use"
+    if "Unable to connect" in text:
+        return f"no zenoh router answers at {', '.join(cfg.connect)}"
+    return f"zenoh: {text}"
+
+
+def open_session(cfg: BusConfig, wait_s: float = 20.0) -> zenoh.Session:
+    """Open a zenoh session; a client retries until its router answers or ``wait_s`` passes.
+
+    Raises
+    ------
+    BusError
+        One-line reason: port in use, no router within ``wait_s``, malformed configuration.
+    """
+    _init_zenoh_log()
+    zc = zenoh_config(cfg)
+    deadline = time.monotonic() + max(0.0, wait_s)
+    delay = 0.05
+    while True:
+        try:
+            return zenoh.open(zc)
+        except Exception as exc:  # zenoh.ZError, but be safe
+            message = _explain(exc, cfg)
+            retryable = cfg.mode == "client" and "no zenoh router" in message
+            if not retryable or time.monotonic() + delay > deadline:
+                raise BusError(message) from None
+            log.info("%s; retrying in %.2f s", message, delay)
+            time.sleep(delay)
+            delay = min(delay * 2, 0.5)
+            zc = zenoh_config(cfg)
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser, default_mode: str = "client") -> None:
+    """Add the bus flags every process shares (with ``ZENOH_CONNECT`` / ``ZENOH_LISTEN`` fallbacks)."""
+    g = parser.add_argument_group("bus (zenoh)")
+    g.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                   help="zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable, comma-separated; "
+                        "default $ZENOH_CONNECT)")
+    g.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                   help="zenoh endpoint to listen on (repeatable; default $ZENOH_LISTEN or none)")
+    g.add_argument("--mode", choices=MODES, default=os.environ.get("ZENOH_MODE", default_mode),
+                   help=f"zenoh mode (default {default_mode}; 'router' hosts a router in this process)")
+    g.add_argument("--multicast-scouting", action="store_true", help="enable zenoh multicast scouting (off by default)")
+    g.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport (all nodes must agree)")
+    g.add_argument("--lease-ms", type=int, default=None, help="zenoh transport lease in ms (presence timeout)")
+    g.add_argument("--connect-wait", type=float, default=float(os.environ.get("FK_CONNECT_WAIT", "30")),
+                   metavar="SECONDS", help="how long a client retries to reach its router (default 30)")
+
+
+def bus_config_from_args(ns: argparse.Namespace) -> BusConfig:
+    """The :class:`BusConfig` for parsed :func:`add_bus_arguments` flags; raises BusError when invalid."""
+    connect = ns.connect if ns.connect else _env_list("ZENOH_CONNECT")
+    listen = ns.listen if ns.listen else _env_list("ZENOH_LISTEN")
+    return BusConfig(mode=ns.mode, connect=connect, listen=listen, multicast=ns.multicast_scouting,
+                     lowlatency=getattr(ns, "lowlatency", False), lease_ms=getattr(ns, "lease_ms", None))
+
+
+def _env_list(name: str) -> list[str]:
+    value = os.environ.get(name, "").strip()
+    return [value] if value else []
+
+
+def declare_token(session: zenoh.Session, key: str) -> zenoh.LivelinessToken:
+    """Declare this process's liveliness token (it vanishes when the process or its session dies).
+
+    Keep the returned object alive: a token that is garbage-collected is undeclared at once.
+    """
+    return session.liveliness().declare_token(key)
+
+
+class PresenceWatcher:
+    """Tracks which liveliness tokens under ``keyexpr`` are alive.
+
+    ``on_change(key, alive)`` is called from zenoh's thread for every appearance or
+    disappearance.  ``wait_for`` blocks (bounded) until a token is alive.
+    """
+
+    def __init__(self, session: zenoh.Session, keyexpr: str,
+                 on_change: Callable[[str, bool], None] | None = None) -> None:
+        self._alive: set[str] = set()
+        self._cond = threading.Condition()
+        self._on_change = on_change
+        self._sub = session.liveliness().declare_subscriber(keyexpr, self._sample, history=True)
+
+    def _sample(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with self._cond:
+            if alive:
+                self._alive.add(key)
+            else:
+                self._alive.discard(key)
+            self._cond.notify_all()
+        if self._on_change is not None:
+            try:
+                self._on_change(key, alive)
+            except Exception:  # a callback bug must not kill zenoh's thread
+                log.exception("presence callback failed")
+
+    @property
+    def alive(self) -> set[str]:
+        with self._cond:
+            return set(self._alive)
+
+    def is_alive(self, key: str) -> bool:
+        with self._cond:
+            return key in self._alive
+
+    def wait_for(self, key: str, timeout: float, present: bool = True) -> bool:
+        """Wait until ``key`` is alive (or gone, with ``present=False``); False on timeout."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while (key in self._alive) != present:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def close(self) -> None:
+        try:
+            self._sub.undeclare()
+        except Exception:
+            pass
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    """A TCP port on ``host`` that nobody listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def close_quietly(session: zenoh.Session | None) -> None:
+    """Close a session, swallowing errors (processes must exit: REFERENCE-zenoh.md pitfall 1)."""
+    if session is not None:
+        try:
+            session.close()
+        except Exception:
+            pass

@@ -1,0 +1,56 @@
+"""``freekick router``: a zenoh router hosted in a Python process (zenoh's router mode).
+
+Usable standalone (``freekick router --listen tcp/127.0.0.1:7447``), by tests, and embedded by
+the launcher (:func:`start_router`).  Prints ``READY <endpoints>`` on stdout once it listens.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import zenoh
+
+from common.bus import BusConfig, close_quietly, open_session
+from common.runtime import run_cli, setup_logging, stop_event
+
+DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+
+
+def start_router(listen: list[str], connect: list[str] | None = None, multicast: bool = False,
+                 lowlatency: bool = False) -> zenoh.Session:
+    """Open a router-mode session listening on ``listen``; raises BusError (e.g. port in use)."""
+    cfg = BusConfig(mode="router", listen=list(listen), connect=list(connect or []), multicast=multicast,
+                    lowlatency=lowlatency)
+    return open_session(cfg, wait_s=0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="freekick router", description="Run a zenoh router in this process.")
+    parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                        help=f"endpoint to listen on (repeatable; default {DEFAULT_LISTEN})")
+    parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                        help="other routers to connect to (repeatable)")
+    parser.add_argument("--multicast-scouting", action="store_true", help="enable multicast scouting")
+    parser.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport")
+    parser.add_argument("--log-level", default=None)
+    ns = parser.parse_args(argv)
+
+    def run() -> int:
+        setup_logging("router", ns.log_level)
+        stop = stop_event()
+        listen = ns.listen or [DEFAULT_LISTEN]
+        session = start_router(listen, ns.connect, ns.multicast_scouting, ns.lowlatency)
+        try:
+            print("READY " + " ".join(listen), flush=True)
+            while not stop.wait(0.5):
+                pass
+        finally:
+            close_quietly(session)
+        return 0
+
+    return run_cli("freekick router", run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

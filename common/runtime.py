@@ -1,0 +1,52 @@
+"""Process plumbing shared by every service: logging, stop signals, CLI error handling."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable
+
+from common.bus import BusError
+
+_FORMAT = "%(asctime)s %(name)s %(levelname)s %(message)s"
+
+
+def setup_logging(name: str, level: str | None = None) -> logging.Logger:
+    """Configure the root logger once (level from ``level``, else ``$FK_LOG_LEVEL``, else WARNING)."""
+    lvl = (level or os.environ.get("FK_LOG_LEVEL") or "WARNING").upper()
+    logging.basicConfig(level=getattr(logging, lvl, logging.WARNING), format=_FORMAT, stream=sys.stderr)
+    return logging.getLogger(name)
+
+
+def stop_event() -> threading.Event:
+    """An Event that is set on SIGINT or SIGTERM (so the main loop can close its session and exit 0)."""
+    ev = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        ev.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(sig, handler)
+        except ValueError:  # not the main thread
+            pass
+    return ev
+
+
+class UsageError(Exception):
+    """Bad input given by the user; printed as one line, exit code 2."""
+
+
+def run_cli(prog: str, main: Callable[[], int | None]) -> int:
+    """Run ``main`` and turn user-facing errors into one line on stderr and exit code 2."""
+    try:
+        rc = main()
+        return 0 if rc is None else int(rc)
+    except (BusError, UsageError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130

@@ -1,0 +1,46 @@
+"""``freekick``: the system's command line, a dispatcher to each part's own ``main(argv)``."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: subcommand -> ("module:function", one-line help).  Each target is ``main(argv) -> int``.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "router": ("common.router:main", "run a zenoh router in this process"),
+    "server": ("sim_server.__main__:main", "run the simulation server"),
+    "replay": ("sim_server.replay:main", "play back a recorded game log"),
+    "train": ("services.launcher:train_main", "one training run: router + server + trainer + 4 players"),
+    "reproduce": ("services.reproduce:main", "the paper's four experiments, figures and claims"),
+    "calibrate": ("services.reproduce:calibrate_main", "calibrate the opponents' strength"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: freekick COMMAND [ARGS...]", "", "commands:"]
+    lines += [f"  {name:<10} {text}" for name, (_, text) in COMMANDS.items()]
+    lines += ["", "freekick COMMAND --help shows the flags of a command."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
+    name, rest = args[0], args[1:]
+    if name not in COMMANDS:
+        print(f"freekick: error: unknown command {name!r} (one of: {', '.join(COMMANDS)})", file=sys.stderr)
+        return 2
+    module, func = COMMANDS[name][0].split(":")
+    try:
+        target = getattr(importlib.import_module(module), func)
+    except (ImportError, AttributeError) as exc:
+        print(f"freekick: error: command {name!r} is not available: {exc}", file=sys.stderr)
+        return 2
+    rc = target(rest)
+    return 0 if rc is None else int(rc)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
