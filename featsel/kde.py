@@ -1,0 +1,237 @@
+"""Batched Gaussian KDE on a grid and blockwise pairwise MSE between PDFs.
+
+The selector compares the estimated PDFs of all features with each other.  Two
+pieces of numerical work dominate, and both live here:
+
+1. :func:`binned_kde` -- one Gaussian KDE per feature, evaluated on a common
+   regular grid over [0, 1] (the features are min-max scaled first).  The data
+   are *linearly binned* onto the grid (each value splits its unit weight
+   between the two neighbouring grid points in proportion to closeness) and the
+   bin counts are convolved with the sampled Gaussian kernel by FFT, all
+   features of a batch at once.  Cost O(N n + n G log G) instead of O(N n G).
+   The result approximates ``scipy.stats.gaussian_kde(x)(grid)`` (same
+   bandwidth rules) with an error of order (grid spacing / bandwidth)^2.
+
+2. :func:`similar_pairs` -- all pairs (i, j), i < j, whose mean squared
+   difference ``MSE_ij = mean_g (p_i[g] - p_j[g])^2`` is at most ``eps``.  It
+   uses ``MSE_ij = s_i + s_j - 2 <q_i, q_j>`` (``q = p / sqrt(G)``,
+   ``s = |q|^2``) with one float32 matrix product per block of rows, so at most
+   one ``block x n`` slab of the n x n matrix exists at a time.  The float32
+   screen uses a rigorous rounding margin (so no similar pair is missed); every
+   candidate is then recomputed exactly in float64 from the PDFs, so the pairs
+   and their MSE values do not depend on float32 rounding.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from scipy import fft as sp_fft
+
+__all__ = [
+    "bandwidth_factor",
+    "kde_bandwidths",
+    "binned_kde",
+    "pairwise_mse",
+    "similar_pairs",
+    "pair_mse",
+]
+
+_SQRT_2PI = np.sqrt(2.0 * np.pi)
+
+
+def bandwidth_factor(rule: str, n_samples: int) -> float:
+    """scipy.stats.gaussian_kde's one-dimensional bandwidth factor.
+
+    ``'scott'``: ``n ** (-1/5)``; ``'silverman'``: ``(3 n / 4) ** (-1/5)``.
+    The kernel standard deviation is ``factor * std(x, ddof=1)``.
+    """
+    if rule == "scott":
+        return float(n_samples) ** (-0.2)
+    if rule == "silverman":
+        return (n_samples * 3.0 / 4.0) ** (-0.2)
+    raise ValueError(f"unknown bandwidth rule {rule!r}; expected 'scott', 'silverman' or a positive number")
+
+
+def kde_bandwidths(X: np.ndarray, bandwidth="scott") -> np.ndarray:
+    """Kernel standard deviation per column of ``X``.
+
+    Parameters
+    ----------
+    X : ndarray of shape (N, n)
+        Data, one feature per column (already scaled).
+    bandwidth : {'scott', 'silverman'} or float
+        A rule (as scipy.stats.gaussian_kde, std with ddof=1) or a fixed positive
+        bandwidth in the units of ``X``.
+
+    Returns
+    -------
+    h : ndarray of shape (n,), float64
+        Columns with zero spread (or fewer than 2 rows) get 0 under a rule.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    n_samples, n_features = X.shape
+    if isinstance(bandwidth, numbers.Real) and not isinstance(bandwidth, bool):
+        return np.full(n_features, float(bandwidth))
+    factor = bandwidth_factor(bandwidth, max(n_samples, 1))
+    if n_samples < 2:
+        return np.zeros(n_features)
+    return X.std(axis=0, ddof=1) * factor
+
+
+def _linear_bin(X01: np.ndarray, grid_size: int) -> np.ndarray:
+    """Linear binning of each column of ``X01`` (values in [0, 1]) onto the grid.
+
+    Returns counts of shape (n, grid_size); every row sums to N.
+    """
+    n_samples, n_features = X01.shape
+    pos = np.clip(X01, 0.0, 1.0) * (grid_size - 1)
+    lo = np.minimum(np.floor(pos).astype(np.int64), grid_size - 2)
+    frac = pos - lo
+    offsets = (np.arange(n_features, dtype=np.int64) * grid_size)[None, :]
+    idx = lo + offsets
+    total = n_features * grid_size
+    counts = np.bincount(idx.ravel(), weights=(1.0 - frac).ravel(), minlength=total)
+    counts += np.bincount((idx + 1).ravel(), weights=frac.ravel(), minlength=total)
+    return counts.reshape(n_features, grid_size)
+
+
+def binned_kde(X01: np.ndarray, h: np.ndarray, grid_size: int = 256, batch_size: int = 2048):
+    """Gaussian KDE of every column of ``X01`` on a regular grid over [0, 1].
+
+    Parameters
+    ----------
+    X01 : ndarray of shape (N, n)
+        Data scaled to [0, 1] (values outside are clipped onto the grid ends).
+    h : ndarray of shape (n,)
+        Kernel standard deviation per column, positive (see :func:`kde_bandwidths`).
+    grid_size : int, default=256
+        Number of grid points G (including both ends), at least 2.
+    batch_size : int, default=2048
+        Number of features transformed at once (bounds the FFT buffers).
+
+    Returns
+    -------
+    grid : ndarray of shape (G,)
+        ``linspace(0, 1, G)``.
+    pdfs : ndarray of shape (n, G), float64
+        ``pdfs[i, g] ~= (1/N) sum_k phi_h((grid[g] - x_ki)) `` with the Gaussian
+        density ``phi_h``, i.e. the KDE evaluated at the grid points.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from featsel.kde import binned_kde
+    >>> x = np.linspace(0, 1, 101)[:, None]
+    >>> grid, p = binned_kde(x, np.array([0.1]), grid_size=65)
+    >>> p.shape
+    (1, 65)
+    """
+    X01 = np.asarray(X01, dtype=np.float64)
+    h = np.asarray(h, dtype=np.float64)
+    n_samples, n_features = X01.shape
+    if grid_size < 2:
+        raise ValueError(f"grid_size must be at least 2, got {grid_size}")
+    if h.shape != (n_features,) or np.any(~(h > 0)):
+        raise ValueError("bandwidths must be positive, one per feature")
+    grid = np.linspace(0.0, 1.0, grid_size)
+    delta = 1.0 / (grid_size - 1)
+    # circular convolution of length L >= 2G-1 has no wrap-around on outputs 0..G-1
+    L = sp_fft.next_fast_len(2 * grid_size - 1, real=True)
+    lags = np.zeros(L)
+    lags[:grid_size] = np.arange(grid_size) * delta
+    lags[L - grid_size + 1:] = -np.arange(grid_size - 1, 0, -1) * delta
+    pdfs = np.empty((n_features, grid_size))
+    for a in range(0, n_features, batch_size):
+        b = min(a + batch_size, n_features)
+        counts = _linear_bin(X01[:, a:b], grid_size)
+        hb = h[a:b, None]
+        kern = np.exp(-0.5 * (lags[None, :] / hb) ** 2) / (hb * _SQRT_2PI)
+        kern[:, grid_size:L - grid_size + 1] = 0.0
+        conv = sp_fft.irfft(sp_fft.rfft(counts, n=L, axis=1) * sp_fft.rfft(kern, axis=1), n=L, axis=1)
+        pdfs[a:b] = conv[:, :grid_size] / n_samples
+    np.maximum(pdfs, 0.0, out=pdfs)  # FFT round-off can leave tiny negatives
+    return grid, pdfs
+
+
+def pairwise_mse(P: np.ndarray) -> np.ndarray:
+    """Dense n x n matrix of ``mean_g (P[i, g] - P[j, g])^2`` (float64, for small n and tests)."""
+    P = np.asarray(P, dtype=np.float64)
+    diff = P[:, None, :] - P[None, :, :]
+    return np.mean(diff * diff, axis=2)
+
+
+def pair_mse(P: np.ndarray, i: np.ndarray, j: np.ndarray, chunk: int = 8192) -> np.ndarray:
+    """Exact float64 MSE of the listed pairs ``(i[k], j[k])``, computed from differences."""
+    out = np.empty(len(i))
+    for a in range(0, len(i), chunk):
+        d = P[i[a:a + chunk]] - P[j[a:a + chunk]]
+        out[a:a + chunk] = np.einsum("ij,ij->i", d, d) / P.shape[1]
+    return out
+
+
+def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: int = 64 << 20,
+                  exclude: np.ndarray | None = None):
+    """All pairs i < j with ``mean_g (P[i, g] - P[j, g])^2 <= eps``, blockwise.
+
+    Parameters
+    ----------
+    P : ndarray of shape (n, G)
+        Non-negative rows (PDFs on a grid, or stacked weighted per-class PDFs).
+    eps : float
+        Threshold (inclusive).
+    dtype : numpy float dtype, default=float32
+        Precision of the screening matrix product.
+    block_bytes : int, default=64 MiB
+        Size budget of the one ``block x n`` slab held at a time.
+    exclude : ndarray of bool of shape (n,) or None
+        Rows to leave out entirely (e.g. constant features).
+
+    Returns
+    -------
+    i, j : ndarray of int64, shape (m,)
+        The similar pairs, ``i < j``, sorted by (i, j).
+    mse : ndarray of float64, shape (m,)
+        Their exact MSE.
+    """
+    P = np.asarray(P, dtype=np.float64)
+    n, G = P.shape
+    keep = np.arange(n) if exclude is None else np.flatnonzero(~np.asarray(exclude, dtype=bool))
+    empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
+    if len(keep) < 2:
+        return empty
+    Pk = P[keep]
+    m = len(keep)
+    Q = (Pk / np.sqrt(G)).astype(dtype)
+    s = np.einsum("ij,ij->i", Pk, Pk) / G
+    u = float(np.finfo(dtype).eps) / 2.0
+    # |fl(2<q_i,q_j>) - 2<q_i,q_j>| <= (G+2) u (s_i + s_j) for non-negative rows (any summation
+    # order), plus a few roundings of the sum: screening with (1 - tol)(s_i + s_j) never misses a pair.
+    tol = (G + 6) * u
+    s_low = ((1.0 - tol) * s).astype(dtype)
+    eps_c = dtype(eps)
+    block = int(max(1, min(m, block_bytes // (np.dtype(dtype).itemsize * m))))
+    out_i, out_j = [], []
+    for a in range(0, m, block):
+        b = min(a + block, m)
+        slab = Q[a:b] @ Q[a:].T  # (b-a) x (m-a): only the upper part of the matrix
+        slab *= -2.0
+        slab += s_low[a:b, None]
+        slab += s_low[None, a:]
+        hit = slab <= eps_c
+        del slab
+        # keep only j > i inside the diagonal square
+        hit[np.tril_indices(b - a, k=0, m=m - a)] = False
+        ii, jj = np.nonzero(hit)
+        del hit
+        if len(ii):
+            out_i.append(ii + a)
+            out_j.append(jj + a)
+    if not out_i:
+        return empty
+    ci = np.concatenate(out_i)
+    cj = np.concatenate(out_j)
+    exact = pair_mse(Pk, ci, cj)
+    ok = exact <= eps
+    return keep[ci[ok]], keep[cj[ok]], exact[ok]

@@ -1,0 +1,569 @@
+"""The distribution-based feature selector of PAPER-featsel.md, as scikit-learn estimators.
+
+Method (unsupervised): min-max scale every feature to [0, 1]; estimate each
+feature's PDF with a Gaussian KDE on a common grid; two features are *similar*
+when the mean squared error between their PDFs is at most ``threshold``
+(epsilon); every similar pair raises both features' similarity counters; then
+features with high counters are removed (step 4, see ``removal``) until no
+similar pair is left among the kept features.
+
+:class:`ClassConditionalDistributionSelector` is the paper's "future work": the
+PDFs are estimated per class and the MSE of a pair is the weighted mean of the
+per-class MSEs.
+
+See docs/featsel.md for the full description with a worked example.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.feature_selection import SelectorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from featsel.errors import FeatselInputError
+from featsel.kde import binned_kde, kde_bandwidths, pair_mse, similar_pairs
+
+__all__ = ["DistributionSelector", "ClassConditionalDistributionSelector", "removal_order"]
+
+REMOVAL_RULES = ("recount", "static", "pairwise")
+TIE_BREAKS = ("last", "first", "closest")
+
+# Above this many non-constant features, n_keep searches epsilon with blockwise passes
+# instead of holding every pair's MSE.
+_ALL_PAIRS_LIMIT = 3000
+
+
+# --------------------------------------------------------------------------- step 4
+
+
+def _adjacency(n: int, i: np.ndarray, j: np.ndarray, mse: np.ndarray):
+    src = np.concatenate([i, j])
+    dst = np.concatenate([j, i])
+    w = np.concatenate([mse, mse])
+    order = np.argsort(src, kind="stable")
+    dst, w = dst[order], w[order]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    return indptr, dst, w
+
+
+def _static_order(candidates: np.ndarray, counters: np.ndarray, msesum: np.ndarray, tie_break: str):
+    """Candidates sorted by removal priority: higher counter first, then the tie-break."""
+    c = counters[candidates]
+    if tie_break == "last":
+        keys = (-candidates, -c)
+    elif tie_break == "first":
+        keys = (candidates, -c)
+    else:  # closest: smaller mean MSE to its partners first, then the later index
+        mean = msesum[candidates] / np.maximum(c, 1)
+        keys = (-candidates, mean, -c)
+    return candidates[np.lexsort(keys)]
+
+
+def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_break: str = "last",
+                  exclude=None):
+    """Step 4: the features to remove, in removal order, given the similar pairs.
+
+    Parameters
+    ----------
+    n_features : int
+        Number of features.
+    i, j : array-like of int, shape (m,)
+        The similar pairs (``i != j``; each unordered pair listed once).
+    mse : array-like of float, shape (m,)
+        Their MSE (used by ``tie_break='closest'``).
+    rule : {'recount', 'static', 'pairwise'}, default='recount'
+        ``'recount'``: repeatedly remove the kept feature with the most similar
+        partners *among the kept features* (counters recounted after every
+        removal) until no similar pair is left.
+        ``'static'``: visit the features once in decreasing order of their
+        initial counters; remove a feature if it still has a kept similar
+        partner.
+        ``'pairwise'``: visit the similar pairs from the most similar (smallest
+        MSE, then ``(i, j)``); if both members are still kept, remove the one
+        with the higher initial counter.
+        (The order-free pair-by-pair reading -- remove the higher-counter member
+        of *every* pair -- removes exactly the features ``'static'`` removes, in
+        the same order, so it is not a separate option.)
+    tie_break : {'last', 'first', 'closest'}, default='last'
+        Among equal counters remove first: the later column (``'last'``, so
+        earlier columns survive), the earlier column (``'first'``), or the
+        feature with the smaller mean MSE to its (kept) similar partners, then
+        the later column (``'closest'``).
+    exclude : array-like of bool, shape (n_features,), optional
+        Features that are already gone (never removed again, never counted).
+
+    Returns
+    -------
+    removed : ndarray of int64
+        Removed feature indices, in order.  The kept features are the rest;
+        under every rule no similar pair is left among them.
+
+    Example
+    -------
+    A chain 0-1-2-3-4 (pairs (0,1), (1,2), (2,3), (3,4) with MSE 0.1, 0.3, 0.2,
+    0.4; counters 1, 2, 2, 2, 1):
+
+    >>> from featsel.selector import removal_order
+    >>> pairs = ([0, 1, 2, 3], [1, 2, 3, 4], [0.1, 0.3, 0.2, 0.4])
+    >>> removal_order(5, *pairs).tolist()                     # recount: keeps 0, 2, 4
+    [3, 1]
+    >>> removal_order(5, *pairs, rule="static").tolist()      # keeps 0, 4
+    [3, 2, 1]
+    >>> removal_order(5, *pairs, rule="pairwise").tolist()    # keeps 0, 2, 4
+    [1, 3]
+    """
+    if rule not in REMOVAL_RULES:
+        raise ValueError(f"unknown removal rule {rule!r}; expected one of {', '.join(REMOVAL_RULES)}")
+    if tie_break not in TIE_BREAKS:
+        raise ValueError(f"unknown tie_break {tie_break!r}; expected one of {', '.join(TIE_BREAKS)}")
+    i = np.asarray(i, dtype=np.int64)
+    j = np.asarray(j, dtype=np.int64)
+    mse = np.asarray(mse, dtype=np.float64)
+    alive = np.ones(n_features, dtype=bool)
+    if exclude is not None:
+        alive &= ~np.asarray(exclude, dtype=bool)
+        live_pair = alive[i] & alive[j]
+        i, j, mse = i[live_pair], j[live_pair], mse[live_pair]
+    if len(i) == 0:
+        return np.empty(0, dtype=np.int64)
+    indptr, dst, w = _adjacency(n_features, i, j, mse)
+    counters = np.diff(indptr)
+    msesum = np.bincount(np.concatenate([i, j]), weights=np.concatenate([mse, mse]), minlength=n_features)
+    removed: list[int] = []
+
+    if rule == "recount":
+        cnt = counters.copy()
+        while True:
+            live = np.where(alive, cnt, -1)
+            top = live.max()
+            if top <= 0:
+                break
+            cands = np.flatnonzero(live == top)
+            if len(cands) == 1:
+                f = int(cands[0])
+            elif tie_break == "last":
+                f = int(cands[-1])
+            elif tie_break == "first":
+                f = int(cands[0])
+            else:
+                # fresh sums over the kept partners (no drift from repeated subtraction)
+                m = np.array([w[indptr[c]:indptr[c + 1]][alive[dst[indptr[c]:indptr[c + 1]]]].sum()
+                              for c in cands])
+                f = int(cands[np.flatnonzero(m <= m.min())[-1]])
+            alive[f] = False
+            removed.append(f)
+            cnt[dst[indptr[f]:indptr[f + 1]]] -= 1
+        return np.asarray(removed, dtype=np.int64)
+
+    order = _static_order(np.flatnonzero(alive & (counters > 0)), counters, msesum, tie_break)
+    if rule == "static":
+        cnt = counters.copy()
+        for f in order:
+            if cnt[f] > 0:
+                alive[f] = False
+                removed.append(int(f))
+                cnt[dst[indptr[f]:indptr[f + 1]]] -= 1
+        return np.asarray(removed, dtype=np.int64)
+
+    # pairwise: pairs from the most similar (smallest MSE, then (i, j)); a pair whose members are
+    # both still kept loses the member with the higher initial counter (tie-break as above)
+    rank = np.full(n_features, n_features, dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    for k in np.lexsort((j, i, mse)):
+        a, b = i[k], j[k]
+        if alive[a] and alive[b]:
+            f = int(a if rank[a] < rank[b] else b)
+            alive[f] = False
+            removed.append(f)
+    return np.asarray(removed, dtype=np.int64)
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+def _check_threshold(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
+        raise FeatselInputError(f"threshold must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def _resolve_n_keep(value, n_features: int) -> int:
+    if isinstance(value, bool):
+        raise FeatselInputError(f"n_keep must be an int >= 1 or a float in (0, 1], got {value!r}")
+    if isinstance(value, numbers.Integral):
+        if value < 1:
+            raise FeatselInputError(f"n_keep must be at least 1, got {value}")
+        if value > n_features:
+            raise FeatselInputError(f"n_keep={value} exceeds the number of features ({n_features})")
+        return int(value)
+    if isinstance(value, numbers.Real) and math.isfinite(value) and 0 < value <= 1:
+        return max(1, int(round(float(value) * n_features)))
+    raise FeatselInputError(f"n_keep must be an int >= 1 or a float in (0, 1], got {value!r}")
+
+
+def _check_bandwidth(value):
+    if isinstance(value, str):
+        if value in ("scott", "silverman"):
+            return value
+        raise FeatselInputError(f"bandwidth must be 'scott', 'silverman' or a positive number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+        raise FeatselInputError(f"bandwidth must be 'scott', 'silverman' or a positive number, got {value!r}")
+    return float(value)
+
+
+def _check_grid_size(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
+        raise FeatselInputError(f"grid_size must be an int >= 2, got {value!r}")
+    return int(value)
+
+
+def _check_choice(name, value, choices):
+    if not isinstance(value, str) or value not in choices:
+        raise FeatselInputError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------- the estimator
+
+
+class DistributionSelector(SelectorMixin, BaseEstimator):
+    """Unsupervised feature selection by the similarity of the features' distributions.
+
+    Each feature is min-max scaled to [0, 1] and its PDF estimated with a
+    Gaussian kernel density estimate on a common grid of ``grid_size`` points.
+    Features ``i`` and ``j`` are *similar* when
+    ``MSE_ij = mean_g (pdf_i(g) - pdf_j(g))^2 <= threshold``.  A feature's
+    similarity counter is its number of similar partners.  Features are then
+    removed by the rule ``removal`` until no two kept features are similar.
+    The labels ``y`` are not used.
+
+    Parameters
+    ----------
+    threshold : float, default=0.01
+        Epsilon, the (inclusive) MSE below which two PDFs are similar; finite,
+        >= 0.  Ignored when ``n_keep`` is given.  PDFs are densities on [0, 1],
+        so MSE values are in density^2 units (on the UCI sets of the paper the
+        pairwise MSEs range from about 1e-3 to 10).
+    n_keep : int, float or None, default=None
+        Alternative to ``threshold``: keep exactly this many features (int >= 1)
+        or this fraction of them (float in (0, 1], rounded, at least 1).
+        Epsilon is then the smallest pairwise MSE value at which the removal
+        rule leaves at most ``n_keep`` features (found by bisection over the
+        observed MSE values; stored in ``threshold_``); the removal sequence at
+        that epsilon is cut after ``n_features - n_keep`` removals.  Constant
+        features count as removed, so fewer than ``n_keep`` features remain when
+        there are fewer non-constant ones.
+    bandwidth : {'scott', 'silverman'} or float, default='scott'
+        Kernel standard deviation: scipy.stats.gaussian_kde's rule applied to
+        each scaled feature (``std(ddof=1) * N**(-1/5)`` for Scott), or a fixed
+        positive value in scaled [0, 1] units (should exceed the grid spacing
+        ``1/(grid_size-1)``).
+    grid_size : int, default=256
+        Number of points of the grid over [0, 1] on which the PDFs are
+        estimated (linear binning + FFT convolution) and compared.
+    removal : {'recount', 'static', 'pairwise'}, default='recount'
+        Reading of the paper's step 4 ("among similar features, remove the one
+        with the higher similarity counter"):
+
+        - ``'recount'``: repeatedly remove the feature with the most similar
+          partners among the features still kept; recount after each removal;
+          stop when no similar pair is left.
+        - ``'static'``: counters computed once; visit features in decreasing
+          counter order and remove a feature if it still has a kept similar
+          partner.
+        - ``'pairwise'``: visit the similar pairs from the smallest MSE up; if
+          both members are still kept, remove the one with the higher initial
+          counter.  (Removing the higher-counter member of every pair,
+          regardless of order, gives exactly the ``'static'`` result.)
+    tie_break : {'last', 'first', 'closest'}, default='last'
+        Which of several features with equally high counters goes first: the
+        later column (earlier columns survive), the earlier column, or the one
+        with the smallest mean MSE to its similar partners (then the later
+        column).
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Number of features seen in ``fit``.
+    feature_names_in_ : ndarray of str
+        Column names, when ``X`` had string column names.
+    data_min_, data_range_ : ndarray of shape (n_features_in_,)
+        Per-feature minimum and range used for the min-max scaling.
+    constant_ : ndarray of bool, shape (n_features_in_,)
+        Constant features (range 0).  They have no PDF on [0, 1], carry no
+        information and are always removed first (in column order); they take
+        part in no pair and their counter is 0.
+    bandwidths_ : ndarray of shape (n_features_in_,)
+        Kernel standard deviation per feature in scaled units (0 for constants).
+    grid_ : ndarray of shape (grid_size,)
+        The evaluation grid ``linspace(0, 1, grid_size)``.
+    pdfs_ : ndarray of shape (n_features_in_, grid_size)
+        Estimated PDFs on ``grid_`` (zeros for constant features).
+    threshold_ : float
+        The epsilon actually used (``threshold``, or the one found for ``n_keep``).
+    similar_pairs_ : ndarray of int, shape (n_pairs, 2)
+        The similar pairs ``(i, j)``, ``i < j``, MSE <= ``threshold_``; the
+        sparse part of the n x n MSE matrix that the method needs.
+    pair_mse_ : ndarray of shape (n_pairs,)
+        MSE of each similar pair (exact, float64).
+    counters_ : ndarray of int, shape (n_features_in_,)
+        Similarity counters of step 3 (number of similar partners, before any
+        removal).
+    removed_ : ndarray of int
+        Removed feature indices in removal order (constants first).
+    support_ : ndarray of bool, shape (n_features_in_,)
+        Kept features (also ``get_support()``).
+
+    See Also
+    --------
+    ClassConditionalDistributionSelector : supervised variant with per-class PDFs.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from featsel.selector import DistributionSelector
+    >>> rng = np.random.default_rng(0)
+    >>> a = rng.normal(size=300)
+    >>> X = np.column_stack([a, 2 * a + 1, rng.exponential(size=300)])
+    >>> sel = DistributionSelector(threshold=1e-6).fit(X)
+    >>> sel.counters_.tolist(), sel.get_support().tolist()
+    ([1, 1, 0], [True, False, True])
+    """
+
+    def __init__(self, threshold=0.01, *, n_keep=None, bandwidth="scott", grid_size=256,
+                 removal="recount", tie_break="last"):
+        self.threshold = threshold
+        self.n_keep = n_keep
+        self.bandwidth = bandwidth
+        self.grid_size = grid_size
+        self.removal = removal
+        self.tie_break = tie_break
+
+    # -- hooks overridden by the supervised variant
+
+    def _validate_input(self, X, y):
+        X = validate_data(self, X, dtype=[np.float64, np.float32], ensure_min_samples=2)
+        return np.asarray(X, dtype=np.float64), None
+
+    def _signatures(self, X01, y, constant, bandwidth, grid_size):
+        """PDF estimates and the rows whose mean squared differences are the MSEs."""
+        h = kde_bandwidths(X01, bandwidth)
+        h[constant] = 0.0
+        pdfs = np.zeros((X01.shape[1], grid_size))
+        live = ~constant
+        grid, pdfs_live = binned_kde(X01[:, live], h[live], grid_size)
+        pdfs[live] = pdfs_live
+        return grid, pdfs, h, pdfs
+
+    # -- fitting
+
+    def fit(self, X, y=None):
+        """Estimate the PDFs, find the similar pairs and remove redundant features.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Training data (finite numbers, at least 2 rows).
+        y : ignored by the unsupervised selector (class labels for the
+            class-conditional variant).
+
+        Returns
+        -------
+        self : object
+            The fitted selector.
+        """
+        threshold = _check_threshold(self.threshold) if self.n_keep is None else None
+        bandwidth = _check_bandwidth(self.bandwidth)
+        grid_size = _check_grid_size(self.grid_size)
+        removal = _check_choice("removal", self.removal, REMOVAL_RULES)
+        tie_break = _check_choice("tie_break", self.tie_break, TIE_BREAKS)
+        X, y = self._validate_input(X, y)
+        n_samples, n_features = X.shape
+        n_keep = None if self.n_keep is None else _resolve_n_keep(self.n_keep, n_features)
+
+        lo = X.min(axis=0)
+        span = X.max(axis=0) - lo
+        constant = ~(span > 0)
+        if constant.all():
+            raise FeatselInputError(f"all {n_features} features are constant; nothing to select")
+        X01 = (X - lo) / np.where(constant, 1.0, span)
+        X01[:, constant] = 0.0
+        self.data_min_ = lo
+        self.data_range_ = span
+        self.constant_ = constant
+
+        grid, pdfs, h, sig = self._signatures(X01, y, constant, bandwidth, grid_size)
+        self.grid_ = grid
+        self.pdfs_ = pdfs
+        self.bandwidths_ = h
+
+        const_idx = np.flatnonzero(constant)
+        if n_keep is None:
+            eps = threshold
+            pi, pj, pm = similar_pairs(sig, eps, exclude=constant)
+            removed = removal_order(n_features, pi, pj, pm, rule=removal, tie_break=tie_break)
+        else:
+            eps, pi, pj, pm, removed = self._search_epsilon(sig, constant, n_keep, removal, tie_break)
+        self.threshold_ = float(eps)
+        self.similar_pairs_ = np.column_stack([pi, pj]).astype(np.int64).reshape(-1, 2)
+        self.pair_mse_ = pm
+        self.counters_ = np.bincount(np.concatenate([pi, pj]), minlength=n_features).astype(np.int64)
+        self.removed_ = np.concatenate([const_idx, removed]).astype(np.int64)
+        support = np.ones(n_features, dtype=bool)
+        support[self.removed_] = False
+        self.support_ = support
+        return self
+
+    def _search_epsilon(self, sig, constant, n_keep, removal, tie_break):
+        n_features = len(constant)
+        n_live = int((~constant).sum())
+        n_remove = max(0, n_live - n_keep)
+        if n_remove == 0:
+            pi, pj, pm = similar_pairs(sig, 0.0, exclude=constant)
+            return 0.0, pi, pj, pm, np.empty(0, dtype=np.int64)
+
+        def kept(i, j, m):
+            return n_live - len(removal_order(n_features, i, j, m, rule=removal, tie_break=tie_break))
+
+        if n_live <= _ALL_PAIRS_LIMIT:
+            pi, pj, pm = similar_pairs(sig, np.inf, exclude=constant)
+        else:
+            # bracket epsilon from a deterministic sample of pairs, then widen by factors of 4
+            live = np.flatnonzero(~constant)
+            rng = np.random.default_rng(0)
+            a = live[rng.integers(0, len(live), 4096)]
+            b = live[rng.integers(0, len(live), 4096)]
+            sample = pair_mse(sig, a[a != b], b[a != b])
+            eps_hi = float(np.quantile(sample, min(1.0, 4.0 * n_live / max(1, len(live) ** 2 / 2))))
+            eps_hi = max(eps_hi, 1e-12)
+            while True:
+                pi, pj, pm = similar_pairs(sig, eps_hi, exclude=constant)
+                if kept(pi, pj, pm) <= n_keep or len(pi) == n_live * (n_live - 1) // 2:
+                    break
+                eps_hi *= 4.0
+        values = np.unique(pm)
+        lo_t, hi_t = 0, len(values) - 1  # kept(values[hi_t]) <= n_keep holds (complete graph at worst)
+        while lo_t < hi_t:
+            mid = (lo_t + hi_t) // 2
+            sel = pm <= values[mid]
+            if kept(pi[sel], pj[sel], pm[sel]) <= n_keep:
+                hi_t = mid
+            else:
+                lo_t = mid + 1
+        eps = float(values[hi_t])
+        sel = pm <= eps
+        pi, pj, pm = pi[sel], pj[sel], pm[sel]
+        removed = removal_order(n_features, pi, pj, pm, rule=removal, tie_break=tie_break)[:n_remove]
+        return eps, pi, pj, pm, removed
+
+    def _get_support_mask(self):
+        check_is_fitted(self, "support_")
+        return self.support_
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = False
+        return tags
+
+
+class ClassConditionalDistributionSelector(DistributionSelector):
+    """Supervised variant: feature PDFs estimated per class (the paper's future work).
+
+    The features are min-max scaled on all rows (so the per-class PDFs of a
+    feature share one axis).  For every class ``c`` each feature's PDF is
+    estimated from the rows of class ``c`` only; the MSE of a pair is the
+    weighted mean over classes ``MSE_ij = sum_c w_c MSE_ij^(c)`` with weights
+    ``w_c`` summing to one.  Everything else (threshold, counters, removal
+    rules, constant features) is as in :class:`DistributionSelector`.
+
+    A class with fewer than 2 rows, or in which a feature is constant, has no
+    bandwidth by the rule; that feature's bandwidth on all rows is used instead
+    (so a single-row class contributes one kernel bump).
+
+    Parameters
+    ----------
+    threshold, n_keep, bandwidth, grid_size, removal, tie_break
+        As in :class:`DistributionSelector`.
+    class_weight : {'uniform', 'prior'}, default='uniform'
+        ``'uniform'``: every class weighs ``1 / n_classes`` -- minority classes
+        count as much as the majority, in the spirit of the paper's imbalanced
+        data; ``'prior'``: ``w_c = n_c / N``.
+
+    Attributes
+    ----------
+    classes_ : ndarray of shape (n_classes,)
+        The class labels.
+    class_weights_ : ndarray of shape (n_classes,)
+        The weights ``w_c``.
+    pdfs_ : ndarray of shape (n_classes, n_features_in_, grid_size)
+        Per-class PDFs on ``grid_``.
+    bandwidths_ : ndarray of shape (n_classes, n_features_in_)
+        Per-class kernel standard deviations (scaled units).
+    grid_, threshold_, similar_pairs_, pair_mse_, counters_, removed_, support_, constant_,
+    data_min_, data_range_, n_features_in_, feature_names_in_
+        As in :class:`DistributionSelector` (``pair_mse_`` is the combined MSE).
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from featsel.selector import ClassConditionalDistributionSelector
+    >>> rng = np.random.default_rng(0)
+    >>> y = np.repeat([0, 1], 100)
+    >>> a = rng.normal(size=200) + 3 * y
+    >>> X = np.column_stack([a, a + 1, rng.normal(size=200)])
+    >>> sel = ClassConditionalDistributionSelector(threshold=1e-6).fit(X, y)
+    >>> sel.get_support().tolist()
+    [True, False, True]
+    """
+
+    def __init__(self, threshold=0.01, *, n_keep=None, bandwidth="scott", grid_size=256,
+                 removal="recount", tie_break="last", class_weight="uniform"):
+        super().__init__(threshold=threshold, n_keep=n_keep, bandwidth=bandwidth, grid_size=grid_size,
+                         removal=removal, tie_break=tie_break)
+        self.class_weight = class_weight
+
+    def _validate_input(self, X, y):
+        _check_choice("class_weight", self.class_weight, ("uniform", "prior"))
+        if y is None:
+            raise ValueError(
+                f"{type(self).__name__} requires y to be passed, but the target y is None"
+            )
+        X, y = validate_data(self, X, y, dtype=[np.float64, np.float32], ensure_min_samples=2)
+        return np.asarray(X, dtype=np.float64), np.asarray(y)
+
+    def _signatures(self, X01, y, constant, bandwidth, grid_size):
+        classes, y_idx, sizes = np.unique(y, return_inverse=True, return_counts=True)
+        n_classes = len(classes)
+        if self.class_weight == "prior":
+            weights = sizes / sizes.sum()
+        else:
+            weights = np.full(n_classes, 1.0 / n_classes)
+        self.classes_ = classes
+        self.class_weights_ = weights
+        n_features = X01.shape[1]
+        live = ~constant
+        h_all = kde_bandwidths(X01, bandwidth)
+        pdfs = np.zeros((n_classes, n_features, grid_size))
+        hs = np.zeros((n_classes, n_features))
+        grid = np.linspace(0.0, 1.0, grid_size)
+        for c in range(n_classes):
+            Xc = X01[y_idx == c]
+            h = kde_bandwidths(Xc, bandwidth)
+            h = np.where(h > 0, h, h_all)
+            h[constant] = 0.0
+            hs[c] = h
+            grid, pdfs[c][live] = binned_kde(Xc[:, live], h[live], grid_size)
+        # mean over the C*G stacked columns of sqrt(C w_c) * pdf_c equals sum_c w_c MSE^(c)
+        scale = np.sqrt(n_classes * weights)[:, None, None]
+        sig = np.transpose(pdfs * scale, (1, 0, 2)).reshape(n_features, n_classes * grid_size)
+        return grid, pdfs, hs, sig
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.required = True
+        return tags
