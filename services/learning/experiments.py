@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 ROLES = ("kicker", "receiver")
+#: player ids of the two learners in training (docs/TEAM-CONTRACT.md)
+DEFAULT_IDS = {"kicker": "l1", "receiver": "l2"}
 
 
 def other_role(role: str) -> str:

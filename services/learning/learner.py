@@ -31,7 +31,15 @@ import numpy as np
 
 from .cells import CELL_CENTRES, N_CELLS
 from .codec import encode_weights
-from .experiments import DEFAULT_CONFIG, Experiment, LearningConfig, check_role, get_experiment, other_role
+from .experiments import (
+    DEFAULT_CONFIG,
+    DEFAULT_IDS,
+    Experiment,
+    LearningConfig,
+    check_role,
+    get_experiment,
+    other_role,
+)
 from .heuristics import Situation, base_matrix, u5
 from .policy import boltzmann, initial_weights, sample, update
 from .teammate import TeammateModel
@@ -56,7 +64,8 @@ class Learner:
     experiment : 1..4 (or an Experiment) - which heuristics are used, whether U5 is used.
     seed : seed of the learner's own numpy Generator (initial weights and action sampling).
     config : LearningConfig (eps, T, rewards, say period, teammate prior).
-    teammate_id : the teammate's player id, to accept weights only from it (None: no sender check).
+    teammate_id : the teammate's player id, to accept weights only from it; "default" takes the
+        contract's ids (kicker l1, receiver l2), None disables the sender check.
     weights : optional initial w1..w5 (None for unused heuristics) instead of random ones.
 
     Attributes
@@ -64,11 +73,12 @@ class Learner:
     heuristics : tuple of the heuristic numbers used (e.g. (1, 2, 3, 5)).
     teammate : TeammateModel of the other learner.
     decision : the pending Decision of the current episode, or None.
+    last_decision : the most recent Decision (kept after the update, for logs).
     episodes : number of completed updates.
     """
 
     def __init__(self, role: str, experiment: int | Experiment = 1, seed: int | None = None,
-                 config: LearningConfig = DEFAULT_CONFIG, teammate_id: str | None = None, weights=None):
+                 config: LearningConfig = DEFAULT_CONFIG, teammate_id: str | None = "default", weights=None):
         self.role = check_role(role)
         self.experiment = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
         self.config = config
@@ -82,8 +92,11 @@ class Learner:
                 raise ValueError(f"weights must list w1..w5, got {len(ws)} values")
             self._w = np.array([float(ws[j - 1]) for j in self.heuristics])
         mate = other_role(role)
+        if teammate_id == "default":
+            teammate_id = DEFAULT_IDS[mate]
         self.teammate = TeammateModel(mate, self.experiment.base_heuristics(mate), config.teammate_prior, teammate_id)
         self.decision: Decision | None = None
+        self.last_decision: Decision | None = None
         self.episodes = 0
 
     # ---- state -------------------------------------------------------------------------------
@@ -123,7 +136,7 @@ class Learner:
         pi = boltzmann(U, self._w, self.config.temperature)
         cell = sample(pi, rng if rng is not None else self.rng)
         assert 0 <= cell < N_CELLS
-        self.decision = Decision(cell, U, pi, predicted)
+        self.decision = self.last_decision = Decision(cell, U, pi, predicted)
         return cell
 
     def end_episode(self, reward: float) -> np.ndarray | None:
@@ -151,5 +164,5 @@ class Learner:
 
     def report(self, episode: int) -> dict:
         """The logging-only report for the trainer: {"ep", "cell", "weights"}."""
-        cell = None if self.decision is None else self.decision.cell
+        cell = None if self.last_decision is None else self.last_decision.cell
         return {"ep": int(episode), "cell": cell, "weights": self.weights}

@@ -147,3 +147,12 @@ def test_learners_exchange_weights_through_messages():
                 assert (w is None) == (model.weights[j] is None)
                 if w is not None:
                     assert model.weights[j] == pytest.approx(w, abs=max_error(w))
+
+
+def test_learner_default_sender_check_uses_contract_ids():
+    k = Learner("kicker", 1, seed=0)  # teammate l2 by default
+    msg = Learner("receiver", 1, seed=5).weights_messages()[0]
+    assert not k.hear_teammate(msg, sender="l3")
+    assert k.teammate.weights == (20.0, 20.0, 20.0, 20.0)  # still the prior: stale until a valid message
+    assert k.hear_teammate(msg, sender="l2")
+    assert k.teammate.known
