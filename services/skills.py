@@ -1,0 +1,195 @@
+"""Low-level skills shared by every player: pure functions of a :class:`WorldModel`.
+
+Each body skill returns one body command (a list as PROTOCOL.md: ``["kick", power, dir]``,
+``["dash", power, dir]``, ``["turn", moment]``, ``["catch", dir]``) or ``None`` for "nothing";
+:func:`look_around` returns the neck moment and view width.  Models used (rcssserver 19):
+
+* kick: ``eff_power = power * kick_power_rate * (1 - 0.25*dir_diff/pi - 0.25*dist_ball/kickable_margin)``,
+  the acceleration is added to the ball's current velocity, capped by ``ball_accel_max`` and the
+  speed by ``ball_speed_max``; the ball then decays by ``ball_decay`` each cycle, so a ball leaving at
+  ``v0`` has travelled ``(v0 - v)/(1 - decay)`` metres when its speed has fallen to ``v``.
+* dash: ``accel = effort * power * dash_power_rate``; steady speed about 1 m/cycle at power 100, so a
+  player needs about ``d + 0.7`` cycles for ``d`` metres.
+* turn: the actual turn is ``moment / (1 + inertia_moment * speed)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from services.worldmodel import WorldModel, norm_deg
+
+# ---------------------------------------------------------------------------- kicking
+
+
+def kick_rate(wm: WorldModel, bx: float | None = None, by: float | None = None) -> float:
+    """Effective acceleration per unit of kick power with the ball at (bx, by) (default: believed ball)."""
+    p = wm.params
+    bx = wm.ball.x if bx is None else bx
+    by = wm.ball.y if by is None else by
+    dist_ball = max(0.0, math.hypot(bx - wm.x, by - wm.y) - p["player_size"] - p["ball_size"])
+    dir_diff = abs(math.radians(wm.rel_dir_to(bx, by)))
+    return p["kick_power_rate"] * max(0.0, 1.0 - 0.25 * dir_diff / math.pi - 0.25 * dist_ball / p["kickable_margin"])
+
+
+def start_speed(dist: float, end_speed: float, decay: float) -> float:
+    """Initial ball speed so that the ball has covered ``dist`` when its speed is ``end_speed``."""
+    return end_speed + dist * (1.0 - decay)
+
+
+def kick_with_velocity(wm: WorldModel, vdx: float, vdy: float) -> list:
+    """The kick command that gives the ball the global velocity (vdx, vdy), as close as power allows."""
+    p = wm.params
+    ax, ay = vdx - wm.ball.vx, vdy - wm.ball.vy
+    acc = math.hypot(ax, ay)
+    acc = min(acc, p["ball_accel_max"])
+    rate = kick_rate(wm)
+    power = p["maxpower"] if rate <= 1e-9 else min(p["maxpower"], acc / rate)
+    direction = norm_deg(math.degrees(math.atan2(ay, ax)) - wm.body)
+    return ["kick", round(power, 2), round(direction, 2)]
+
+
+def _collect_kick(wm: WorldModel, vdx: float, vdy: float) -> list | None:
+    """A small first kick that moves a slow ball in front of the body, moving along the wanted
+    direction, when that makes the real kick next cycle markedly stronger; else None."""
+    p = wm.params
+    speed = math.hypot(wm.ball.vx, wm.ball.vy)
+    if speed > 0.3:
+        return None
+    need = math.hypot(vdx - wm.ball.vx, vdy - wm.ball.vy)
+    now = kick_rate(wm) * p["maxpower"]
+    if now >= 0.87 * min(need, p["ball_accel_max"]):
+        return None
+    b = math.radians(wm.body)
+    r = p["player_size"] + p["ball_size"] + 0.12
+    tx, ty = wm.x + r * math.cos(b), wm.y + r * math.sin(b)
+    later = kick_rate(wm, tx, ty) * p["maxpower"]
+    decay = p["ball_decay"]
+    rvx, rvy = (tx - wm.ball.x) * decay, (ty - wm.ball.y) * decay   # residual velocity after the move
+    if later - math.hypot(vdx - rvx, vdy - rvy) <= now - need + 0.25:
+        return None
+    return kick_with_velocity(wm, tx - wm.ball.x, ty - wm.ball.y)
+
+
+def kick_to(wm: WorldModel, tx: float, ty: float, end_speed: float = 0.6, two_step: bool = True) -> list:
+    """Kick the ball towards (tx, ty) so that it arrives there with about ``end_speed``."""
+    return plan_kick(wm, tx, ty, end_speed, two_step)[0]
+
+
+def plan_kick(wm: WorldModel, tx: float, ty: float, end_speed: float = 0.6,
+              two_step: bool = True) -> tuple[list, bool]:
+    """(kick command, final): the kick towards (tx, ty) arriving with about ``end_speed``.
+
+    If the ball lies badly for a strong kick and is nearly still, the first command is a collect
+    kick that puts it in front of the body (``final`` False: call again next cycle); ``end_speed``
+    None or a target beyond reach means as fast as possible.
+    """
+    p = wm.params
+    d = math.hypot(tx - wm.ball.x, ty - wm.ball.y)
+    v0 = p["ball_speed_max"] if end_speed is None else min(p["ball_speed_max"], start_speed(d, end_speed, p["ball_decay"]))
+    a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
+    vdx, vdy = v0 * math.cos(a), v0 * math.sin(a)
+    if two_step:
+        first = _collect_kick(wm, vdx, vdy)
+        if first is not None:
+            return first, False
+    return kick_with_velocity(wm, vdx, vdy), True
+
+
+def shoot_target(wm: WorldModel, goal_x: float, targets: list[tuple[float, float]]) -> tuple[float, float]:
+    """Of the candidate points in the goal, the one whose direction is farthest from the goalie's."""
+    goalies = [t for t in wm.opponents().values() if t.goalie] or list(wm.opponents().values())
+    if not goalies:
+        return min(targets, key=lambda t: abs(t[1]))
+    g = min(goalies, key=lambda t: math.hypot(t.x - goal_x, t.y))
+    gdir = wm.dir_to(g.x, g.y)
+    return max(targets, key=lambda t: abs(norm_deg(wm.dir_to(*t) - gdir)))
+
+
+def shoot(wm: WorldModel, tx: float, ty: float) -> list:
+    """Kick as hard as possible towards (tx, ty)."""
+    p = wm.params
+    a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
+    v = p["ball_speed_max"]
+    return kick_with_velocity(wm, v * math.cos(a), v * math.sin(a))
+
+
+# ---------------------------------------------------------------------------- moving
+
+
+def turn_moment(wm: WorldModel, angle: float) -> float:
+    """Turn moment that turns the body by ``angle`` degrees at the current speed (clipped to +-180)."""
+    speed = math.hypot(wm.vx, wm.vy)
+    return max(-180.0, min(180.0, angle * (1.0 + wm.params["inertia_moment"] * speed)))
+
+
+def run_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.6, power: float = 100.0,
+           angle_tol: float | None = None) -> list | None:
+    """Turn towards (tx, ty) if the body points too far off, else dash; None once within ``tolerance``."""
+    d = math.hypot(tx - wm.x, ty - wm.y)
+    if d <= tolerance:
+        return None
+    rel = wm.rel_dir_to(tx, ty)
+    if angle_tol is None:   # turn only if a straight dash would miss the target by more than the tolerance
+        angle_tol = max(8.0, math.degrees(math.atan2(max(tolerance, 0.8), d)))
+    if abs(rel) > angle_tol:
+        return ["turn", round(turn_moment(wm, rel), 2)]
+    return ["dash", round(power, 1), 0.0]
+
+
+def reach_cycles(wm: WorldModel, tx: float, ty: float, radius: float, speed: float = 1.0) -> float:
+    """Estimated cycles for me to get within ``radius`` of (tx, ty) by turning then dashing."""
+    d = max(0.0, math.hypot(tx - wm.x, ty - wm.y) - radius)
+    if d <= 0.0:
+        return 0.0
+    rel = abs(wm.rel_dir_to(tx, ty))
+    turns = 0 if rel < max(8.0, math.degrees(math.atan2(radius, d + radius))) else 1
+    return turns + d / max(speed, 1e-3) + 0.7
+
+
+def intercept_point(wm: WorldModel, horizon: int = 50, speed: float = 1.0, lookahead: int | None = None,
+                    radius: float | None = None) -> tuple[int, float, float]:
+    """Earliest (n, x, y) on the ball's predicted decaying path that I can reach in n cycles.
+
+    ``lookahead`` caps how far ahead along the path I search (a weaker interceptor); ``radius`` is the
+    reach that counts as having the ball (default: the kickable distance).  If no point is reachable
+    in time, the last point of the searched path is returned.
+    """
+    p = wm.params
+    if radius is None:
+        radius = p["player_size"] + p["ball_size"] + p["kickable_margin"] - 0.15
+    n_max = horizon if lookahead is None else max(1, min(horizon, lookahead))
+    path = wm.ball_path(n_max)
+    for n, (bx, by) in enumerate(path, start=1):
+        if reach_cycles(wm, bx, by, radius, speed) <= n:
+            return n, bx, by
+    bx, by = path[-1]
+    return n_max, bx, by
+
+
+def intercept(wm: WorldModel, power: float = 100.0, **kw) -> list | None:
+    """Move to the earliest reachable point of the ball's path (see :func:`intercept_point`)."""
+    _, ix, iy = intercept_point(wm, **kw)
+    return run_to(wm, ix, iy, tolerance=0.3, power=power)
+
+
+# ---------------------------------------------------------------------------- looking
+
+#: neck angles (relative to the body) visited one a cycle by :func:`look_around`
+SCAN = (-90.0, 0.0, 90.0, 0.0)
+
+
+def neck_to(wm: WorldModel, angle: float) -> float:
+    """The turn_neck moment that sets the neck to ``angle`` degrees relative to the body."""
+    lo, hi = wm.params.get("minneckang", -90.0), wm.params.get("maxneckang", 90.0)
+    return round(max(lo, min(hi, angle)) - wm.neck, 2)
+
+
+def look_around(wm: WorldModel, step: int) -> tuple[float, str]:
+    """Scan with a wide view: the neck moment for scan position ``step`` and the view width."""
+    return neck_to(wm, SCAN[step % len(SCAN)]), "wide"
+
+
+def look_at(wm: WorldModel, tx: float, ty: float) -> float:
+    """The neck moment that points the head at (tx, ty) as far as the neck allows."""
+    return neck_to(wm, wm.rel_dir_to(tx, ty))

@@ -1,0 +1,305 @@
+"""What one player believes about the field, built from its own sense messages.
+
+The world model is pure (no bus): feed it one ``Sense`` a cycle with :meth:`WorldModel.update` and
+read positions in global coordinates (metres, degrees from +x towards +y, as PROTOCOL.md).
+
+* Self pose comes from ``sense.self`` (the server's noisy self-localisation).
+* The ball and the other players come from their relative ``dist``/``dir`` (relative to the head),
+  turned into global positions with the believed pose.  Each object keeps the cycle it was last
+  seen; between sightings the ball is extrapolated with the rcssserver motion model
+  (``pos += v``, ``v *= ball_decay``), players stay where they were last seen.
+* With ``sense.full`` (the server's fullstate option) exact positions and velocities replace the
+  estimates, including the player's own pose.
+
+Only attributes of the sense message are read (``cycle``, ``mode``, ``me``/``self``, ``ball``,
+``players``, ``hear``, ``full``), so tests may feed any object of that shape.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+#: rcssserver defaults the world model and the skills need; the init reply's server_params override them.
+DEFAULT_PARAMS: dict[str, float] = {
+    "ball_decay": 0.94,
+    "ball_speed_max": 3.0,
+    "ball_accel_max": 2.7,
+    "ball_size": 0.085,
+    "player_size": 0.3,
+    "player_decay": 0.4,
+    "player_speed_max": 1.05,
+    "player_accel_max": 1.0,
+    "dash_power_rate": 0.006,
+    "inertia_moment": 5.0,
+    "kickable_margin": 0.7,
+    "kick_power_rate": 0.027,
+    "maxpower": 100.0,
+    "catchable_area_l": 1.2,
+    "catchable_area_w": 1.0,
+    "visible_angle": 90.0,
+    "maxneckang": 90.0,
+    "minneckang": -90.0,
+}
+
+PITCH_HALF_LENGTH = 52.5
+PITCH_HALF_WIDTH = 34.0
+GOAL_HALF_WIDTH = 7.01
+PENALTY_DEPTH = 16.5
+PENALTY_HALF_WIDTH = 20.16
+
+
+def norm_deg(a: float) -> float:
+    """Angle folded into (-180, 180]."""
+    a = math.fmod(a, 360.0)
+    if a > 180.0:
+        a -= 360.0
+    elif a <= -180.0:
+        a += 360.0
+    return a
+
+
+def merged_params(server_params: dict | None) -> dict[str, float]:
+    """DEFAULT_PARAMS overridden by the numeric values of an init reply's server_params."""
+    p = dict(DEFAULT_PARAMS)
+    for k, v in (server_params or {}).items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and k in p:
+            p[k] = float(v)
+    return p
+
+
+@dataclass
+class Tracked:
+    """One object's believed global state and the cycle it was last seen (-1: never)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    seen: int = -1
+    side: str | None = None
+    unum: int | None = None
+    goalie: bool = False
+    body: float | None = None
+
+    def known(self) -> bool:
+        return self.seen >= 0
+
+
+@dataclass
+class Heard:
+    sender: str
+    cycle: int
+    msg: Any
+
+
+def _get(obj: Any, name: str, default: Any = None) -> Any:
+    if isinstance(obj, dict):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+@dataclass
+class WorldModel:
+    """A player's belief, updated once per sense.
+
+    Parameters
+    ----------
+    side, unum : the player's own side (``"l"``/``"r"``) and uniform number.
+    params : server parameters (see :func:`merged_params`).
+
+    Attributes
+    ----------
+    cycle, mode : of the last sense.
+    x, y, body, neck, vx, vy, stamina : own state (global; ``neck`` relative to the body).
+    ball : :class:`Tracked` ball (``seen`` = last cycle it was seen or given exactly).
+    players : dict id -> :class:`Tracked` for the other players (ids such as ``"r2"``; an unidentified
+        player is matched to the nearest known one of a compatible side, else kept as ``"?n"``).
+    heard : messages heard in the last sense, the player's own echo excluded.
+    """
+
+    side: str = "l"
+    unum: int = 1
+    params: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PARAMS))
+    cycle: int = -1
+    mode: str = ""
+    x: float = 0.0
+    y: float = 0.0
+    body: float = 0.0
+    neck: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    stamina: float = 8000.0
+    view: str = "normal"
+    ball: Tracked = field(default_factory=Tracked)
+    players: dict[str, Tracked] = field(default_factory=dict)
+    heard: list[Heard] = field(default_factory=list)
+    _anon: int = 0
+
+    @property
+    def my_id(self) -> str:
+        return f"{self.side}{self.unum}"
+
+    @property
+    def head(self) -> float:
+        return norm_deg(self.body + self.neck)
+
+    # ------------------------------------------------------------------ update
+    def update(self, sense: Any) -> None:
+        """Fold one sense message into the belief."""
+        prev_cycle = self.cycle
+        self.cycle = int(_get(sense, "cycle", self.cycle + 1))
+        self.mode = _get(sense, "mode", self.mode) or self.mode
+        me = _get(sense, "me", None) or _get(sense, "self", None)
+        if me is not None:
+            self.x = float(_get(me, "x", self.x))
+            self.y = float(_get(me, "y", self.y))
+            self.body = float(_get(me, "body", self.body))
+            self.neck = float(_get(me, "neck", self.neck))
+            self.stamina = float(_get(me, "stamina", self.stamina))
+            self.view = _get(me, "view", self.view) or self.view
+            speed = float(_get(me, "speed", 0.0) or 0.0)
+            sdir = float(_get(me, "speed_dir", 0.0) or 0.0)
+            a = math.radians(self.head + sdir)   # rcssserver: speed direction relative to the head
+            self.vx, self.vy = speed * math.cos(a), speed * math.sin(a)
+        self.heard = []
+        for h in _get(sense, "hear", None) or ():
+            sender = _get(h, "sender", None) or _get(h, "from", None)
+            if sender == self.my_id:
+                continue
+            self.heard.append(Heard(str(sender), int(_get(h, "cycle", self.cycle) or 0), _get(h, "msg")))
+        full = _get(sense, "full", None)
+        if full is not None:
+            self._update_full(full)
+            return
+        self._update_ball(_get(sense, "ball", None), prev_cycle)
+        for p in _get(sense, "players", None) or ():
+            self._update_player(p)
+
+    def _update_full(self, full: Any) -> None:
+        b = _get(full, "ball")
+        self.ball = Tracked(float(_get(b, "x")), float(_get(b, "y")), float(_get(b, "vx")),
+                            float(_get(b, "vy")), self.cycle)
+        for p in _get(full, "players", None) or ():
+            side, unum = _get(p, "side"), _get(p, "unum")
+            pid = _get(p, "id", None) or f"{side}{unum}"
+            if pid == self.my_id:
+                self.x, self.y = float(_get(p, "x")), float(_get(p, "y"))
+                self.vx, self.vy = float(_get(p, "vx")), float(_get(p, "vy"))
+                self.body = float(_get(p, "body"))
+                continue
+            self.players[pid] = Tracked(float(_get(p, "x")), float(_get(p, "y")), float(_get(p, "vx")),
+                                        float(_get(p, "vy")), self.cycle, side, unum,
+                                        bool(_get(p, "goalie", False)), _get(p, "body", None))
+
+    def _rel_to_global(self, dist: float, direction: float) -> tuple[float, float, float]:
+        a = math.radians(self.head + direction)
+        return self.x + dist * math.cos(a), self.y + dist * math.sin(a), a
+
+    def _update_ball(self, b: Any, prev_cycle: int) -> None:
+        decay = self.params["ball_decay"]
+        ball = self.ball
+        if b is None:
+            if ball.known():   # extrapolate along the decaying path
+                for _ in range(max(0, self.cycle - max(prev_cycle, ball.seen))):
+                    ball.x += ball.vx
+                    ball.y += ball.vy
+                    ball.vx *= decay
+                    ball.vy *= decay
+            return
+        dist, direction = float(_get(b, "dist")), float(_get(b, "dir"))
+        bx, by, a = self._rel_to_global(dist, direction)
+        dist_chg, dir_chg = _get(b, "dist_chg", None), _get(b, "dir_chg", None)
+        if dist_chg is not None and dir_chg is not None:
+            # relative radial + tangential velocity, then add our own velocity
+            vr, vt = float(dist_chg), math.radians(float(dir_chg)) * dist
+            vx = vr * math.cos(a) - vt * math.sin(a) + self.vx
+            vy = vr * math.sin(a) + vt * math.cos(a) + self.vy
+        elif ball.known() and ball.seen == self.cycle - 1:
+            vx, vy = (bx - ball.x) * decay, (by - ball.y) * decay
+        elif ball.known():
+            vx, vy = ball.vx, ball.vy
+        else:
+            vx = vy = 0.0
+        self.ball = Tracked(bx, by, vx, vy, self.cycle)
+
+    def _update_player(self, p: Any) -> None:
+        dist, direction = float(_get(p, "dist")), float(_get(p, "dir"))
+        px, py, _ = self._rel_to_global(dist, direction)
+        side, unum = _get(p, "side", None), _get(p, "unum", None)
+        goalie = bool(_get(p, "goalie", False))
+        body = _get(p, "body", None)
+        pid = f"{side}{unum}" if side is not None and unum is not None else self._match(px, py, side, goalie)
+        old = self.players.get(pid)
+        vx = vy = 0.0
+        if old is not None and old.seen == self.cycle - 1:
+            decay = self.params["player_decay"]
+            vx, vy = (px - old.x) * decay, (py - old.y) * decay
+        self.players[pid] = Tracked(px, py, vx, vy, self.cycle,
+                                    side if side is not None else (old.side if old else None),
+                                    unum if unum is not None else (old.unum if old else None),
+                                    goalie or (old.goalie if old else False),
+                                    float(body) if body is not None else None)
+
+    def _match(self, px: float, py: float, side: str | None, goalie: bool) -> str:
+        best, best_d = None, 6.0
+        for pid, t in self.players.items():
+            if t.seen == self.cycle:
+                continue
+            if side is not None and t.side is not None and t.side != side:
+                continue
+            if goalie and not t.goalie:
+                continue
+            d = math.hypot(t.x - px, t.y - py)
+            if d < best_d:
+                best, best_d = pid, d
+        if best is not None:
+            return best
+        self._anon += 1
+        return f"?{self._anon}"
+
+    # ------------------------------------------------------------------ queries
+    def ball_age(self) -> int:
+        return self.cycle - self.ball.seen if self.ball.known() else 10**6
+
+    def ball_dist(self) -> float:
+        return math.hypot(self.ball.x - self.x, self.ball.y - self.y)
+
+    def kickable(self) -> bool:
+        p = self.params
+        return self.ball.known() and self.ball_dist() <= p["player_size"] + p["ball_size"] + p["kickable_margin"]
+
+    def dir_to(self, tx: float, ty: float) -> float:
+        """Global direction from me to a point, degrees."""
+        return math.degrees(math.atan2(ty - self.y, tx - self.x))
+
+    def rel_dir_to(self, tx: float, ty: float) -> float:
+        """Direction to a point relative to my body, degrees in (-180, 180]."""
+        return norm_deg(self.dir_to(tx, ty) - self.body)
+
+    def teammates(self) -> dict[str, Tracked]:
+        return {k: t for k, t in self.players.items() if t.side == self.side}
+
+    def opponents(self) -> dict[str, Tracked]:
+        return {k: t for k, t in self.players.items() if t.side is not None and t.side != self.side}
+
+    def player(self, pid: str) -> Tracked | None:
+        return self.players.get(pid)
+
+    def age(self, pid: str) -> int:
+        t = self.players.get(pid)
+        return self.cycle - t.seen if t is not None and t.known() else 10**6
+
+    def ball_path(self, n: int) -> list[tuple[float, float]]:
+        """Predicted ball positions after 1..n cycles (no noise)."""
+        d = self.params["ball_decay"]
+        x, y, vx, vy = self.ball.x, self.ball.y, self.ball.vx, self.ball.vy
+        out = []
+        for _ in range(n):
+            x += vx
+            y += vy
+            vx *= d
+            vy *= d
+            out.append((x, y))
+        return out

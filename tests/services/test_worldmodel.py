@@ -1,0 +1,100 @@
+"""World model: noisy relative sightings -> global beliefs; ages; extrapolation; fullstate; hearing."""
+
+import math
+
+from common.protocol import (
+    BallState,
+    FullState,
+    Heard,
+    PlayerState,
+    SeenBall,
+    SeenPlayer,
+    SelfState,
+    Sense,
+)
+from services.worldmodel import WorldModel, norm_deg
+
+
+def me(x=0.0, y=0.0, body=0.0, neck=0.0, speed=0.0, speed_dir=0.0):
+    return SelfState(x=x, y=y, body=body, neck=neck, speed=speed, speed_dir=speed_dir)
+
+
+def test_norm_deg():
+    assert norm_deg(190) == -170
+    assert norm_deg(-190) == 170
+    assert norm_deg(180) == 180
+    assert norm_deg(-180) == 180
+
+
+def test_ball_and_players_to_global_with_body_and_neck():
+    wm = WorldModel("l", 1)
+    # body 90 (facing +y), neck -90: the head looks along +x
+    s = Sense(cycle=5, mode="play_on", me=me(10.0, 2.0, body=90.0, neck=-90.0),
+              ball=SeenBall(dist=5.0, dir=0.0),
+              players=[SeenPlayer(goalie=True, dist=10.0, dir=90.0, side="r", unum=1),
+                       SeenPlayer(goalie=False, dist=4.0, dir=-90.0, side="l", unum=2)])
+    wm.update(s)
+    assert math.isclose(wm.ball.x, 15.0, abs_tol=1e-9) and math.isclose(wm.ball.y, 2.0, abs_tol=1e-9)
+    g = wm.player("r1")
+    assert math.isclose(g.x, 10.0, abs_tol=1e-9) and math.isclose(g.y, 12.0, abs_tol=1e-9) and g.goalie
+    assert set(wm.opponents()) == {"r1"} and set(wm.teammates()) == {"l2"}
+    assert wm.ball_age() == 0
+
+
+def test_unseen_ball_is_extrapolated_and_ages():
+    wm = WorldModel("l", 2)
+    wm.update(Sense(cycle=1, mode="play_on", me=me(), ball=SeenBall(dist=10.0, dir=0.0)))
+    wm.update(Sense(cycle=2, mode="play_on", me=me(), ball=SeenBall(dist=12.0, dir=0.0)))
+    # velocity from the two sightings (reported after decay): 2 * 0.94
+    assert math.isclose(wm.ball.vx, 2.0 * 0.94, rel_tol=1e-9)
+    wm.update(Sense(cycle=3, mode="play_on", me=me(), ball=None))
+    assert wm.ball_age() == 1
+    assert math.isclose(wm.ball.x, 12.0 + 1.88, rel_tol=1e-9)
+    assert math.isclose(wm.ball.vx, 1.88 * 0.94, rel_tol=1e-9)
+
+
+def test_ball_velocity_from_dist_and_dir_change():
+    wm = WorldModel("l", 2)
+    # ball straight ahead at 10 m moving away at 1 m/cycle, and sideways (+y) at 0.5 m/cycle
+    dir_chg = math.degrees(0.5 / 10.0)
+    wm.update(Sense(cycle=1, mode="play_on", me=me(),
+                    ball=SeenBall(dist=10.0, dir=0.0, dist_chg=1.0, dir_chg=dir_chg)))
+    assert math.isclose(wm.ball.vx, 1.0, abs_tol=1e-9) and math.isclose(wm.ball.vy, 0.5, abs_tol=1e-9)
+
+
+def test_unidentified_player_matched_to_nearest_known_track():
+    wm = WorldModel("l", 1)
+    wm.update(Sense(cycle=1, mode="play_on", me=me(), players=[SeenPlayer(False, 10.0, 0.0, side="r", unum=2)]))
+    wm.update(Sense(cycle=2, mode="play_on", me=me(), players=[SeenPlayer(False, 10.5, 1.0)]))
+    assert set(wm.players) == {"r2"}
+    assert wm.age("r2") == 0 and math.isclose(wm.player("r2").x, 10.5 * math.cos(math.radians(1)), rel_tol=1e-9)
+    # far away from every track: kept as an anonymous player
+    wm.update(Sense(cycle=3, mode="play_on", me=me(), players=[SeenPlayer(False, 30.0, 90.0)]))
+    assert any(k.startswith("?") for k in wm.players)
+
+
+def test_fullstate_replaces_estimates_and_own_pose():
+    wm = WorldModel("l", 1)
+    full = FullState(ball=BallState(30.0, 1.0, 0.5, 0.0),
+                     players=[PlayerState("l1", "l", 1, "kicker", False, 28.0, 1.0, body=10.0),
+                              PlayerState("r1", "r", 1, "goalie", True, 50.0, 0.0)])
+    wm.update(Sense(cycle=1, mode="free_kick_l", me=me(27.0, 0.0), full=full))
+    assert (wm.x, wm.y, wm.body) == (28.0, 1.0, 10.0)
+    assert (wm.ball.x, wm.ball.vx) == (30.0, 0.5)
+    assert wm.player("r1").goalie and "l1" not in wm.players
+
+
+def test_hear_excludes_own_echo():
+    wm = WorldModel("l", 1)
+    wm.update(Sense(cycle=1, mode="play_on", me=me(), hear=[Heard("l1", 0, "Kabc"), Heard("trainer", 0, {"ev": "go"}),
+                                                             Heard("l2", 0, "R123456789")]))
+    assert [h.sender for h in wm.heard] == ["trainer", "l2"]
+
+
+def test_kickable_and_ball_path():
+    wm = WorldModel("l", 1)
+    wm.update(Sense(cycle=1, mode="play_on", me=me(), ball=SeenBall(dist=1.0, dir=0.0)))
+    assert wm.kickable()
+    wm.ball.vx = 1.0
+    path = wm.ball_path(3)
+    assert math.isclose(path[-1][0], 1.0 + 1.0 + 0.94 + 0.94**2, rel_tol=1e-12)
