@@ -93,6 +93,12 @@ class Placement:
     def positions(self) -> dict[str, tuple[float, float]]:
         return {"ball": self.ball, "l1": self.l1, "l2": self.l2, "r1": self.r1, "r2": self.r2}
 
+    def situation(self):
+        """The true start state as a learning Situation (what a noise-free learner would believe)."""
+        from services.learning.heuristics import Situation
+
+        return Situation(kicker=self.l1, receiver=self.l2, opponents=(self.r1, self.r2), ball=self.ball)
+
     def bodies(self) -> dict[str, float]:
         """Body directions (degrees): every player faces the ball (the kicker faces +x)."""
         out = {}

@@ -4,13 +4,13 @@ outcome rule, weights said every 10 episodes.  Checks that the pieces fit togeth
 import numpy as np
 
 from services.episode import sample_placement
-from services.learning import CELL_CENTRES, Learner, Situation
+from services.learning import CELL_CENTRES, Learner
 from services.learning.heuristics import u1
 
 
 def toy_episode(k, r, rng):
     p = sample_placement(rng)
-    s = Situation(kicker=p.l1, receiver=p.l2, opponents=[p.r1, p.r2], ball=p.ball)
+    s = p.situation()
     a, b = k.begin_episode(s), r.begin_episode(s)
     ca, cb = CELL_CENTRES[a], CELL_CENTRES[b]
     # toy rule: the pass arrives when both chose neighbouring targets not shadowed by an opponent

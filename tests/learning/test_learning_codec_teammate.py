@@ -81,6 +81,15 @@ def test_every_single_character_corruption_is_rejected():
                 assert decode_message(bad, "receiver") is None, (msg, bad)
 
 
+def test_adjacent_swaps_are_rejected():
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        msg = encode_weights([float(v) for v in rng.normal(0, 100, 4)], "kicker")[0]
+        for i in range(MSG_LEN - 1):
+            if msg[i] != msg[i + 1]:
+                assert decode_message(msg[:i] + msg[i + 1] + msg[i] + msg[i + 2:], "kicker") is None
+
+
 def test_foreign_messages_rejected():
     m = encode_weights([10.0, 20.0, 30.0, 40.0], "kicker")[0]
     assert decode_message(m, "receiver") is None  # wrong role (e.g. own echo)
