@@ -84,13 +84,9 @@ class Learner:
         self.config = config
         self.rng = np.random.default_rng(seed)
         self.heuristics = tuple(self.experiment.heuristics(role))
-        if weights is None:
-            self._w = initial_weights(len(self.heuristics), self.rng, config.init_low, config.init_high)
-        else:
-            ws = list(weights)
-            if len(ws) != 5:
-                raise ValueError(f"weights must list w1..w5, got {len(ws)} values")
-            self._w = np.array([float(ws[j - 1]) for j in self.heuristics])
+        self._w = initial_weights(len(self.heuristics), self.rng, config.init_low, config.init_high)
+        if weights is not None:
+            self.set_weights(weights)
         mate = other_role(role)
         if teammate_id == "default":
             teammate_id = DEFAULT_IDS[mate]
@@ -107,6 +103,32 @@ class Learner:
         for j, w in zip(self.heuristics, self._w, strict=True):
             out[j - 1] = float(w)
         return out
+
+    def set_weights(self, weights) -> None:
+        """Replace the weights from a w1..w5 list (entries of unused heuristics are ignored)."""
+        ws = list(weights)
+        if len(ws) != 5:
+            raise ValueError(f"weights must list w1..w5, got {len(ws)} values")
+        new = np.array([float(ws[j - 1]) for j in self.heuristics])
+        if not np.all(np.isfinite(new)):
+            raise ValueError(f"weights must be finite, got {ws!r}")
+        self._w = new
+
+    def state_dict(self) -> dict:
+        """JSON-able state for a restart: episodes, weights, the teammate model."""
+        return {"role": self.role, "experiment": self.experiment.number, "episodes": self.episodes,
+                "weights": self.weights, "teammate": list(self.teammate.weights),
+                "teammate_known": self.teammate.known}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what state_dict() returned (ValueError if it is for another role or experiment)."""
+        if state.get("role") != self.role or state.get("experiment") != self.experiment.number:
+            raise ValueError(f"state is for {state.get('role')!r} in experiment {state.get('experiment')!r}, "
+                             f"not {self.role!r} in experiment {self.experiment.number}")
+        self.set_weights(state["weights"])
+        self.teammate.restore(state["teammate"], bool(state.get("teammate_known", False)))
+        self.episodes = int(state.get("episodes", 0))
+        self.decision = None
 
     @property
     def uses_u5(self) -> bool:

@@ -65,6 +65,16 @@ class TeammateModel:
         self.updates += 1
         return True
 
+    def restore(self, weights, known: bool = True) -> None:
+        """Set the modelled w1..w4 directly (from a saved state); the pattern of None must fit."""
+        ws = tuple(None if w is None else float(w) for w in weights)
+        if len(ws) != 4 or any((w is None) != (j not in self.heuristics) for j, w in zip(range(1, 5), ws, strict=True)):
+            raise ValueError(f"teammate weights {weights!r} do not fit the heuristics {self.heuristics}")
+        if any(w is not None and not np.isfinite(w) for w in ws):
+            raise ValueError(f"teammate weights must be finite, got {weights!r}")
+        self.weights = ws
+        self.known = bool(known)
+
     def weight_vector(self) -> np.ndarray:
         return np.array([self.weights[j - 1] for j in self.heuristics], dtype=float)
 

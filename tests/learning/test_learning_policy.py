@@ -125,3 +125,26 @@ def test_learning_improves_reward_on_toy_problem():
         c = k.begin_episode(SIT)
         k.end_episode(100.0 if c == good else -30.0)
     assert k.policy(SIT)[good] > p0 + 0.2
+
+
+def test_learner_state_round_trip_and_validation():
+    import json
+
+    k = Learner("kicker", 4, seed=3)
+    k.begin_episode(SIT)
+    k.end_episode(5.0)
+    k.teammate.restore([None, 1.0, 2.0, 3.0])
+    st = json.loads(json.dumps(k.state_dict()))
+    k2 = Learner("kicker", 4, seed=99)
+    k2.load_state_dict(st)
+    assert k2.weights == k.weights and k2.teammate.weights == k.teammate.weights and k2.episodes == 1
+    assert k2.teammate.known
+    assert k2.policy(SIT) == pytest.approx(k.policy(SIT))
+    with pytest.raises(ValueError):
+        Learner("receiver", 4).load_state_dict(st)
+    with pytest.raises(ValueError):
+        k2.teammate.restore([1.0, 1.0, 2.0, 3.0])  # the receiver does not use U1 in exp 4
+    with pytest.raises(ValueError):
+        k2.set_weights([1.0, float("nan"), 1.0, 1.0, 1.0])
+    k3 = Learner("kicker", 3, weights=[1.0, 2.0, 3.0, None, None])
+    assert k3.weights == [1.0, 2.0, 3.0, None, None]
