@@ -156,10 +156,15 @@ def binned_kde(X01: np.ndarray, h: np.ndarray, grid_size: int = 256, batch_size:
 
 
 def pairwise_mse(P: np.ndarray) -> np.ndarray:
-    """Dense n x n matrix of ``mean_g (P[i, g] - P[j, g])^2`` (float64, for small n and tests)."""
+    """Dense n x n matrix of ``mean_g (P[i, g] - P[j, g])^2`` (float64, for small n and tests).
+
+    Uses the same difference formula as :func:`pair_mse` (bit-identical values),
+    without any screening.
+    """
     P = np.asarray(P, dtype=np.float64)
-    diff = P[:, None, :] - P[None, :, :]
-    return np.mean(diff * diff, axis=2)
+    n = len(P)
+    a, b = np.divmod(np.arange(n * n), n)
+    return pair_mse(P, a, b).reshape(n, n)
 
 
 def pair_mse(P: np.ndarray, i: np.ndarray, j: np.ndarray, chunk: int = 8192) -> np.ndarray:

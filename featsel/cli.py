@@ -1,0 +1,210 @@
+"""The ``featsel`` command line.
+
+    featsel select FILE [--target COLUMN] (--threshold E | --keep K) [-o OUT.csv] [--report OUT.json]
+                   [--bandwidth scott|silverman|H] [--grid-size G] [--removal recount|static|pairwise]
+                   [--tie-break last|first|closest] [--per-class [--class-weight uniform|prior]]
+                   [--data-dir DIR]
+    featsel evaluate ... / featsel sweep ...      (added by featsel.evaluate.register_cli)
+
+FILE is a CSV or ARFF file; a bare data-set name (``sonar``) that is not an
+existing path is looked up as ``<data dir>/<name>.csv`` (data dir: ``--data-dir``,
+else :func:`featsel.io.default_data_dir`).  The target column is ``--target``,
+else a column named ``class`` (any case), else (ARFF) a nominal last attribute,
+else none; it is never a feature and is copied to the output after the kept
+features.  The selected columns are written with their original strings to
+``-o`` (or to standard output), and a JSON report of kept and removed features
+with their similarity counters to ``--report``.  A one-line summary goes to
+standard error.
+
+Subcommand convention (also for featsel.evaluate): every subparser sets
+``func=<callable(args) -> int>`` with ``set_defaults``; the return value is the
+exit code.  Bad input: one line ``featsel: <problem>`` on stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from featsel.errors import FeatselInputError
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2) instead of usage + message."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
+def _keep_value(text: str):
+    try:
+        if any(ch in text for ch in ".eE"):
+            value = float(text)
+        else:
+            value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--keep must be an int >= 1 or a fraction in (0, 1], got {text!r}") from None
+    return value
+
+
+def _bandwidth_value(text: str):
+    if text in ("scott", "silverman"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--bandwidth must be 'scott', 'silverman' or a positive number, got {text!r}"
+        ) from None
+
+
+def _resolve_input(file: str, data_dir: str | None) -> Path:
+    p = Path(file)
+    if p.exists() or p.suffix:
+        return p
+    from featsel.io import default_data_dir
+
+    directory = Path(data_dir) if data_dir else default_data_dir()
+    for suffix in (".csv", ".arff"):
+        cand = directory / f"{file}{suffix}"
+        if cand.is_file():
+            return cand
+    return p
+
+
+def _cmd_select(args) -> int:
+    from featsel.io import read_table, write_table
+    from featsel.selector import ClassConditionalDistributionSelector, DistributionSelector
+
+    path = _resolve_input(args.file, args.data_dir)
+    table = read_table(path, target=args.target)
+    params = dict(bandwidth=args.bandwidth, grid_size=args.grid_size, removal=args.removal,
+                  tie_break=args.tie_break)
+    if args.keep is not None:
+        params["n_keep"] = args.keep
+    else:
+        params["threshold"] = args.threshold
+    if args.per_class:
+        if table.y is None:
+            raise FeatselInputError(f"{path}: --per-class needs a target column (give --target)")
+        selector = ClassConditionalDistributionSelector(class_weight=args.class_weight, **params)
+        selector.fit(table.X, table.y)
+    else:
+        selector = DistributionSelector(**params)
+        selector.fit(table.X)
+    kept = np.flatnonzero(selector.get_support())
+    text = write_table(table, kept, args.output)
+    if args.output is None:
+        sys.stdout.write(text)
+    names = table.feature_names
+    partners: dict[int, list[int]] = {k: [] for k in range(len(names))}
+    for a, b in selector.similar_pairs_:
+        partners[int(a)].append(int(b))
+        partners[int(b)].append(int(a))
+    report = {
+        "input": str(path),
+        "target": table.target_name,
+        "n_samples": int(table.X.shape[0]),
+        "n_features": len(names),
+        "method": type(selector).__name__,
+        "params": {k: v for k, v in selector.get_params().items()
+                   if not (k == "threshold" and args.keep is not None)},
+        "threshold_used": selector.threshold_,
+        "n_similar_pairs": int(len(selector.similar_pairs_)),
+        "n_kept": int(len(kept)),
+        "kept": [
+            {"index": int(k), "name": names[k], "counter": int(selector.counters_[k])} for k in kept
+        ],
+        "removed": [
+            {
+                "order": order + 1,
+                "index": int(k),
+                "name": names[k],
+                "counter": int(selector.counters_[k]),
+                "reason": "constant" if selector.constant_[k] else "similar",
+                "similar_to": [names[p] for p in sorted(partners[int(k)])],
+            }
+            for order, k in enumerate(selector.removed_)
+        ],
+    }
+    if args.report is not None:
+        try:
+            Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        except OSError as err:
+            raise FeatselInputError(f"{args.report}: cannot write ({err.strerror or err})") from None
+    print(
+        f"featsel: kept {len(kept)} of {len(names)} features (epsilon {selector.threshold_:.6g}, "
+        f"{len(selector.similar_pairs_)} similar pairs, removal {args.removal})",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``featsel`` argument parser (``select`` plus whatever featsel.evaluate registers)."""
+    parser = _Parser(prog="featsel", description="Distribution-based unsupervised feature selection.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    sel = sub.add_parser("select", help="select features of a CSV/ARFF file",
+                         description="Select features by the similarity of their distributions.")
+    sel.add_argument("file", metavar="FILE", help="CSV or ARFF file (or a data-set name in --data-dir)")
+    sel.add_argument("--target", metavar="COLUMN", default=None,
+                     help="target column (default: a column named 'class', for ARFF a nominal last attribute)")
+    how = sel.add_mutually_exclusive_group(required=True)
+    how.add_argument("--threshold", "-e", type=float, metavar="E", help="epsilon: MSE at or below which two PDFs are similar")
+    how.add_argument("--keep", "-k", type=_keep_value, metavar="K", help="keep K features (int) or this fraction (float)")
+    sel.add_argument("-o", "--output", metavar="OUT.csv", default=None, help="output CSV (default: stdout)")
+    sel.add_argument("--report", metavar="OUT.json", default=None, help="JSON report of kept/removed features")
+    sel.add_argument("--bandwidth", type=_bandwidth_value, default="scott", help="scott, silverman or a number")
+    sel.add_argument("--grid-size", type=int, default=256, metavar="G")
+    sel.add_argument("--removal", choices=("recount", "static", "pairwise"), default="recount")
+    sel.add_argument("--tie-break", choices=("last", "first", "closest"), default="last")
+    sel.add_argument("--per-class", action="store_true", help="supervised variant: PDFs per class")
+    sel.add_argument("--class-weight", choices=("uniform", "prior"), default="uniform")
+    sel.add_argument("--data-dir", metavar="DIR", default=None, help="where bare data-set names are looked up")
+    sel.set_defaults(func=_cmd_select)
+
+    try:
+        from featsel import evaluate  # noqa: PLC0415 - lazy: written by featsel-eval
+        evaluate.register_cli(sub)
+    except Exception as err:  # missing or broken: keep `select` working
+        reason = f"{type(err).__name__}: {err}"
+        for name in ("evaluate", "sweep"):
+            if name not in sub.choices:
+                missing = sub.add_parser(name, help=f"(unavailable: {reason})", add_help=False)
+                missing.add_argument("rest", nargs=argparse.REMAINDER)
+                missing.set_defaults(func=lambda _args, _n=name, _r=reason: _unavailable(_n, _r))
+    return parser
+
+
+def _unavailable(name: str, reason: str) -> int:
+    print(f"featsel: the {name} subcommand is unavailable ({reason})", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``featsel`` CLI; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (FeatselInputError, ValueError) as err:
+        msg = " ".join(str(err).split()) or type(err).__name__
+        print(f"featsel: {msg}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"featsel: {err.filename or ''}: {err.strerror or err}".replace(": :", ":"), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

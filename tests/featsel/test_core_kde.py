@@ -1,0 +1,89 @@
+"""KDE accuracy against scipy on the real data sets; blockwise pairwise MSE against the dense matrix."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import gaussian_kde
+
+from featsel.io import load_dataset
+from featsel.kde import binned_kde, kde_bandwidths, pairwise_mse, similar_pairs
+
+
+def _scaled(name):
+    X, _, _ = load_dataset(name)
+    lo, span = X.min(0), X.max(0) - X.min(0)
+    ok = span > 0
+    return (X[:, ok] - lo[ok]) / span[ok]
+
+
+@pytest.mark.parametrize("name", ["sonar", "ionosphere", "ecoli"])
+@pytest.mark.parametrize("rule", ["scott", "silverman"])
+def test_binned_kde_matches_scipy_gaussian_kde(name, rule):
+    X01 = _scaled(name)
+    h = kde_bandwidths(X01, rule)
+    grid, P = binned_kde(X01, h, grid_size=256)
+    assert grid[0] == 0.0 and grid[-1] == 1.0 and P.shape == (X01.shape[1], 256)
+    for k in range(X01.shape[1]):
+        ref = gaussian_kde(X01[:, k], bw_method=rule)(grid)
+        # binning error ~ (spacing / h)^2: well under 0.1 % of the peak at G = 256
+        assert np.max(np.abs(P[k] - ref)) <= 1e-3 * ref.max(), (name, rule, k)
+
+
+def test_binned_kde_fixed_bandwidth_and_coarse_grid_degrade_gracefully():
+    X01 = _scaled("sonar")[:, :5]
+    grid, P = binned_kde(X01, kde_bandwidths(X01, 0.05), grid_size=32)
+    for k in range(5):
+        ref = gaussian_kde(X01[:, k], bw_method=0.05 / X01[:, k].std(ddof=1))(grid)
+        err = np.max(np.abs(P[k] - ref)) / ref.max()
+        assert 1e-5 < err < 0.05  # coarser grid: visible but small binning error
+
+
+def test_binned_kde_rejects_bad_bandwidth():
+    with pytest.raises(ValueError, match="positive"):
+        binned_kde(np.random.default_rng(0).random((10, 2)), np.array([0.1, 0.0]))
+
+
+@pytest.mark.parametrize("name", ["sonar", "ionosphere"])
+def test_blockwise_similar_pairs_equal_dense(name):
+    X01 = _scaled(name)
+    _, P = binned_kde(X01, kde_bandwidths(X01, "scott"), grid_size=128)
+    D = pairwise_mse(P)
+    np.testing.assert_allclose(D, np.mean((P[:, None, :] - P[None, :, :]) ** 2, axis=2), rtol=1e-12, atol=1e-15)
+    assert np.all(np.diag(D) == 0) and np.array_equal(D, D.T)
+    iu = np.triu_indices(len(P), 1)
+    for q in (0.0, 0.02, 0.3, 1.0):
+        eps = float(np.quantile(D[iu], q))
+        want = {(a, b) for a, b in zip(*iu, strict=True) if D[a, b] <= eps}
+        # a tiny block budget forces many row blocks
+        i, j, m = similar_pairs(P, eps, block_bytes=4 * len(P) * 7)
+        assert set(zip(i.tolist(), j.tolist(), strict=True)) == want
+        assert np.all(i < j)
+        np.testing.assert_allclose(m, D[i, j], rtol=1e-12, atol=1e-15)
+
+
+def test_float32_screen_does_not_miss_pairs_at_the_threshold():
+    # Nearly equal PDFs whose MSE sits exactly at epsilon: float32 cancellation is large relative
+    # to the MSE, the rounding margin plus the exact recheck must still decide exactly.
+    rng = np.random.default_rng(1)
+    base = rng.random(256) * 10
+    P = np.vstack([base + rng.normal(scale=1e-4, size=256) for _ in range(40)])
+    D = pairwise_mse(P)
+    iu = np.triu_indices(len(P), 1)
+    for eps in np.quantile(D[iu], [0.1, 0.5, 0.9]):
+        eps = float(eps)
+        i, j, m = similar_pairs(P, eps, dtype=np.float32)
+        assert len(i) == int((D[iu] <= eps).sum())
+        assert np.all(m <= eps)
+
+
+def test_exclude_drops_rows():
+    rng = np.random.default_rng(2)
+    P = rng.random((6, 16))
+    P[3] = P[1]
+    excl = np.zeros(6, dtype=bool)
+    i, j, _ = similar_pairs(P, 0.0)
+    assert list(zip(i, j, strict=True)) == [(1, 3)]
+    excl[3] = True
+    i, j, _ = similar_pairs(P, 0.0, exclude=excl)
+    assert len(i) == 0
