@@ -168,3 +168,34 @@ def test_sample_placement_is_reproducible_and_varied():
     assert a[0] == a[1]
     cells = {E.sample_placement(np.random.default_rng(s)).receiver_cell for s in range(200)}
     assert len(cells) > 10
+
+
+MODES = ["play_on", "free_kick_l", "free_kick_r", "goal_l", "goal_kick_r", "kick_in_l", "offside_l", "drop_ball",
+         "corner_kick_l", "foul_charge_l", ""]
+
+
+def test_judge_fuzz_consistent_verdicts():
+    """Random look streams: the judge never raises, decides within 50 cycles, and its flags and
+    reward always agree with the paper's reward table."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    coord = st.floats(-60, 60, allow_nan=False)
+    event = st.tuples(st.sampled_from(["kick", "catch", "goal", "out", "offside", "collision"]),
+                      st.sampled_from(["l1", "l2", "r1", "r2", None]))
+    frame = st.tuples(st.sampled_from(MODES), st.tuples(coord, coord),
+                      st.dictionaries(st.sampled_from(["l1", "l2", "r1", "r2"]), st.tuples(coord, coord)),
+                      st.lists(event, max_size=3))
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.lists(frame, min_size=1, max_size=60))
+    def check(frames):
+        frames = frames + [("play_on", (40.0, 30.0), {}, [])] * 60
+        res, i = run(frames)
+        assert res is not None and res.cycles <= 50 and i <= 50
+        assert res.outcome in E.OUTCOMES and res.end in E.OUTCOMES
+        assert res.reward == {(0, 0): -30.0, (1, 0): 5.0, (1, 1): 100.0}[(res.passed, res.shot)]
+        assert (res.outcome in (E.SHOT_SAVED, E.SHOT_MISSED)) == (res.passed == 1 and res.shot == 0)
+        assert (res.outcome == E.GOAL) == (res.shot == 1)
+
+    check()
