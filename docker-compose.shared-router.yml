@@ -1,0 +1,16 @@
+# Several training runs (compose projects with different FK_RUN) on one router, on one host.
+# Every project joins one pre-created network instead of its own, so the service name `router`
+# resolves to the one router container; zenoh keys are per run (fk/<run>/...), so runs do not mix.
+#
+#   docker network create freekick-bus
+#   docker compose -p fk-bus -f docker-compose.yml -f docker-compose.shared-router.yml up -d router
+#   FK_RUN=a docker compose -p fk-a -f docker-compose.yml -f docker-compose.shared-router.yml \
+#       up --exit-code-from trainer server trainer kicker receiver defender goalie
+#   FK_RUN=b docker compose -p fk-b ... (the same)
+#
+# Start the router in its own project only: a second router on the same network would answer
+# to the same name.  See docs/deployment.md.
+networks:
+  default:
+    name: ${FK_NETWORK:-freekick-bus}
+    external: true
