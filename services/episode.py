@@ -29,7 +29,8 @@ Before the pass is received:
   consecutive looks while no attacker is (HFO's TURNOVER_TIME), or a play mode that gives the ball
   to the defence (free_kick_r, free_kick_fault_l, back_pass_l, foul_*_l, catch_fault_*, ...).
 * OUT_OF_BOUNDS: an ``out`` event, a goal_kick/corner_kick/kick_in mode, goal_r, or the ball outside
-  x in [0, 52.5], |y| <= 34 (HFO's half field; behind the goal line only outside the posts).
+  HFO's half field: x < 0, or entirely over the goal line outside the posts (x > 52.585) or over a
+  touch line (|y| > 34.085), the referee's "whole ball over the line".
 * OFFSIDE*: an ``offside`` event or mode offside_l (the pass went to an offside receiver).
 * OUT_OF_TIME: 50 cycles after t = 0 (also drop_ball, time_over).
 All of these except GOAL mean "pass failed": pass = 0, shot = 0, reward -30.  A direct shot that
@@ -325,8 +326,10 @@ class EpisodeJudge:
         # 3. ball position: a goal between the posts, or out of HFO's half field
         if bx > FIELD_HALF_LENGTH + BALL_SIZE and abs(by_) < GOAL_HALF_WIDTH:
             return self._finish(GOAL)
-        inside_mouth = bx > FIELD_HALF_LENGTH and abs(by_) < GOAL_HALF_WIDTH
-        if not inside_mouth and (bx < 0 or bx > FIELD_HALF_LENGTH or abs(by_) > FIELD_HALF_WIDTH):
+        # (out means entirely over a line, as the referee's rule: by more than the ball's radius)
+        inside_mouth = abs(by_) < GOAL_HALF_WIDTH
+        over_goal_line = bx > FIELD_HALF_LENGTH + BALL_SIZE and not inside_mouth
+        if bx < 0 or over_goal_line or abs(by_) > FIELD_HALF_WIDTH + BALL_SIZE:
             return self._finish(OUT_OF_BOUNDS)
 
         # 4. who is at the ball: reception, or a capture by the defence (2 consecutive looks)
