@@ -66,7 +66,8 @@ class Learner:
     config : LearningConfig (eps, T, rewards, say period, teammate prior).
     teammate_id : the teammate's player id, to accept weights only from it; "default" takes the
         contract's ids (kicker l1, receiver l2), None disables the sender check.
-    weights : optional initial w1..w5 (None for unused heuristics) instead of random ones.
+    weights : optional initial w1..w5 (None for unused heuristics) instead of random ones (the random
+        ones are still drawn first, so the sampling stream of a seed does not depend on this).
 
     Attributes
     ----------
