@@ -13,6 +13,7 @@
 #   FK_SEED=1           seed (server, trainer, learners)
 #   FK_TRIAL=0          trial number written to the log
 #   ZENOH_CONNECT=tcp/router:7447   the router every process connects to
+#   FK_LOG_LEVEL=WARNING  log level of every process
 #   FK_DATA=episodes    where /data comes from: the named volume, or a host path (bind mount)
 #   FK_IMAGE=localhost/freekick:latest   the project image's tag
 #   FK_BASE=python:3.11-slim             the base image the project image is built on
@@ -33,6 +34,7 @@ x-freekick: &freekick
   environment:
     ZENOH_CONNECT: ${ZENOH_CONNECT:-tcp/router:7447}
     FK_RUN: ${FK_RUN:-run1}
+    FK_LOG_LEVEL: ${FK_LOG_LEVEL:-WARNING}
   # No depends_on: every process retries its connection to the router for a bounded time
   # (common.bus.open_session), so start order does not matter, and a subset of services can
   # be started against a router elsewhere (docs/deployment.md).
