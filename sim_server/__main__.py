@@ -1,0 +1,115 @@
+"""``python -m sim_server``: the simulation server process.
+
+    python -m sim_server --run R --connect tcp/127.0.0.1:7447 [--synch | --realtime] [--seed N]
+        [--deterministic] [--fullstate] [--record FILE] [--config FILE] [--param name=value ...]
+        [--mode client|peer|router] [--listen ENDPOINT]
+
+Parameters: the table's defaults, then ``--config`` (JSON or TOML), then every ``--param``, then
+the flags (``--synch``/``--realtime`` set synch_mode, ``--fullstate``, ``--deterministic``,
+``--seed``).  With ``--mode router --listen E`` the server's own session hosts the router; with
+``--mode peer --listen E`` the clients connect to it directly (a peer star).  Prints ``READY <run>``
+on stdout once it serves; exits 0 on SIGINT/SIGTERM, 2 with one line on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from common.bus import add_bus_arguments, bus_config_from_args, close_quietly, open_session
+from common.keys import check_run_id
+from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from sim_server.params import ServerParams, load_config, parse_assignment
+
+PROG = "sim_server"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        print(f"{PROG}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="freekick simulation server (rcssserver 19 model over zenoh)")
+    p.add_argument("--run", default=os.environ.get("FK_RUN"), help="run id (default $FK_RUN)")
+    sync = p.add_mutually_exclusive_group()
+    sync.add_argument("--synch", dest="synch", action="store_true", default=None,
+                      help="synchronous lockstep (the default)")
+    sync.add_argument("--realtime", dest="synch", action="store_false", help="step every simulator_step ms")
+    p.add_argument("--seed", type=int, default=None, help="seed of the random generator")
+    p.add_argument("--deterministic", action="store_true", help="zero every noise (kick, movement, self)")
+    p.add_argument("--fullstate", action="store_true", help="add exact global state to every sense")
+    p.add_argument("--record", metavar="FILE", default=None, help="write a game log (msgpack, one record a cycle)")
+    p.add_argument("--config", metavar="FILE", default=None, help="JSON or TOML file of server parameters")
+    p.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
+                   help="override one server parameter (repeatable)")
+    p.add_argument("--max-cycles", type=int, default=None, help="stop after this many steps (benchmarks, tests)")
+    p.add_argument("--log-level", default=None)
+    add_bus_arguments(p)
+    return p
+
+
+def params_from_args(ns: argparse.Namespace) -> ServerParams:
+    """The parameter table for parsed flags; ValueError (one line) when anything is invalid."""
+    values: dict = {}
+    if ns.config:
+        values.update(load_config(ns.config))
+    for assignment in ns.param:
+        name, value = parse_assignment(assignment)
+        values[name] = value
+    if ns.synch is not None:
+        values["synch_mode"] = ns.synch
+    if ns.fullstate:
+        values["fullstate"] = True
+    if ns.deterministic:
+        values["deterministic"] = True
+    if ns.seed is not None:
+        values["seed"] = ns.seed
+    params = ServerParams(values)
+    if params.simulator_step <= 0:
+        raise ValueError("simulator_step must be positive")
+    if params.synch_timeout_ms <= 0:
+        raise ValueError("synch_timeout_ms must be positive")
+    return params
+
+
+def main(argv: list[str] | None = None) -> int:
+    ns = build_parser().parse_args(argv)
+
+    def run() -> int:
+        if not ns.run:
+            raise UsageError("--run RUN is required (or set FK_RUN)")
+        try:
+            check_run_id(ns.run)
+            params = params_from_args(ns)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        if ns.max_cycles is not None and ns.max_cycles < 0:
+            raise UsageError("--max-cycles must be >= 0")
+        cfg = bus_config_from_args(ns)
+        setup_logging(PROG, ns.log_level)
+        stop = stop_event()
+        session = open_session(cfg, wait_s=ns.connect_wait)
+        server = None
+        try:
+            from sim_server.server import SimServer
+
+            try:
+                server = SimServer(session, ns.run, params, record=ns.record)
+            except ValueError as exc:
+                raise UsageError(str(exc)) from None
+            print(f"READY {ns.run}", flush=True)
+            server.run(stop, max_cycles=ns.max_cycles)
+        finally:
+            if server is not None:
+                server.close()
+            close_quietly(session)
+        return 0
+
+    return run_cli(PROG, run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

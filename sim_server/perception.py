@@ -1,0 +1,174 @@
+"""What each player perceives, after rcssserver 19's synch-see visual sender and its audio rules.
+
+The functions build the PROTOCOL.md wire maps (``sense``, ``look``) directly as plain dicts, the exact
+shape ``common.protocol.Sense.to_wire()`` / ``Look.to_wire()`` produce, because this runs for every
+player every cycle on the lockstep's critical path (the tests decode them with common.protocol).
+
+Schedule (synch see, protocol >= 18): a sense goes out every cycle with ``self`` and ``hear``; ``ball``
+and ``players`` are filled only on the cycles the player sees: narrow view (60 deg) every cycle,
+normal (120 deg) every 2nd, wide (180 deg) every 3rd, counted from the cycle the width was set
+(``Player.view_since``): the player sees on cycle t when ``(t - view_since) % interval == 0``.
+
+Seen: anything inside the view cone (half of the width to each side of the head) within
+``max_observation_length``, and anything within ``visible_distance`` in any direction (outside the
+cone without identity or velocity, like rcssserver's close ``(B)``/``(P)`` objects).  Distances are
+quantised on the log scale (``quantize_step``) then to 0.1 m; directions are whole degrees relative to
+the head (body + neck); ``players[].body`` is the seen player's body direction relative to the
+observer's head, whole degrees, sent only with its unum (as rcssserver's body_dir).  The unum fades
+between ``unum_far_length`` and ``unum_too_far_length`` (omitted with probability (d-far)/(too_far-far)),
+the side between ``team_far_length`` and ``team_too_far_length`` (the pitch diagonal: always shown),
+the ball's ``dist_chg``/``dir_chg`` between ``ball_vel_far_length`` and ``ball_vel_too_far_length``.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Any
+
+from sim_server.params import ServerParams
+from sim_server.physics import Player, World
+
+_RAD = 180.0 / math.pi
+_EPS = 1e-10
+
+
+def quantize(x: float, step: float) -> float:
+    """rcssserver's ``rint(x / step) * step``."""
+    return round(x / step) * step
+
+
+def quantize_dist(d: float, qstep: float) -> float:
+    """``q(exp(q(ln d, qstep)), 0.1)``: the observed distance of a ball or player."""
+    return round(round(math.exp(round(math.log(d + _EPS) / qstep) * qstep) / 0.1) * 0.1, 1)
+
+
+def fade_probability(d: float, far: float, too_far: float) -> float:
+    """Probability that a detail is omitted at distance d: 0 below far, 1 beyond too_far."""
+    if d <= far:
+        return 0.0
+    if d >= too_far or too_far <= far:
+        return 1.0
+    return (d - far) / (too_far - far)
+
+
+def sees_this_cycle(p: ServerParams, pl: Player, cycle: int) -> bool:
+    return (cycle - pl.view_since) % p.see_interval_for(pl.view) == 0
+
+
+class Perception:
+    """Builds senses and looks; holds the parameters and the (seeded) random generator."""
+
+    def __init__(self, params: ServerParams, rng: random.Random) -> None:
+        self.p = params
+        self.rng = rng
+
+    # ---- self ----------------------------------------------------------------------------
+    def self_wire(self, pl: Player) -> dict[str, Any]:
+        p, rng = self.p, self.rng
+        x, y, body = pl.x, pl.y, pl.body
+        if p.self_pos_noise > 0.0:
+            x += rng.uniform(-p.self_pos_noise, p.self_pos_noise)
+            y += rng.uniform(-p.self_pos_noise, p.self_pos_noise)
+        if p.self_dir_noise > 0.0:
+            body += rng.uniform(-p.self_dir_noise, p.self_dir_noise)
+            if body > 180.0:
+                body -= 360.0
+            elif body <= -180.0:
+                body += 360.0
+        speed = math.hypot(pl.vx, pl.vy)
+        return {"x": x, "y": y, "body": body, "neck": pl.neck, "stamina": pl.stamina, "effort": pl.effort,
+                "speed": speed, "speed_dir": math.atan2(pl.vy, pl.vx) * _RAD if speed > 0.0 else 0.0,
+                "view": pl.view}
+
+    # ---- vision --------------------------------------------------------------------------
+    def see_wire(self, pl: Player, w: World) -> tuple[dict | None, list[dict]]:
+        """The ball (or None) and the players this player sees now."""
+        p, rng = self.p, self.rng
+        head = pl.body + pl.neck
+        half_cone = p.visible_angle_for(pl.view) / 2.0
+        close, far_max, qstep = p.visible_distance, p.max_observation_length, p.quantize_step
+        px, py = pl.x, pl.y
+        b = w.ball
+        ball = None
+        dx, dy = b.x - px, b.y - py
+        d = math.hypot(dx, dy)
+        rel = _rel_dir(math.atan2(dy, dx) * _RAD - head)
+        in_cone = abs(rel) <= half_cone
+        if d <= far_max and (in_cone or d <= close):
+            qd = quantize_dist(d, qstep)
+            ball = {"dist": qd, "dir": round(rel)}
+            if in_cone and d > 0.0 and rng.random() >= fade_probability(
+                    d, p.ball_vel_far_length, p.ball_vel_too_far_length):
+                rvx, rvy = b.vx - pl.vx, b.vy - pl.vy
+                ex, ey = dx / d, dy / d
+                ball["dist_chg"] = qd * quantize((rvx * ex + rvy * ey) / d, 0.02)
+                ball["dir_chg"] = quantize((rvy * ex - rvx * ey) / d * _RAD, 0.1)
+        seen = []
+        for o in w.players.values():
+            if o is pl:
+                continue
+            dx, dy = o.x - px, o.y - py
+            d = math.hypot(dx, dy)
+            if d > far_max:
+                continue
+            rel = _rel_dir(math.atan2(dy, dx) * _RAD - head)
+            in_cone = abs(rel) <= half_cone
+            if not in_cone and d > close:
+                continue
+            entry: dict[str, Any] = {"goalie": False, "dist": quantize_dist(d, qstep), "dir": round(rel)}
+            if in_cone:
+                if rng.random() >= fade_probability(d, p.team_far_length, p.team_too_far_length):
+                    entry["side"] = o.side
+                    entry["goalie"] = o.goalie
+                    if rng.random() >= fade_probability(d, p.unum_far_length, p.unum_too_far_length):
+                        entry["unum"] = o.unum
+                        entry["body"] = round(_rel_dir(o.body - head))
+            seen.append(entry)
+        return ball, seen
+
+    # ---- hearing -------------------------------------------------------------------------
+    def hear_wire(self, pl: Player, w: World, says: list[tuple[str, int, str]],
+                  common: list[dict]) -> list[dict]:
+        """What ``pl`` hears of this step's player says (speaker id, cycle, msg), after the
+        messages everybody hears (``common``: trainer and referee).  Its own say is echoed; of the
+        others at most ``hear_max`` a team, within ``audio_cut_dist``, chosen at random."""
+        heard = list(common)
+        if not says:
+            return heard
+        p = self.p
+        ours, theirs = [], []
+        for sid, cyc, msg in says:
+            if sid == pl.id:
+                heard.append({"from": sid, "cycle": cyc, "msg": msg})
+                continue
+            sp = w.players.get(sid)
+            if sp is None or math.hypot(sp.x - pl.x, sp.y - pl.y) > p.audio_cut_dist:
+                continue
+            (ours if sp.side == pl.side else theirs).append({"from": sid, "cycle": cyc, "msg": msg})
+        limit = max(0, p.hear_max)
+        for group in (ours, theirs):
+            if len(group) > limit:
+                group = self.rng.sample(group, limit)
+            heard.extend(group)
+        return heard
+
+    # ---- exact state -----------------------------------------------------------------------
+    @staticmethod
+    def player_states(w: World) -> list[dict[str, Any]]:
+        return [{"id": pl.id, "side": pl.side, "unum": pl.unum, "role": pl.role, "goalie": pl.goalie,
+                 "x": pl.x, "y": pl.y, "vx": pl.vx, "vy": pl.vy, "body": pl.body, "neck": pl.neck,
+                 "stamina": pl.stamina} for pl in w.players.values()]
+
+    @staticmethod
+    def ball_state(w: World) -> dict[str, float]:
+        b = w.ball
+        return {"x": b.x, "y": b.y, "vx": b.vx, "vy": b.vy}
+
+
+def _rel_dir(a: float) -> float:
+    if a > 180.0:
+        a = math.fmod(a + 180.0, 360.0) - 180.0
+    elif a <= -180.0:
+        a = 180.0 - math.fmod(180.0 - a, 360.0)
+    return a

@@ -1,0 +1,291 @@
+"""The lockstep loop on the bus: gather the cmds of cycle t, step, publish cycle t+1.
+
+Zenoh entities (keys of PROTOCOL.md, common.keys):
+
+* queryables ``server/init`` (join) and ``server/status`` (StatusReply);
+* a liveliness subscriber on ``alive/*`` (history on): who is present;
+* callback subscribers on ``player/*/cmd`` and ``trainer/cmd``: decode, check the cycle, store, and
+  set :attr:`SimServer.ready` once every expected participant has answered this cycle;
+* declared publishers: one ``sense`` and one ``error`` per joined player, ``trainer/look`` (all
+  lockstep keys with congestion control BLOCK), and ``monitor`` (DROP; published only while its
+  matching listener says somebody subscribes).
+
+A participant is a client that joined and whose liveliness token lives.  In synch mode the loop
+steps as soon as every participant expected for the cycle (those present when the cycle was
+published) has answered, or after ``synch_timeout_ms``; with no participant it idles at
+``simulator_step`` pace.  In real-time mode it steps every ``simulator_step`` ms.  Nothing a client
+does stops the loop; only the stop event (SIGINT/SIGTERM) does.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from common.keys import Keys, id_from_key, player_id
+from common.protocol import (
+    PROTOCOL_VERSION,
+    DecodeError,
+    InitReply,
+    InitRequest,
+    PlayerCmd,
+    StatusReply,
+    TrainerCmd,
+    decode,
+    encode,
+)
+from sim_server.params import ServerParams
+from sim_server.record import GameRecorder
+from sim_server.simulation import JoinRefused, Simulation
+
+log = logging.getLogger("sim_server")
+
+TRAINER = "trainer"
+COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins")
+
+
+class SimServer:
+    """One run's simulation server on an open zenoh session."""
+
+    def __init__(self, session: zenoh.Session, run: str, params: ServerParams,
+                 record: str | None = None, seed: int | None = None) -> None:
+        self.session = session
+        self.keys = Keys(run)
+        self.params = params
+        self.synch = bool(params.synch_mode)
+        self.sim = Simulation(params, seed)
+        self.lock = threading.Lock()
+        self.ready = threading.Event()
+        self.cycle = 0
+        self.pending: dict[str, Any] = {}  # id -> PlayerCmd / TrainerCmd for self.cycle
+        self.expect: frozenset[str] = frozenset()  # who must answer self.cycle
+        self.waiting = False
+        self.joined: list[str] = []  # ids in join order ("trainer" too)
+        self.alive: set[str] = set()
+        self.bound: set[str] = set()  # joined ids whose token has lived since their join
+        self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
+        self._key_ids: dict[str, str | None] = {}
+        self._sense_pubs: dict[str, zenoh.Publisher] = {}
+        self._error_pubs: dict[str, zenoh.Publisher] = {}
+        self._monitor_on = False
+        self._recorder = GameRecorder(record, run, params) if record else None
+        self._entities: list[Any] = []
+        self._declare()
+
+    # ---- zenoh entities ----------------------------------------------------------------------
+    def _declare(self) -> None:
+        s, k = self.session, self.keys
+        block = zenoh.CongestionControl.BLOCK
+        self._look_pub = s.declare_publisher(k.look, congestion_control=block)
+        self._monitor_pub = s.declare_publisher(k.monitor, congestion_control=zenoh.CongestionControl.DROP)
+        self._entities += [
+            self._monitor_pub.declare_matching_listener(self._on_monitor_matching),
+            s.liveliness().declare_subscriber(k.alive_all, self._on_alive, history=True),
+            s.declare_subscriber(k.cmd_all, self._on_player_cmd),
+            s.declare_subscriber(k.trainer_cmd, self._on_trainer_cmd),
+            s.declare_queryable(k.init, self._on_init),
+            s.declare_queryable(k.status, self._on_status),
+        ]
+
+    def close(self) -> None:
+        for e in self._entities:
+            try:
+                e.undeclare()
+            except Exception:
+                pass
+        self._entities.clear()
+        for pub in (*self._sense_pubs.values(), *self._error_pubs.values(), self._look_pub, self._monitor_pub):
+            try:
+                pub.undeclare()
+            except Exception:
+                pass
+        if self._recorder is not None:
+            self._recorder.close()
+            self._recorder = None
+
+    # ---- callbacks (zenoh threads) -----------------------------------------------------------
+    def _on_monitor_matching(self, status: Any) -> None:
+        self._monitor_on = bool(status.matching)
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        pid = id_from_key(str(sample.key_expr))
+        if pid is None:
+            return
+        with self.lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive.add(pid)
+            else:
+                self.alive.discard(pid)
+                self.bound.discard(pid)
+                if pid in self.expect:
+                    self.expect = self.expect - {pid}
+                    self._check_ready()
+
+    def _check_ready(self) -> None:
+        # caller holds the lock
+        if self.waiting and len(self.pending) >= len(self.expect) and self.expect.issubset(self.pending):
+            self.ready.set()
+
+    def _count(self, name: str, detail: str = "") -> None:
+        # caller holds the lock
+        n = self.counters[name] = self.counters[name] + 1
+        if n == 1 or n % 1000 == 0:
+            log.warning("%s message #%d%s", name, n, f": {detail}" if detail else "")
+
+    def _on_player_cmd(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        pid = self._key_ids.get(key, "")
+        if pid == "":
+            pid = self._key_ids[key] = id_from_key(key)
+        msg = decode(sample.payload.to_bytes(), PlayerCmd)
+        self._store(pid, msg)
+
+    def _on_trainer_cmd(self, sample: zenoh.Sample) -> None:
+        self._store(TRAINER, decode(sample.payload.to_bytes(), TrainerCmd))
+
+    def _store(self, pid: str | None, msg: Any) -> None:
+        with self.lock:
+            if isinstance(msg, DecodeError):
+                self._count("malformed", f"{pid}: {msg.reason}")
+            elif pid is None or pid not in self.joined:
+                self._count("unjoined", str(pid))
+            elif msg.cycle != self.cycle:
+                self._count("late", f"{pid} sent cycle {msg.cycle} in cycle {self.cycle}")
+            elif pid in self.pending:
+                self._count("duplicate", f"{pid} cycle {msg.cycle}")
+            else:
+                self.pending[pid] = msg
+                self._check_ready()
+
+    def _on_init(self, query: zenoh.Query) -> None:
+        payload = query.payload
+        req = decode(payload.to_bytes(), InitRequest) if payload is not None else DecodeError("empty init query")
+        with self.lock:
+            reply = self._join(req)
+        try:
+            query.reply(self.keys.init, encode(reply))
+        except Exception as exc:  # the querier may be gone already
+            log.warning("init reply failed: %s", exc)
+
+    def _join(self, req: InitRequest | DecodeError) -> InitReply:
+        # caller holds the lock
+        if isinstance(req, DecodeError):
+            self._count("init_refused", req.reason)
+            return InitReply(ok=False, error=f"bad init request: {req.reason}")
+        if req.protocol != PROTOCOL_VERSION:
+            self._count("init_refused", f"protocol {req.protocol}")
+            return InitReply(ok=False, error=f"protocol {req.protocol} is not supported (this server speaks "
+                                             f"{PROTOCOL_VERSION})")
+        if req.client == TRAINER:
+            pid = TRAINER
+        else:
+            try:
+                pid = player_id(req.side, req.unum)
+            except ValueError as exc:
+                self._count("init_refused", str(exc))
+                return InitReply(ok=False, error=str(exc))
+        if pid in self.bound:
+            self._count("init_refused", f"{pid} taken")
+            return InitReply(ok=False, error=f"id {pid} is taken by a client that is still alive")
+        if pid != TRAINER:
+            try:
+                self.sim.join(req.side, req.unum, req.role, req.goalie)
+            except JoinRefused as exc:
+                self._count("init_refused", str(exc))
+                return InitReply(ok=False, error=str(exc))
+            if pid not in self._sense_pubs:
+                block = zenoh.CongestionControl.BLOCK
+                self._sense_pubs[pid] = self.session.declare_publisher(self.keys.sense(pid), congestion_control=block)
+                self._error_pubs[pid] = self.session.declare_publisher(self.keys.error(pid))
+        if pid not in self.joined:
+            self.joined.append(pid)
+        self.bound.add(pid)
+        self.counters["joins"] += 1
+        log.info("%s joined at cycle %d", pid, self.cycle)
+        return InitReply(ok=True, id=pid, cycle=self.cycle, server_params=self.params.as_dict())
+
+    def status(self) -> StatusReply:
+        with self.lock:
+            return StatusReply(run=self.keys.run, cycle=self.cycle, mode=self.sim.referee.mode, synch=self.synch,
+                               participants=[p for p in self.joined if p in self.alive],
+                               counters={**self.counters, "refused": self.counters["refused"] + self.sim.refused})
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        try:
+            query.reply(self.keys.status, encode(self.status()))
+        except Exception as exc:
+            log.warning("status reply failed: %s", exc)
+
+    # ---- the loop ------------------------------------------------------------------------------
+    def _publish(self) -> None:
+        """Publish the messages of the current cycle and open the wait for its cmds."""
+        sim = self.sim
+        with self.lock:
+            players = [p for p in self.joined if p != TRAINER]
+            senses = [(self._sense_pubs[p], encode(sim.sense(p))) for p in players]
+            trainer = TRAINER in self.joined
+            look = sim.look() if (trainer or self._monitor_on or self._recorder) else None
+            self.expect = frozenset(p for p in self.joined if p in self.alive)
+            self.ready.clear()
+            self.waiting = True
+            self._check_ready()
+        for pub, data in senses:
+            pub.put(data)
+        if look is not None:
+            data = encode(look)
+            if trainer:
+                self._look_pub.put(data)
+            if self._monitor_on:
+                self._monitor_pub.put(data)
+            if self._recorder is not None:
+                self._recorder.write(data)
+
+    def _step(self) -> None:
+        """Apply the stored cmds of the current cycle (trainer first) and step to the next."""
+        sim = self.sim
+        errors: list[tuple[str, dict]] = []
+        with self.lock:
+            self.waiting = False
+            pending, self.pending = self.pending, {}
+            sim.begin_step()
+            tcmd = pending.pop(TRAINER, None)
+            if tcmd is not None:
+                problems = sim.trainer_cmds(tcmd.cmds)
+                for problem in problems:
+                    self._count("refused", f"trainer: {problem}")
+            for pid in self.joined:
+                cmd = pending.get(pid)
+                if cmd is not None:
+                    for err in sim.player_cmd(pid, cmd):
+                        errors.append((pid, err))
+            sim.end_step()
+            self.cycle = sim.cycle
+        for pid, err in errors:
+            self._error_pubs[pid].put(encode(err))
+
+    def run(self, stop: threading.Event, max_cycles: int | None = None) -> None:
+        """Run until ``stop`` is set (or ``max_cycles`` steps were made)."""
+        step_s = self.params.simulator_step / 1000.0
+        timeout_s = self.params.synch_timeout_ms / 1000.0
+        next_tick = time.monotonic() + step_s
+        done = 0
+        while not stop.is_set() and (max_cycles is None or done < max_cycles):
+            self._publish()
+            if self.synch:
+                if not self.expect:
+                    stop.wait(step_s)
+                elif not self.ready.wait(timeout_s):
+                    with self.lock:
+                        self._count("timeouts", f"cycle {self.cycle}: no cmd from "
+                                    f"{sorted(self.expect - set(self.pending))}")
+            else:
+                delay = next_tick - time.monotonic()
+                if delay > 0:
+                    stop.wait(delay)
+                next_tick = max(next_tick + step_s, time.monotonic())
+            self._step()
+            done += 1

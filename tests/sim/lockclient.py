@@ -1,0 +1,137 @@
+"""A small lockstep client for the sim tests: one zenoh session that can join as the trainer and as
+players, answer each cycle, and collect what it receives.  Used in-process by the tests and run as
+its own OS process by ``python tests/sim/lockclient.py`` (see main)."""
+
+from __future__ import annotations
+
+import queue
+import sys
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from common.bus import BusConfig, close_quietly, declare_token, open_session
+from common.keys import Keys
+from common.protocol import (
+    PROTOCOL_VERSION,
+    ErrorMsg,
+    InitReply,
+    InitRequest,
+    Look,
+    Sense,
+    StatusReply,
+    decode,
+    encode,
+)
+
+
+class Client:
+    """Join as trainer and/or players; ``sense``/``look`` queues hold the decoded messages."""
+
+    def __init__(self, endpoint: str, run: str, mode: str = "client") -> None:
+        cfg = BusConfig(mode=mode, connect=[endpoint]) if mode == "client" else BusConfig(mode=mode, connect=[endpoint])
+        self.session = open_session(cfg, wait_s=10)
+        self.keys = Keys(run)
+        self.senses: dict[str, queue.Queue] = {}
+        self.errors: dict[str, queue.Queue] = {}
+        self.looks: queue.Queue = queue.Queue()
+        self._entities: list[Any] = []
+        self._tokens: dict[str, Any] = {}
+        self._pubs: dict[str, zenoh.Publisher] = {}
+
+    def _init(self, req: InitRequest, timeout: float = 10.0) -> InitReply:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            replies = self.session.get(self.keys.init, payload=encode(req), timeout=2.0)
+            for r in replies:
+                if r.ok is not None:
+                    return decode(r.ok.payload.to_bytes(), InitReply)
+            time.sleep(0.1)
+        raise AssertionError("no init reply")
+
+    def join_player(self, side: str, unum: int, role: str = "", goalie: bool = False) -> InitReply:
+        pid = f"{side}{unum}"
+        q: queue.Queue = queue.Queue()
+        eq: queue.Queue = queue.Queue()
+        self.senses[pid], self.errors[pid] = q, eq
+        self._entities.append(self.session.declare_subscriber(
+            self.keys.sense(pid), lambda s: q.put(decode(s.payload.to_bytes(), Sense))))
+        self._entities.append(self.session.declare_subscriber(
+            self.keys.error(pid), lambda s: eq.put(decode(s.payload.to_bytes(), ErrorMsg))))
+        self._tokens[pid] = declare_token(self.session, self.keys.alive(pid))
+        self._pubs[pid] = self.session.declare_publisher(self.keys.cmd(pid),
+                                                         congestion_control=zenoh.CongestionControl.BLOCK)
+        return self._init(InitRequest(protocol=PROTOCOL_VERSION, client="player", side=side, unum=unum,
+                                      role=role, goalie=goalie))
+
+    def join_trainer(self) -> InitReply:
+        self._entities.append(self.session.declare_subscriber(
+            self.keys.look, lambda s: self.looks.put(decode(s.payload.to_bytes(), Look))))
+        self._tokens["trainer"] = declare_token(self.session, self.keys.alive_trainer)
+        self._pubs["trainer"] = self.session.declare_publisher(self.keys.trainer_cmd,
+                                                               congestion_control=zenoh.CongestionControl.BLOCK)
+        return self._init(InitRequest(protocol=PROTOCOL_VERSION, client="trainer"))
+
+    def leave(self, pid: str) -> None:
+        tok = self._tokens.pop(pid, None)
+        if tok is not None:
+            tok.undeclare()
+
+    def send(self, pid: str, msg: Any) -> None:
+        self._pubs[pid].put(encode(msg))
+
+    def send_raw(self, key: str, data: bytes) -> None:
+        self.session.put(key, data)
+
+    def status(self) -> StatusReply:
+        for r in self.session.get(self.keys.status, timeout=3.0):
+            if r.ok is not None:
+                return decode(r.ok.payload.to_bytes(), StatusReply)
+        raise AssertionError("no status reply")
+
+    def close(self) -> None:
+        for e in self._entities:
+            try:
+                e.undeclare()
+            except Exception:
+                pass
+        for t in self._tokens.values():
+            try:
+                t.undeclare()
+            except Exception:
+                pass
+        close_quietly(self.session)
+
+
+def trivial_player(endpoint: str, run: str, side: str, unum: int, seconds: float) -> int:
+    """An OS-process player: answers every sense with a dash 100 (or a turn every 5th cycle)."""
+    session = open_session(BusConfig(mode="client", connect=[endpoint]), wait_s=10)
+    keys = Keys(run)
+    pid = f"{side}{unum}"
+    pub = session.declare_publisher(keys.cmd(pid), congestion_control=zenoh.CongestionControl.BLOCK)
+    done = threading.Event()
+
+    def on_sense(sample: zenoh.Sample) -> None:
+        s = decode(sample.payload.to_bytes(), Sense)
+        if s:
+            body = ["turn", 30.0] if s.cycle % 5 == 0 else ["dash", 100.0, 0.0]
+            pub.put(encode({"cycle": s.cycle, "body": body}))
+
+    sub = session.declare_subscriber(keys.sense(pid), on_sense)
+    token = declare_token(session, keys.alive(pid))
+    for r in session.get(keys.init, payload=encode(InitRequest(protocol=PROTOCOL_VERSION, client="player",
+                                                                side=side, unum=unum)), timeout=5.0):
+        if r.ok is not None:
+            print("JOINED", decode(r.ok.payload.to_bytes(), InitReply).ok, flush=True)
+    done.wait(seconds)
+    token.undeclare()
+    sub.undeclare()
+    close_quietly(session)
+    return 0
+
+
+if __name__ == "__main__":
+    ep, run_id, side_, unum_, secs = sys.argv[1:6]
+    sys.exit(trivial_player(ep, run_id, side_, int(unum_), float(secs)))
