@@ -1,0 +1,442 @@
+"""``freekick reproduce``: the paper's study (experiments x trials x episodes), figures, claims, report.
+
+One router (hosted in this process's own zenoh session) carries every run; each (experiment, trial)
+pair is a ``freekick train`` child under its own run id, ``--jobs`` of them at once.  The study is
+resumable: a finished trial (its ``summary.json`` says complete and its CSV has every episode) is
+never rerun; a half-done trial is restarted from scratch (its partial log is kept aside as
+``episodes.partial.csv``), so the merged ``DIR/episodes.csv`` never loses or duplicates an episode.
+
+``freekick calibrate``: the opponents' strength calibration (untrained play, weights frozen).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from common.bus import close_quietly, free_tcp_port
+from common.router import start_router
+from common.runtime import UsageError, run_cli, setup_logging
+
+DEFAULT_SEED = 2011
+#: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
+DEFAULT_STRENGTH = {"defender": 0.5, "goalie": 0.5}
+QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    experiment: int
+    trial: int
+    episodes: int
+    seed: int
+    defender_strength: float
+    goalie_strength: float
+    frozen: bool = False
+    fullstate: bool = False
+
+    @property
+    def name(self) -> str:
+        return f"exp{self.experiment}_trial{self.trial:02d}"
+
+    def run_id(self, study: str) -> str:
+        return f"{study}-e{self.experiment}t{self.trial}"[:64]
+
+
+@dataclass
+class StudyConfig:
+    out: Path
+    experiments: list[int]
+    trials: int
+    episodes: int
+    jobs: int
+    seed: int = DEFAULT_SEED
+    defender_strength: float = DEFAULT_STRENGTH["defender"]
+    goalie_strength: float = DEFAULT_STRENGTH["goalie"]
+    frozen: bool = False
+    fullstate: bool = False
+    trial_timeout_s: float = 3600.0
+    specs: list[TrialSpec] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        bad = [e for e in self.experiments if e not in (1, 2, 3, 4)]
+        if bad:
+            raise UsageError(f"unknown experiment(s) {bad}: choose among 1 2 3 4")
+        for name in ("trials", "episodes", "jobs"):
+            if getattr(self, name) < 1:
+                raise UsageError(f"--{name} must be at least 1")
+        for name in ("defender_strength", "goalie_strength"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
+        self.specs = [TrialSpec(e, t, self.episodes, self.seed + 1000 * e + t, self.defender_strength,
+                                self.goalie_strength, self.frozen, self.fullstate)
+                      for e in self.experiments for t in range(self.trials)]
+
+
+def _count_rows(path: Path) -> int:
+    try:
+        with open(path, newline="") as fh:
+            return max(0, sum(1 for _ in fh) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def trial_complete(d: Path, episodes: int) -> bool:
+    """A trial is complete when its summary says so and its CSV holds every episode exactly once."""
+    try:
+        summary = json.loads((d / "summary.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return False
+    if not summary.get("complete", False) or int(summary.get("episodes", -1)) != episodes:
+        return False
+    try:
+        with open(d / "episodes.csv", newline="") as fh:
+            eps = [int(r["episode"]) for r in csv.DictReader(fh)]
+    except (FileNotFoundError, KeyError, ValueError):
+        return False
+    return len(eps) == episodes and len(set(eps)) == episodes
+
+
+class Study:
+    """Runs the trials of a :class:`StudyConfig` on one router, ``jobs`` at a time, with one progress line."""
+
+    def __init__(self, cfg: StudyConfig, study_id: str | None = None) -> None:
+        self.cfg = cfg
+        self.study_id = study_id or f"s{os.getpid()}"
+        self.runs_dir = cfg.out / "runs"
+        self.lock = threading.Lock()
+        self.running: dict[str, subprocess.Popen] = {}
+        self.failed: list[str] = []
+        self.stopping = threading.Event()
+
+    def trial_dir(self, spec: TrialSpec) -> Path:
+        return self.runs_dir / spec.name
+
+    def pending(self) -> list[TrialSpec]:
+        return [s for s in self.cfg.specs if not trial_complete(self.trial_dir(s), s.episodes)]
+
+    def _command(self, spec: TrialSpec, endpoint: str) -> list[str]:
+        cmd = [sys.executable, "-m", "services.cli", "train", "--experiment", str(spec.experiment),
+               "--episodes", str(spec.episodes), "--trial", str(spec.trial), "--seed", str(spec.seed),
+               "--out", str(self.trial_dir(spec)), "--connect", endpoint, "--run", spec.run_id(self.study_id),
+               "--defender-strength", str(spec.defender_strength),
+               "--goalie-strength", str(spec.goalie_strength), "--quiet"]
+        if spec.frozen:
+            cmd.append("--frozen")
+        if spec.fullstate:
+            cmd.append("--fullstate")
+        return cmd
+
+    def _prepare(self, spec: TrialSpec) -> None:
+        d = self.trial_dir(spec)
+        if d.exists():  # a half-done trial: keep its partial log aside, start clean
+            partial = d / "episodes.csv"
+            if partial.exists():
+                shutil.move(str(partial), str(d / "episodes.partial.csv"))
+            for name in ("summary.json",):
+                (d / name).unlink(missing_ok=True)
+            for state in d.glob("state_*.json"):
+                state.unlink()
+        d.mkdir(parents=True, exist_ok=True)
+
+    def _run_one(self, spec: TrialSpec, endpoint: str) -> None:
+        self._prepare(spec)
+        log_path = self.trial_dir(spec) / "train.log"
+        with open(log_path, "w") as log_fh:
+            proc = subprocess.Popen(self._command(spec, endpoint), stdout=log_fh, stderr=subprocess.STDOUT,
+                                    start_new_session=True)
+            with self.lock:
+                self.running[spec.name] = proc
+            try:
+                rc = proc.wait(timeout=self.cfg.trial_timeout_s)
+            except subprocess.TimeoutExpired:
+                _stop(proc)
+                rc = -1
+            finally:
+                with self.lock:
+                    self.running.pop(spec.name, None)
+        if not self.stopping.is_set() and (rc != 0 or not trial_complete(self.trial_dir(spec), spec.episodes)):
+            with self.lock:
+                self.failed.append(f"{spec.name} (exit {rc}; see {log_path})")
+
+    def run(self, endpoint: str, progress: bool = True) -> None:
+        todo = self.pending()
+        total_eps = sum(s.episodes for s in self.cfg.specs)
+        done_before = sum(s.episodes for s in self.cfg.specs if s not in todo)
+        queue = list(todo)
+        threads: list[threading.Thread] = []
+        t0 = time.monotonic()
+        last_print = 0.0
+        while (queue or any(t.is_alive() for t in threads)) and not self.stopping.is_set():
+            threads = [t for t in threads if t.is_alive()]
+            while queue and len(threads) < self.cfg.jobs and not self.stopping.is_set():
+                spec = queue.pop(0)
+                t = threading.Thread(target=self._run_one, args=(spec, endpoint), daemon=True)
+                t.start()
+                threads.append(t)
+            if progress and time.monotonic() - last_print >= 1.0:
+                last_print = time.monotonic()
+                self._progress(todo, total_eps, done_before, t0)
+            time.sleep(0.2)
+        for t in threads:
+            t.join(timeout=15)
+        if progress:
+            self._progress(todo, total_eps, done_before, t0, final=True)
+
+    def _progress(self, todo: list[TrialSpec], total: int, before: int, t0: float, final: bool = False) -> None:
+        now_done = before + sum(min(s.episodes, _count_rows(self.trial_dir(s) / "episodes.csv")) for s in todo)
+        complete = sum(1 for s in self.cfg.specs if trial_complete(self.trial_dir(s), s.episodes))
+        elapsed = time.monotonic() - t0
+        rate = (now_done - before) / elapsed if elapsed > 0 else 0.0
+        eta = (total - now_done) / rate if rate > 0 else float("nan")
+        with self.lock:
+            running = ", ".join(sorted(self.running)) or "-"
+        line = (f"[reproduce] trials {complete}/{len(self.cfg.specs)} | episodes {now_done}/{total} "
+                f"({100 * now_done / max(1, total):.0f}%) | {rate:.1f} ep/s | elapsed {elapsed:.0f}s"
+                f"{'' if eta != eta else f' | ETA {eta:.0f}s'} | running: {running}")
+        end = "\n" if final or not sys.stderr.isatty() else "\r"
+        print(line[:200].ljust(120) if end == "\r" else line, end=end, file=sys.stderr, flush=True)
+
+    def stop(self) -> None:
+        self.stopping.set()
+        with self.lock:
+            procs = list(self.running.values())
+        for p in procs:
+            _stop(p)
+
+
+def _stop(proc: subprocess.Popen, grace: float = 8.0) -> None:
+    """SIGTERM the child's process group (the launcher and its services), then SIGKILL after ``grace``."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except (ProcessLookupError, PermissionError):
+        pass
+    try:
+        proc.wait(timeout=grace)
+    except subprocess.TimeoutExpired:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.wait(timeout=5)
+
+
+def merge_episodes(cfg: StudyConfig, runs_dir: Path, dest: Path) -> int:
+    """Concatenate the complete trials' logs into ``dest`` (atomic rename); returns the row count."""
+    rows: list[dict] = []
+    fields: list[str] | None = None
+    for spec in cfg.specs:
+        d = runs_dir / spec.name
+        if not trial_complete(d, spec.episodes):
+            continue
+        with open(d / "episodes.csv", newline="") as fh:
+            reader = csv.DictReader(fh)
+            fields = fields or reader.fieldnames
+            rows.extend(reader)
+    if fields is None:
+        return 0
+    rows.sort(key=lambda r: (int(r["experiment"]), int(r["trial"]), int(r["episode"])))
+    tmp = dest.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, dest)
+    return len(rows)
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="freekick reproduce", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True, help="study directory (resumable)")
+    ap.add_argument("--trials", type=int, default=None, help="trials per experiment (default 10)")
+    ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (default 2000)")
+    ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
+    ap.add_argument("--jobs", type=int, default=None, help="runs at once (default 2: one per core)")
+    ap.add_argument("--quick", action="store_true",
+                    help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
+    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    ap.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"])
+    ap.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"])
+    ap.add_argument("--fullstate", action="store_true", help="agents perceive exact state (default: noisy sense)")
+    ap.add_argument("--listen", default=None, help="router endpoint (default: a free loopback port)")
+    ap.add_argument("--no-figures", action="store_true", help="run the trials only")
+    ap.add_argument("--log-level", default=None)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ns = _parser().parse_args(argv)
+
+    def run() -> int:
+        setup_logging("reproduce", ns.log_level)
+        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": 2}
+        cfg = StudyConfig(out=ns.out, experiments=sorted(set(ns.experiments)),
+                          trials=ns.trials or preset["trials"], episodes=ns.episodes or preset["episodes"],
+                          jobs=ns.jobs or preset["jobs"], seed=ns.seed, defender_strength=ns.defender_strength,
+                          goalie_strength=ns.goalie_strength, fullstate=ns.fullstate)
+        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures)
+
+    return run_cli("freekick reproduce", run)
+
+
+def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True) -> int:
+    cfg.out.mkdir(parents=True, exist_ok=True)
+    _check_study_file(cfg)
+    endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = start_router([endpoint])
+    study = Study(cfg)
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def on_signal(signum, frame):
+        print("\n[reproduce] stopping: every child gets SIGTERM; finished trials are kept", file=sys.stderr)
+        study.stop()
+
+    for s in previous:
+        signal.signal(s, on_signal)
+    t0 = time.monotonic()
+    try:
+        study.run(endpoint)
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        close_quietly(router)
+    wall = time.monotonic() - t0
+    n = merge_episodes(cfg, study.runs_dir, cfg.out / "episodes.csv")
+    _write_timing(cfg, wall, n)
+    if study.stopping.is_set():
+        print(f"[reproduce] interrupted after {wall:.0f} s; {n} episodes kept; rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    if study.failed:
+        print("[reproduce] failed trials: " + "; ".join(study.failed), file=sys.stderr)
+    if figures and n:
+        from services.report import write_outputs
+
+        write_outputs(cfg, wall)
+    print(f"[reproduce] {n} episodes in {cfg.out / 'episodes.csv'}; wall time {wall:.0f} s", file=sys.stderr)
+    return 1 if study.failed else 0
+
+
+def _check_study_file(cfg: StudyConfig) -> None:
+    """Refuse to mix studies: a directory remembers the parameters it was started with."""
+    path = cfg.out / "study.json"
+    mine = {"experiments": cfg.experiments, "trials": cfg.trials, "episodes": cfg.episodes, "seed": cfg.seed,
+            "defender_strength": cfg.defender_strength, "goalie_strength": cfg.goalie_strength,
+            "fullstate": cfg.fullstate}
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            old = None
+        if old is not None:
+            same_runs = {k: old.get(k) for k in ("episodes", "seed", "defender_strength", "goalie_strength",
+                                                 "fullstate")} == {k: mine[k] for k in ("episodes", "seed",
+                                                 "defender_strength", "goalie_strength", "fullstate")}
+            if not same_runs:
+                raise UsageError(f"{cfg.out} holds a study with other parameters ({path}); use another --out")
+    path.write_text(json.dumps(mine, indent=2))
+
+
+def _write_timing(cfg: StudyConfig, wall: float, episodes: int) -> None:
+    path = cfg.out / "timing.json"
+    history = []
+    if path.exists():
+        try:
+            history = json.loads(path.read_text()).get("sessions", [])
+        except json.JSONDecodeError:
+            history = []
+    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs,
+                    "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
+    path.write_text(json.dumps({"sessions": history, "config": {k: v for k, v in asdict(cfg).items()
+                                                                if k not in ("specs", "out")}}, indent=2, default=str))
+
+
+# --------------------------------------------------------------------------------------
+# Calibration
+# --------------------------------------------------------------------------------------
+CAL_TARGETS = {1: (0.42, 0.08), 3: (0.30, 0.05)}
+
+
+def calibrate_main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="freekick calibrate",
+                                 description="Untrained play (weights frozen at their random initial values) over a "
+                                             "grid of opponent strengths; the table shows pass and score rates "
+                                             "against the paper's starting rates.")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--strengths", type=float, nargs="+", default=[0.0, 0.25, 0.5, 0.75, 1.0],
+                    help="strengths tried for both opponents")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--trials", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    ns = ap.parse_args(argv)
+
+    def run() -> int:
+        setup_logging("calibrate")
+        rows = []
+        for s in ns.strengths:
+            cfg = StudyConfig(out=ns.out / f"strength_{s:g}", experiments=[1, 3], trials=ns.trials,
+                              episodes=ns.episodes, jobs=ns.jobs, seed=ns.seed, defender_strength=s,
+                              goalie_strength=s, frozen=True)
+            rc = run_study(cfg, figures=False)
+            if rc not in (0, 1):
+                return rc
+            rows.extend(_calibration_rows(cfg, s))
+        _write_calibration(rows, ns.out)
+        return 0
+
+    return run_cli("freekick calibrate", run)
+
+
+def _calibration_rows(cfg: StudyConfig, strength: float) -> list[dict]:
+    from services.analysis import load_episodes
+
+    path = cfg.out / "episodes.csv"
+    if not path.exists():
+        return []
+    data = load_episodes(path)
+    rows = []
+    for exp, trials in sorted(data.items()):
+        passed = sum(float(t.passed.sum()) for t in trials) / max(1, sum(t.n for t in trials))
+        scored = sum(float(t.scored.sum()) for t in trials) / max(1, sum(t.n for t in trials))
+        tp, ts = CAL_TARGETS[exp]
+        rows.append({"strength": strength, "experiment": exp, "episodes": sum(t.n for t in trials),
+                     "pass_rate": round(passed, 3), "score_rate": round(scored, 3), "paper_pass": tp,
+                     "paper_score": ts, "distance": round(abs(passed - tp) + abs(scored - ts), 3)})
+    return rows
+
+
+def _write_calibration(rows: list[dict], out: Path) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    if not rows:
+        return
+    with open(out / "calibration.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    by_s: dict[float, float] = {}
+    for r in rows:
+        by_s[r["strength"]] = by_s.get(r["strength"], 0.0) + r["distance"]
+    best = min(by_s, key=by_s.get)
+    lines = ["| strength | exp | episodes | pass | paper pass | score | paper score |", "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['strength']:g} | {r['experiment']} | {r['episodes']} | {r['pass_rate']:.3f} | {r['paper_pass']} "
+              f"| {r['score_rate']:.3f} | {r['paper_score']} |" for r in rows]
+    lines += ["", f"Closest to the paper's starting rates (sum of absolute gaps over Exp 1 and 3): strength {best:g}"]
+    (out / "calibration.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
