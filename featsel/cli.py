@@ -80,10 +80,12 @@ def _resolve_input(file: str, data_dir: str | None) -> Path:
 
 def _cmd_select(args) -> int:
     from featsel.io import read_table, write_table
-    from featsel.selector import ClassConditionalDistributionSelector, DistributionSelector
 
     path = _resolve_input(args.file, args.data_dir)
     table = read_table(path, target=args.target)
+    # scikit-learn is imported only once the data are known to be good (fast one-line errors)
+    from featsel.selector import ClassConditionalDistributionSelector, DistributionSelector
+
     params = dict(bandwidth=args.bandwidth, grid_size=args.grid_size, removal=args.removal,
                   tie_break=args.tie_break)
     if args.keep is not None:
@@ -146,8 +148,14 @@ def _cmd_select(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``featsel`` argument parser (``select`` plus whatever featsel.evaluate registers)."""
+def build_parser(with_evaluate: bool = True) -> argparse.ArgumentParser:
+    """The ``featsel`` argument parser: ``select`` plus what featsel.evaluate registers.
+
+    ``featsel.evaluate`` is imported here (lazily, not at module import); if it
+    is missing or fails to import, ``select`` still works and ``evaluate`` /
+    ``sweep`` report that they are unavailable.  ``with_evaluate=False`` skips it
+    (``main`` does so for ``featsel select ...`` to start faster).
+    """
     parser = _Parser(prog="featsel", description="Distribution-based unsupervised feature selection.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
@@ -171,16 +179,19 @@ def build_parser() -> argparse.ArgumentParser:
     sel.add_argument("--data-dir", metavar="DIR", default=None, help="where bare data-set names are looked up")
     sel.set_defaults(func=_cmd_select)
 
+    if not with_evaluate:
+        return parser
     try:
-        from featsel import evaluate  # noqa: PLC0415 - lazy: written by featsel-eval
+        from featsel import evaluate  # lazy: written by featsel-eval
+
         evaluate.register_cli(sub)
     except Exception as err:  # missing or broken: keep `select` working
         reason = f"{type(err).__name__}: {err}"
         for name in ("evaluate", "sweep"):
             if name not in sub.choices:
                 missing = sub.add_parser(name, help=f"(unavailable: {reason})", add_help=False)
-                missing.add_argument("rest", nargs=argparse.REMAINDER)
-                missing.set_defaults(func=lambda _args, _n=name, _r=reason: _unavailable(_n, _r))
+                missing.set_defaults(func=lambda _args, _n=name, _r=reason: _unavailable(_n, _r),
+                                     _accepts_extra=True)
     return parser
 
 
@@ -191,8 +202,14 @@ def _unavailable(name: str, reason: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the ``featsel`` CLI; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(with_evaluate=not (argv and argv[0] == "select"))
+    try:
+        args, extra = parser.parse_known_args(argv)
+        if extra and not getattr(args, "_accepts_extra", False):
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    except SystemExit as stop:  # argparse: --help (0) or a one-line usage error (2)
+        return stop.code if isinstance(stop.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except (FeatselInputError, ValueError) as err:
