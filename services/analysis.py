@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from services.learning.cells import CELL_CENTRES
+
 BLOCK = 50
 WEIGHT_COLUMNS = {"kicker": [f"wk{j}" for j in range(1, 6)], "receiver": [f"wr{j}" for j in range(1, 6)]}
 VERDICTS = ("reproduced", "not reproduced", "inconclusive")
@@ -339,11 +341,22 @@ def evaluate_claims(data: dict[int, list[Trial]], tol: float = 0.10) -> list[Cla
         k5s, k5e = final_weights(t, "kicker", "start")[:, 4], final_weights(t, "kicker", "end")[:, 4]
         claims.append(_direction_claim("exp4_kicker_w5_grows", "kicker's interaction weight grows (servant)",
                                        k5e - k5s, _one_sided_paired(k5e, k5s), "kicker w5 end - start; paired t-test"))
-        agree_s = np.array([np.nanmean((tr.kicker_cell == tr.receiver_cell)[windows(tr.n)[0]]) for tr in t])
-        agree_e = np.array([np.nanmean((tr.kicker_cell == tr.receiver_cell)[windows(tr.n)[1]]) for tr in t])
+        def gap(tr: Trial, which: str) -> float:
+            """Mean distance (m) between the kicker's and the receiver's target cell centres."""
+            w = window(tr.n, which)
+            k, r = tr.kicker_cell[w], tr.receiver_cell[w]
+            ok = np.isfinite(k) & np.isfinite(r)
+            if not ok.any():
+                return math.nan
+            ck, cr = CELL_CENTRES[k[ok].astype(int)], CELL_CENTRES[r[ok].astype(int)]
+            return float(np.mean(np.hypot(*(ck - cr).T)))
+
+        g_s = np.array([gap(tr, "start") for tr in t])
+        g_e = np.array([gap(tr, "end") for tr in t])
         claims.append(_direction_claim("exp4_kicker_passes_where_receiver_runs", "the kicker passes to where the "
-                                       "receiver is", agree_e - agree_s, _one_sided_paired(agree_e, agree_s),
-                                       "rate of a_K == a_R, end - start; paired t-test"))
+                                       "receiver is", g_s - g_e, _one_sided_paired(g_s, g_e),
+                                       "distance (m) between the kicker's and the receiver's target cells falls "
+                                       "from start to end; paired t-test"))
     return claims
 
 
