@@ -161,7 +161,7 @@ class WorldModel:
             self.view = _get(me, "view", self.view) or self.view
             speed = float(_get(me, "speed", 0.0) or 0.0)
             sdir = float(_get(me, "speed_dir", 0.0) or 0.0)
-            a = math.radians(self.head + sdir)   # rcssserver: speed direction relative to the head
+            a = math.radians(sdir)   # freekick's sim: global direction of the velocity (rcssserver: head-relative)
             self.vx, self.vy = speed * math.cos(a), speed * math.sin(a)
         self.heard = []
         for h in _get(sense, "hear", None) or ():
@@ -216,6 +216,13 @@ class WorldModel:
             vr, vt = float(dist_chg), math.radians(float(dir_chg)) * dist
             vx = vr * math.cos(a) - vt * math.sin(a) + self.vx
             vy = vr * math.sin(a) + vt * math.cos(a) + self.vy
+            if ball.known() and 0 < self.cycle - ball.seen <= 3:
+                # dist_chg is coarse (quantised to 2 % of the distance): blend with the prediction
+                # unless the ball obviously changed course (a kick)
+                steps = self.cycle - ball.seen
+                px, py = ball.vx * decay ** steps, ball.vy * decay ** steps
+                if math.hypot(vx - px, vy - py) < 0.5:
+                    vx, vy = 0.5 * (vx + px), 0.5 * (vy + py)
         elif ball.known() and ball.seen == self.cycle - 1:
             vx, vy = (bx - ball.x) * decay, (by - ball.y) * decay
         elif ball.known():
@@ -259,6 +266,11 @@ class WorldModel:
         self._anon += 1
         return f"?{self._anon}"
 
+    def forget(self) -> None:
+        """Drop every sighting (the trainer has just moved everything)."""
+        self.ball = Tracked()
+        self.players.clear()
+
     # ------------------------------------------------------------------ queries
     def ball_age(self) -> int:
         return self.cycle - self.ball.seen if self.ball.known() else 10**6
@@ -267,8 +279,13 @@ class WorldModel:
         return math.hypot(self.ball.x - self.x, self.ball.y - self.y)
 
     def kickable(self) -> bool:
+        """The believed ball is in my kickable area (an unseen, extrapolated ball needs a margin)."""
         p = self.params
-        return self.ball.known() and self.ball_dist() <= p["player_size"] + p["ball_size"] + p["kickable_margin"]
+        if not self.ball.known():
+            return False
+        age = self.ball_age()
+        margin = 0.0 if age == 0 else 0.25 * age
+        return self.ball_dist() <= p["player_size"] + p["ball_size"] + p["kickable_margin"] - margin
 
     def dir_to(self, tx: float, ty: float) -> float:
         """Global direction from me to a point, degrees."""

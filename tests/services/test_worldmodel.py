@@ -98,3 +98,12 @@ def test_kickable_and_ball_path():
     wm.ball.vx = 1.0
     path = wm.ball_path(3)
     assert math.isclose(path[-1][0], 1.0 + 1.0 + 0.94 + 0.94**2, rel_tol=1e-12)
+
+
+def test_own_velocity_from_global_speed_dir_and_forget():
+    wm = WorldModel("l", 1)
+    wm.update(Sense(cycle=1, mode="play_on", me=me(body=90.0, neck=30.0, speed=0.5, speed_dir=0.0),
+                    ball=SeenBall(dist=1.0, dir=0.0)))
+    assert math.isclose(wm.vx, 0.5) and abs(wm.vy) < 1e-12
+    wm.forget()
+    assert not wm.ball.known() and not wm.players

@@ -1,0 +1,149 @@
+"""The part of every player's logic that is not role specific: the world model and the episode
+events the trainer says (docs/TEAM-CONTRACT.md, "Episode conventions"):
+
+* ``{"ev": "setup", "ep": n, ...}``  players have been placed; look around
+* ``{"ev": "go", "ep": n}``            free_kick_l is set; choose your action now (t = 0)
+* ``{"ev": "end", "ep": n, "outcome": ..., "pass": 0/1, "shot": 0/1, "reward": r}``
+* ``{"ev": "stop"}``                   the run is over; exit 0
+
+A role subclasses :class:`Agent` and implements :meth:`play` (one cycle of an episode in progress);
+the base answers the other phases (setup: look around; idle: look at the ball).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from common.protocol import InitReply, PlayerCmd
+from services import skills
+from services.worldmodel import WorldModel, merged_params
+
+IDLE, SETUP, PLAY = "idle", "setup", "play"
+NARROW_WITHIN = 20.0   # metres: track a target this close with the narrow view (seen every cycle)
+
+
+class Agent:
+    role = ""
+    goalie = False
+    default_side = "l"
+    default_unum = 1
+
+    def __init__(self, side: str, unum: int):
+        self.wm = WorldModel(side=side, unum=unum)
+        self.phase = IDLE
+        self.episode = -1
+        self.t = 0            # cycles since "go"
+        self.scan = 0
+        self.done = False
+        self.report_fn = None  # set by the process plumbing (player_base)
+
+    # ---------------------------------------------------------------- process hooks
+    @classmethod
+    def add_arguments(cls, parser) -> None:  # pragma: no cover - overridden where needed
+        pass
+
+    @classmethod
+    def from_args(cls, ns) -> Agent:
+        return cls(ns.side, ns.unum)
+
+    def on_joined(self, reply: InitReply) -> None:
+        self.wm.params = merged_params(reply.server_params)
+
+    # ---------------------------------------------------------------- one cycle
+    def act(self, sense: Any) -> PlayerCmd:
+        for h in getattr(sense, "hear", None) or ():
+            if h.sender == "trainer" and isinstance(h.msg, dict) and h.msg.get("ev") == "setup":
+                self.wm.forget()   # everything was just moved: old sightings are wrong
+        self.wm.update(sense)
+        cmd = PlayerCmd(self.wm.cycle)
+        for h in self.wm.heard:
+            if h.sender == "trainer" and isinstance(h.msg, dict):
+                self.on_event(h.msg, cmd)
+            elif h.sender not in ("trainer", "referee"):
+                self.on_heard(h.sender, h.msg)
+        if self.done:
+            return cmd
+        if self.phase == PLAY:
+            self.t += 1
+            self.play(cmd)
+        elif self.phase == SETUP:
+            self.setup_scan(cmd, self.scan)
+            self.scan += 1
+        else:
+            self.idle(cmd)
+        return cmd
+
+    def on_event(self, ev: dict, cmd: PlayerCmd) -> None:
+        kind = ev.get("ev")
+        ep = ev.get("ep")
+        if kind == "setup" and isinstance(ep, int):
+            self.episode, self.phase, self.scan = ep, SETUP, 0
+            self.on_setup(ev, cmd)
+        elif kind == "go" and isinstance(ep, int):
+            self.episode, self.phase, self.t = ep, PLAY, 0
+            self.on_go(ev, cmd)
+        elif kind == "end" and isinstance(ep, int):
+            self.phase = IDLE
+            self.on_end(ev, cmd)
+        elif kind == "stop":
+            self.phase = IDLE
+            self.done = True
+            self.on_stop()
+
+    # ---------------------------------------------------------------- role hooks
+    def on_setup(self, ev: dict, cmd: PlayerCmd) -> None:
+        pass
+
+    def on_go(self, ev: dict, cmd: PlayerCmd) -> None:
+        pass
+
+    def on_end(self, ev: dict, cmd: PlayerCmd) -> None:
+        pass
+
+    def on_stop(self) -> None:
+        pass
+
+    def on_heard(self, sender: str, msg: Any) -> None:
+        pass
+
+    def play(self, cmd: PlayerCmd) -> None:
+        pass
+
+    def idle(self, cmd: PlayerCmd) -> None:
+        self.look(cmd)
+
+    def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
+        """Between setup and go: a wide look along the body first, then a normal one.
+
+        The server shows a view-width change at once in the next sense, so alternating the width
+        gives a fresh sighting every setup cycle (wide 180 degrees, then normal 120 degrees)."""
+        cmd.neck = skills.neck_to(self.wm, 0.0)
+        cmd.view = "wide" if k % 2 == 0 else "normal"
+
+    # ---------------------------------------------------------------- helpers
+    def look(self, cmd: PlayerCmd, target: tuple[float, float] | None = None, max_age: int = 2) -> None:
+        """Keep the head on the ball (or on ``target``) while it is fresh; scan when it is not."""
+        wm = self.wm
+        if target is None and wm.ball.known() and wm.ball_age() <= max_age:
+            target = (wm.ball.x, wm.ball.y)
+        if target is not None and abs(wm.rel_dir_to(*target)) <= 90.0 + 25.0:
+            # head on the target; narrow view (a sighting every cycle) when it is near, else normal
+            cmd.neck = skills.look_at(wm, *target)
+            view = "narrow" if math.hypot(target[0] - wm.x, target[1] - wm.y) < NARROW_WITHIN else "normal"
+            if wm.view != view:
+                cmd.view = view
+        else:
+            cmd.neck, cmd.view = skills.look_around(wm, self.scan)
+            self.scan += 1
+
+
+def unit_strength(text: str) -> float:
+    """Parse a --strength value in [0, 1]; ValueError with a one-line message otherwise."""
+    try:
+        v = float(text)
+    except (TypeError, ValueError):
+        raise ValueError(f"--strength must be a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise ValueError(f"--strength must be in [0, 1], got {text}")
+    return v

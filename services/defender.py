@@ -1,0 +1,99 @@
+"""The defender (side r, not learning): intercepts the moving ball, otherwise marks the receiver.
+
+Play, one decision a cycle from its own world model:
+
+* ball kickable: clear it (kick it hard away from the goal, towards the touch line);
+* ball moving (a pass): run to the earliest reachable point of its decaying path
+  (:func:`services.skills.intercept_point`), after a reaction delay;
+* otherwise: mark the receiver - stand between the receiver and the ball, ``MARK_DIST`` metres
+  from the receiver.
+
+``--strength`` in [0, 1] (default 1) scales three things at once:
+
+* reaction delay: ``round(3 * (1 - strength))`` cycles after the ball starts moving before it reacts;
+* dash power: ``40 + 60 * strength``;
+* interception look-ahead: ``4 + 46 * strength`` cycles of the ball's path are searched (a short
+  look-ahead makes it chase the ball instead of cutting the pass off).
+
+    python -m services.defender --run R --connect tcp/127.0.0.1:7447 --side r --unum 2 [--strength X]
+"""
+
+from __future__ import annotations
+
+import math
+
+from common.protocol import PlayerCmd
+from services import skills
+from services.agent import Agent, unit_strength
+from services.player_base import main_for
+
+MARK_DIST = 2.0
+MOVING = 0.25   # ball speed (m/cycle) above which the ball counts as passed
+
+
+class DefenderParams:
+    def __init__(self, strength: float = 1.0):
+        self.strength = strength
+        self.delay = int(round(3 * (1.0 - strength)))
+        self.power = 40.0 + 60.0 * strength
+        self.lookahead = int(round(4 + 46 * strength))
+
+
+class Defender(Agent):
+    role = "defender"
+    default_side = "r"
+    default_unum = 2
+
+    def __init__(self, side: str, unum: int, strength: float = 1.0):
+        super().__init__(side, unum)
+        self.p = DefenderParams(strength)
+        self.moving_for = 0
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--strength", default="1.0", help="playing strength in [0, 1] (default 1)")
+
+    @classmethod
+    def from_args(cls, ns):
+        return cls(ns.side, ns.unum, unit_strength(ns.strength))
+
+    def receiver(self):
+        mates = [t for t in self.wm.opponents().values() if not t.goalie]
+        if not mates:
+            return None
+        # the attacker farthest from the ball is the receiver (the kicker stands at the ball)
+        return max(mates, key=lambda t: math.hypot(t.x - self.wm.ball.x, t.y - self.wm.ball.y))
+
+    def play(self, cmd: PlayerCmd) -> None:
+        wm, p = self.wm, self.p
+        self.look(cmd)
+        if not wm.ball.known():
+            return
+        if wm.kickable():
+            away = 1.0 if wm.y >= 0 else -1.0
+            cmd.body = skills.shoot(wm, wm.x - 10.0, wm.y + 30.0 * away)
+            return
+        speed = math.hypot(wm.ball.vx, wm.ball.vy)
+        self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
+        if self.moving_for > p.delay:
+            cmd.body = skills.intercept(wm, power=p.power, lookahead=p.lookahead)
+            return
+        r = self.receiver()
+        if r is None:
+            return
+        dx, dy = wm.ball.x - r.x, wm.ball.y - r.y
+        d = math.hypot(dx, dy) or 1.0
+        k = min(MARK_DIST, d / 2.0) / d
+        cmd.body = skills.run_to(wm, r.x + dx * k, r.y + dy * k, tolerance=0.5, power=p.power)
+
+    def on_setup(self, ev, cmd) -> None:
+        self.moving_for = 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    from services.player_base import run_player
+    return run_player(Defender, argv, "services.defender", "The defender: intercepts passes, marks the receiver.")
+
+
+if __name__ == "__main__":
+    main_for(Defender, "services.defender", "The defender: intercepts passes, marks the receiver.")

@@ -1,0 +1,124 @@
+"""The goalie (side r, not learning): holds the line between ball and goal centre, intercepts and catches.
+
+Play, one decision a cycle from its own world model (its goal is the one at x = +52.5):
+
+* ball within the catchable area (``catchable_area_l``, less a margin) and inside its penalty
+  area, in play_on, no catch ban: ``["catch", dir]`` towards the ball;
+* ball kickable but not catchable (outside the penalty area): clear it;
+* ball moving towards the goal and the earliest reachable point of its path lies inside the
+  penalty area: intercept it;
+* otherwise: stand on the segment goal centre -> ball, ``GUARD_DIST`` metres out from the goal
+  line centre (kept inside the goal area), facing the ball.
+
+``--strength`` in [0, 1] (default 1) scales:
+
+* reaction delay ``round(3 * (1 - strength))`` cycles after the ball starts moving;
+* dash power ``40 + 60 * strength``;
+* interception look-ahead ``4 + 26 * strength`` cycles;
+* catch reach: it tries to catch within ``catchable_area_l * (0.6 + 0.4 * strength)``.
+
+    python -m services.goalie --run R --connect tcp/127.0.0.1:7447 --side r --unum 1 [--strength X]
+"""
+
+from __future__ import annotations
+
+import math
+
+from common.protocol import PlayerCmd
+from services import skills
+from services.agent import Agent, unit_strength
+from services.player_base import main_for
+from services.worldmodel import PENALTY_DEPTH, PENALTY_HALF_WIDTH, PITCH_HALF_LENGTH
+
+GUARD_DIST = 2.0
+MOVING = 0.25
+CATCH_BAN = 5
+
+
+class GoalieParams:
+    def __init__(self, strength: float = 1.0):
+        self.strength = strength
+        self.delay = int(round(3 * (1.0 - strength)))
+        self.power = 40.0 + 60.0 * strength
+        self.lookahead = int(round(4 + 26 * strength))
+        self.reach = 0.6 + 0.4 * strength
+
+
+def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
+    sign = 1.0 if goal_x > 0 else -1.0
+    return sign * x >= abs(goal_x) - PENALTY_DEPTH and sign * x <= abs(goal_x) and abs(y) <= PENALTY_HALF_WIDTH
+
+
+class Goalie(Agent):
+    role = "goalie"
+    goalie = True
+    default_side = "r"
+    default_unum = 1
+
+    def __init__(self, side: str, unum: int, strength: float = 1.0):
+        super().__init__(side, unum)
+        self.p = GoalieParams(strength)
+        self.goal_x = PITCH_HALF_LENGTH if side == "r" else -PITCH_HALF_LENGTH
+        self.moving_for = 0
+        self.ban_until = -1
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--strength", default="1.0", help="playing strength in [0, 1] (default 1)")
+
+    @classmethod
+    def from_args(cls, ns):
+        return cls(ns.side, ns.unum, unit_strength(ns.strength))
+
+    def guard_point(self) -> tuple[float, float]:
+        wm = self.wm
+        gx = self.goal_x
+        dx, dy = wm.ball.x - gx, wm.ball.y
+        d = math.hypot(dx, dy) or 1.0
+        k = min(GUARD_DIST, d / 2.0) / d
+        x, y = gx + dx * k, dy * k
+        sign = 1.0 if gx > 0 else -1.0
+        x = sign * min(abs(gx) - 0.5, sign * x)
+        return x, max(-6.0, min(6.0, y))
+
+    def play(self, cmd: PlayerCmd) -> None:
+        wm, p = self.wm, self.p
+        self.look(cmd)
+        if not wm.ball.known():
+            return
+        dist = wm.ball_dist()
+        catchable = wm.params["catchable_area_l"] * p.reach
+        if (dist <= catchable and wm.mode == "play_on" and wm.cycle >= self.ban_until
+                and in_penalty_area(wm.ball.x, wm.ball.y, self.goal_x)):
+            self.ban_until = wm.cycle + CATCH_BAN
+            cmd.body = ["catch", round(max(-90.0, min(90.0, wm.rel_dir_to(wm.ball.x, wm.ball.y))), 1)]
+            return
+        if wm.kickable():
+            side = 1.0 if wm.ball.y >= 0 else -1.0
+            cmd.body = skills.shoot(wm, self.goal_x - 30.0 * (1 if self.goal_x > 0 else -1), 30.0 * side)
+            return
+        speed = math.hypot(wm.ball.vx, wm.ball.vy)
+        towards = (wm.ball.vx > 0) == (self.goal_x > 0)
+        self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
+        if self.moving_for > p.delay and towards:
+            n, ix, iy = skills.intercept_point(wm, lookahead=p.lookahead, radius=catchable * 0.9)
+            if n < p.lookahead and in_penalty_area(ix, iy, self.goal_x):
+                cmd.body = skills.run_to(wm, ix, iy, tolerance=0.3, power=p.power)
+                return
+        gx, gy = self.guard_point()
+        cmd.body = skills.run_to(wm, gx, gy, tolerance=0.6, power=p.power)
+        if cmd.body is None and abs(wm.rel_dir_to(wm.ball.x, wm.ball.y)) > 30:
+            cmd.body = ["turn", round(skills.turn_moment(wm, wm.rel_dir_to(wm.ball.x, wm.ball.y)), 1)]
+
+    def on_setup(self, ev, cmd) -> None:
+        self.moving_for = 0
+        self.ban_until = -1
+
+
+def main(argv: list[str] | None = None) -> int:
+    from services.player_base import run_player
+    return run_player(Goalie, argv, "services.goalie", "The goalie: guards the goal, intercepts and catches.")
+
+
+if __name__ == "__main__":
+    main_for(Goalie, "services.goalie", "The goalie: guards the goal, intercepts and catches.")

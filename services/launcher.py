@@ -1,0 +1,332 @@
+"""``freekick train``: one training run, every service its own OS process on loopback.
+
+    freekick train --experiment N --episodes 2000 --trial K --seed S --out DIR
+                   [--fullstate] [--topology embedded|router|peer] [--connect E] [--run-id R]
+                   [--defender-strength X] [--goalie-strength X] [--start-episode K0] [--timeout SECONDS]
+
+Topologies (how the zenoh bus is hosted):
+
+* ``embedded`` (default): the sim server's own session is the router
+  (``--mode router --listen tcp/127.0.0.1:<free port>``), every other process connects to it;
+* ``router``: a separate ``python -m common.router`` process, everybody connects as a client;
+* ``peer``: the server listens as a peer, the others connect to it as peers (a star);
+* ``--connect E``: use an existing router at E (no router started; several runs may share it
+  under separate run ids).
+
+The server gets ``--synch --param half_time=-1`` (no half time in a 2000-episode run).  Progress
+lines (episodes, pass and score rates of the last 50, cycles/s) come from the trainer on stderr;
+the other processes' output goes to DIR/logs/<name>.log.  SIGINT/SIGTERM stops every child cleanly
+(SIGTERM, a bounded wait, then SIGKILL); episodes.csv, flushed per episode, survives.
+
+Resume: the learners' state files (DIR/state_kicker.json, DIR/state_receiver.json) and the episode
+log make a second ``freekick train`` with the same DIR, experiment and trial continue after the last
+logged episode (``--start-episode`` forces a start; ``--fresh`` deletes the old log and states first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from common.bus import BusError, free_tcp_port, parse_endpoint
+from common.keys import check_run_id
+from services.learning import get_experiment
+
+TOPOLOGIES = ("embedded", "router", "peer")
+REPO = Path(__file__).resolve().parents[1]
+
+
+class LaunchError(Exception):
+    """A one-line reason a training run could not be run."""
+
+
+class Interrupted(LaunchError):
+    """SIGINT/SIGTERM stopped the run (children stopped, the episode log kept)."""
+
+
+@dataclass
+class TrainingConfig:
+    """One training run (see the module docstring).  ``connect=None`` hosts the bus itself."""
+
+    experiment: int = 1
+    episodes: int = 2000
+    trial: int = 0
+    seed: int = 0
+    out: Path = Path("out")
+    run_id: str | None = None
+    connect: str | None = None
+    topology: str = "embedded"
+    defender_strength: float = 1.0
+    goalie_strength: float = 1.0
+    fullstate: bool = False
+    start_episode: int | None = None
+    fresh: bool = False
+    setup_cycles: int = 2
+    progress: int = 50
+    timeout: float | None = None          # wall-clock bound of the whole run (None: none)
+    server_args: list[str] = field(default_factory=list)
+    python: str = sys.executable
+
+    def run(self) -> str:
+        return self.run_id or f"e{self.experiment}t{self.trial}s{self.seed}"
+
+    def validate(self) -> None:
+        try:
+            get_experiment(self.experiment)
+            check_run_id(self.run())
+        except ValueError as exc:
+            raise LaunchError(str(exc)) from None
+        if self.episodes < 1:
+            raise LaunchError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.topology not in TOPOLOGIES:
+            raise LaunchError(f"--topology must be one of {', '.join(TOPOLOGIES)}, got {self.topology!r}")
+        for name, v in (("--defender-strength", self.defender_strength), ("--goalie-strength", self.goalie_strength)):
+            if not 0.0 <= v <= 1.0:
+                raise LaunchError(f"{name} must be in [0, 1], got {v}")
+        if self.connect is not None:
+            try:
+                parse_endpoint(self.connect)
+            except BusError as exc:
+                raise LaunchError(str(exc)) from None
+
+
+def child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+class Supervisor:
+    """Starts named child processes and stops them all: SIGTERM, bounded wait, SIGKILL."""
+
+    def __init__(self, log_dir: Path):
+        self.log_dir = log_dir
+        self.children: dict[str, subprocess.Popen] = {}
+        self._files = []
+
+    def start(self, name: str, args: list[str], python: str, inherit_stderr: bool = False,
+              stdout=None) -> subprocess.Popen:
+        log = open(self.log_dir / f"{name}.log", "w")
+        self._files.append(log)
+        proc = subprocess.Popen([python, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
+                                stdout=stdout if stdout is not None else log,
+                                stderr=None if inherit_stderr else log, text=True)
+        self.children[name] = proc
+        return proc
+
+    def log_tail(self, name: str, n: int = 5) -> str:
+        try:
+            lines = (self.log_dir / f"{name}.log").read_text().strip().splitlines()
+        except OSError:
+            return ""
+        return " | ".join(lines[-n:])
+
+    def stop(self, names: list[str] | None = None, wait_s: float = 5.0) -> None:
+        procs = [self.children[n] for n in (names or list(self.children)) if n in self.children]
+        for p in procs:
+            if p.poll() is None:
+                try:
+                    p.send_signal(signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + wait_s
+        for p in procs:
+            try:
+                p.wait(timeout=max(0.05, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5)
+
+    def close(self) -> None:
+        self.stop()
+        for f in self._files:
+            f.close()
+
+
+def _wait_ready(proc: subprocess.Popen, timeout: float) -> None:
+    """Wait for a router's READY line on its stdout."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if line.startswith("READY"):
+            return
+        if not line and proc.poll() is not None:
+            raise LaunchError(f"the router exited with code {proc.returncode} before it was ready")
+    raise LaunchError(f"the router was not ready within {timeout:g} s")
+
+
+def _fresh(out: Path) -> None:
+    for name in ("episodes.csv", "summary.json", "state_kicker.json", "state_receiver.json"):
+        try:
+            (out / name).unlink()
+        except FileNotFoundError:
+            pass
+
+
+def commands(cfg: TrainingConfig, endpoint: str) -> dict[str, list[str]]:
+    """The command line of every process of the run (without the interpreter)."""
+    run, out = cfg.run(), Path(cfg.out)
+    if cfg.connect is not None or cfg.topology == "router":
+        server_bus = ["--connect", endpoint]
+        bus = ["--connect", endpoint]
+    elif cfg.topology == "peer":
+        server_bus = ["--mode", "peer", "--listen", endpoint]
+        bus = ["--mode", "peer", "--connect", endpoint]
+    else:
+        server_bus = ["--mode", "router", "--listen", endpoint]
+        bus = ["--connect", endpoint]
+    server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
+              "--param", "half_time=-1", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
+    learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial)]
+    cmds = {
+        "server": server,
+        "trainer": ["-m", "services.trainer", "--run", run, *bus, "--experiment", str(cfg.experiment),
+                    "--episodes", str(cfg.episodes), "--trial", str(cfg.trial), "--seed", str(cfg.seed),
+                    "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
+                    *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
+        "kicker": ["-m", "services.kicker", "--run", run, *bus, "--side", "l", "--unum", "1", *learn,
+                   "--state", str(out / "state_kicker.json")],
+        "receiver": ["-m", "services.receiver", "--run", run, *bus, "--side", "l", "--unum", "2", *learn,
+                     "--state", str(out / "state_receiver.json")],
+        "defender": ["-m", "services.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
+                     "--strength", str(cfg.defender_strength)],
+        "goalie": ["-m", "services.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
+                   "--strength", str(cfg.goalie_strength)],
+    }
+    return cmds
+
+
+def run_training(cfg: TrainingConfig) -> Path:
+    """Run one training run to its end; returns the output directory (episodes.csv, summary.json).
+
+    Raises LaunchError (one line) when a process fails or the run is interrupted; the episode log
+    written so far stays.
+    """
+    cfg.validate()
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.fresh:
+        _fresh(out)
+    logs = out / "logs"
+    logs.mkdir(exist_ok=True)
+    sup = Supervisor(logs)
+    stopping = {"signal": None}
+
+    def on_signal(signum, frame):
+        stopping["signal"] = signum
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} \
+        if _main_thread() else {}
+    try:
+        endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
+        if cfg.connect is None and cfg.topology == "router":
+            router = sup.start("router", ["-m", "common.router", "--listen", endpoint], cfg.python,
+                               stdout=subprocess.PIPE)
+            _wait_ready(router, 20.0)
+        cmds = commands(cfg, endpoint)
+        sup.start("server", cmds["server"], cfg.python)
+        for name in ("trainer", "kicker", "receiver", "defender", "goalie"):
+            sup.start(name, cmds[name], cfg.python, inherit_stderr=(name == "trainer"))
+        trainer = sup.children["trainer"]
+        deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
+        while trainer.poll() is None:
+            if stopping["signal"] is not None:
+                raise Interrupted(f"interrupted by signal {stopping['signal']}; the episode log is kept in {out}")
+            if deadline is not None and time.monotonic() > deadline:
+                raise LaunchError(f"the run did not finish within {cfg.timeout:g} s; the episode log is kept in {out}")
+            for name, p in sup.children.items():
+                if name != "trainer" and p.poll() is not None and p.returncode != 0:
+                    raise LaunchError(f"{name} exited with code {p.returncode}: {sup.log_tail(name)}")
+            time.sleep(0.1)
+        if trainer.returncode != 0:
+            raise LaunchError(f"the trainer exited with code {trainer.returncode}")
+        # the players heard "stop" and leave by themselves; give them a moment, then stop the rest
+        players = ["kicker", "receiver", "defender", "goalie"]
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end and any(sup.children[n].poll() is None for n in players):
+            time.sleep(0.05)
+        return out
+    finally:
+        sup.close()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _main_thread() -> bool:
+    import threading
+    return threading.current_thread() is threading.main_thread()
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise LaunchError(message)
+
+
+def parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="freekick train", description="One training run of the free-kick study.")
+    p.add_argument("--experiment", type=int, default=1, help="experiment 1..4 (default 1)")
+    p.add_argument("--episodes", type=int, default=2000)
+    p.add_argument("--trial", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="out", help="output directory (episodes.csv, summary.json, logs/)")
+    p.add_argument("--run-id", default=None, help="run id (default e<exp>t<trial>s<seed>)")
+    p.add_argument("--fullstate", action="store_true", help="players get exact state (the server's fullstate)")
+    p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
+    p.add_argument("--connect", default=None, metavar="ENDPOINT", help="use this existing router instead")
+    p.add_argument("--defender-strength", type=float, default=1.0)
+    p.add_argument("--goalie-strength", type=float, default=1.0)
+    p.add_argument("--start-episode", type=int, default=None, help="resume at this episode")
+    p.add_argument("--fresh", action="store_true", help="delete DIR's episode log and learner states first")
+    p.add_argument("--setup-cycles", type=int, default=2)
+    p.add_argument("--progress", type=int, default=50, help="progress line every N episodes (0: none)")
+    p.add_argument("--timeout", type=float, default=None, help="wall-clock limit of the run in seconds")
+    p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
+    return p
+
+
+def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
+    return TrainingConfig(experiment=ns.experiment, episodes=ns.episodes, trial=ns.trial, seed=ns.seed,
+                          out=Path(ns.out), run_id=ns.run_id, connect=ns.connect, topology=ns.topology,
+                          defender_strength=ns.defender_strength, goalie_strength=ns.goalie_strength,
+                          fullstate=ns.fullstate, start_episode=ns.start_episode, fresh=ns.fresh,
+                          setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,
+                          server_args=list(ns.server_arg))
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    try:
+        cfg = config_from_args(parser().parse_args(argv))
+        if cfg.setup_cycles < 1:
+            raise LaunchError("--setup-cycles must be >= 1")
+        out = run_training(cfg)
+    except Interrupted as exc:
+        print(f"freekick train: {exc}", file=sys.stderr)
+        return 130
+    except LaunchError as exc:
+        print(f"freekick train: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        s = json.loads((out / "summary.json").read_text())
+        print(f"freekick train: {s['episodes']} episodes, pass {s['pass_rate']:.1%}, score {s['score_rate']:.1%}, "
+              f"{s['episodes_per_s']:.1f} episodes/s, {s['cycles_per_s']:.0f} cycles/s -> {out}", file=sys.stderr)
+    except (OSError, ValueError, KeyError):
+        pass
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``freekick`` entry point when services.cli is not installed: delegate to it."""
+    from services.cli import main as cli_main
+    return cli_main(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(train_main())

@@ -1,0 +1,200 @@
+"""What the kicker and the receiver share: the paper's learner (services.learning.Learner) driven by
+the trainer's episode events, the weight say schedule, the teammate model and the per-learner
+state file.
+
+Per episode (docs/services.md, "Episode protocol"):
+
+* ``setup ep n``: look around; when ``config.should_say(n)`` (n = 0, 10, 20, ...) queue the say
+  messages of the current weights w1..w4 (``Learner.weights_messages``), one message a cycle.
+* ``go ep n``: build the :class:`Situation` from the world model, choose the cell (Boltzmann over
+  the 35 cells, a generator seeded by (seed, role, n) so a resumed run draws the same), play.
+* ``end ep n``: ``Learner.end_episode(reward)``, publish the logging-only report
+  ``{"ep", "cell", "weights"}`` on ``fk/{run}/player/{id}/report``, write the state file.
+
+Heard say messages of other players go to ``Learner.hear_teammate(msg, sender)``, which accepts only
+a valid weight message of the teammate's role from the teammate's id; anything else (an opponent, a
+garbled or foreign message) leaves the model as it was.
+
+State file (``--state FILE``; the launcher uses ``DIR/state_kicker.json`` and ``DIR/state_receiver.json``),
+rewritten atomically after every update::
+
+    {"role": "kicker", "experiment": 2, "seed": 7, "episode": 41,        # last completed episode
+     "weights": [w1, w2, w3, w4, w5 or null], "teammate": [w1..w4 or null], "teammate_known": true}
+
+On start an existing state file is loaded (weights and teammate model), so a resumed run continues
+where it stopped; otherwise ``--init-weights w1,w2,w3,w4,w5`` (``-`` for unused) or random U[10, 30].
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from common.protocol import PlayerCmd
+from services.agent import Agent
+from services.learning import CELL_CENTRES, Learner, Situation, get_experiment, is_goal_cell
+
+log = logging.getLogger("services.learner")
+
+ROLE_SEED = {"kicker": 1, "receiver": 2}
+
+
+def parse_weights(text: str | None) -> list[float | None] | None:
+    """``"12,20.5,-,3,7"`` -> [12.0, 20.5, None, 3.0, 7.0]; ValueError with a one-line message."""
+    if text is None:
+        return None
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) != 5:
+        raise ValueError(f"--init-weights needs five comma-separated values w1..w5 ('-' for unused), got {text!r}")
+    out: list[float | None] = []
+    for p in parts:
+        if p in ("-", "", "none", "None"):
+            out.append(None)
+            continue
+        try:
+            v = float(p)
+        except ValueError:
+            raise ValueError(f"--init-weights: {p!r} is not a number") from None
+        if not np.isfinite(v):
+            raise ValueError(f"--init-weights: {p!r} is not finite")
+        out.append(v)
+    return out
+
+
+class LearnerAgent(Agent):
+    """Base of the kicker and the receiver (subclasses implement ``play``)."""
+
+    role = "kicker"
+    teammate_unum = 2
+
+    def __init__(self, side: str, unum: int, experiment: int = 1, seed: int = 0, state: str | None = None,
+                 init_weights: list[float | None] | None = None, teammate: str | None = None, trial: int = 0):
+        super().__init__(side, unum)
+        self.seed = int(seed)
+        self.trial = int(trial)
+        self.experiment = get_experiment(experiment)
+        self.teammate_id = teammate or f"{side}{self.teammate_unum}"
+        weights = None
+        if init_weights is not None:
+            weights = [w if w is not None else 0.0 for w in init_weights]
+        init_seed = np.random.SeedSequence([self.seed, self.trial, ROLE_SEED[self.role]])
+        self.learner = Learner(self.role, self.experiment, seed=init_seed.generate_state(1)[0],
+                               teammate_id=self.teammate_id, weights=weights)
+        self.state_path = Path(state) if state else None
+        self.last_episode = -1
+        if self.state_path is not None and self.state_path.exists():
+            self.load_state(self.state_path)
+        self.say_queue: list[str] = []
+        self.cell: int | None = None
+        self.target: tuple[float, float] | None = None
+        self.said = 0
+
+    # ---------------------------------------------------------------- process hooks
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--experiment", default="1", help="experiment 1..4 (default 1)")
+        parser.add_argument("--seed", default="0", help="random seed (default 0)")
+        parser.add_argument("--trial", default="0", help="trial number (with --seed, seeds the initial weights and the choices)")
+        parser.add_argument("--state", default=None, metavar="FILE",
+                            help="state file: loaded on start if present, rewritten after every episode")
+        parser.add_argument("--init-weights", default=None, metavar="W1,..,W5",
+                            help="initial weights w1..w5 ('-' for unused) instead of random U[10,30]")
+        parser.add_argument("--teammate", default=None, help="the teammate's player id (default: l2 / l1)")
+        parser.add_argument("--fullstate", action="store_true",
+                            help="accepted for symmetry: the world model uses sense.full whenever the server sends it")
+
+    @classmethod
+    def from_args(cls, ns):
+        try:
+            seed, trial = int(ns.seed), int(ns.trial)
+        except ValueError:
+            raise ValueError(f"--seed and --trial must be integers, got {ns.seed!r} {ns.trial!r}") from None
+        return cls(ns.side, ns.unum, experiment=get_experiment(ns.experiment).number, seed=seed, state=ns.state,
+                   init_weights=parse_weights(ns.init_weights), teammate=ns.teammate, trial=trial)
+
+    # ---------------------------------------------------------------- state file
+    def state(self) -> dict:
+        return {"role": self.role, "experiment": self.experiment.number, "seed": self.seed, "trial": self.trial,
+                "episode": self.last_episode, "weights": self.learner.weights,
+                "teammate": list(self.learner.teammate.weights), "teammate_known": self.learner.teammate.known}
+
+    def save_state(self) -> None:
+        if self.state_path is None:
+            return
+        tmp = self.state_path.with_suffix(self.state_path.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.state()))
+        os.replace(tmp, self.state_path)
+
+    def load_state(self, path: Path) -> None:
+        try:
+            st = json.loads(path.read_text())
+            ws = st["weights"]
+            self.learner._w = np.array([float(ws[j - 1]) for j in self.learner.heuristics])
+            tm = st.get("teammate")
+            if tm is not None:
+                self.learner.teammate.weights = tuple(None if w is None else float(w) for w in tm)
+                self.learner.teammate.known = bool(st.get("teammate_known", False))
+            self.last_episode = int(st.get("episode", -1))
+            self.learner.episodes = self.last_episode + 1
+        except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+            raise ValueError(f"cannot read state file {path}: {exc}") from None
+
+    # ---------------------------------------------------------------- situation and events
+    def kicker_pos(self) -> tuple[float, float] | None:
+        raise NotImplementedError
+
+    def receiver_pos(self) -> tuple[float, float] | None:
+        raise NotImplementedError
+
+    def situation(self) -> Situation:
+        wm = self.wm
+        opps = [(t.x, t.y) for t in wm.opponents().values()]
+        kicker = self.kicker_pos() or ((wm.ball.x, wm.ball.y) if wm.ball.known() else (wm.x, wm.y))
+        ball = (wm.ball.x, wm.ball.y) if wm.ball.known() else None
+        return Situation(kicker=kicker, receiver=self.receiver_pos(), opponents=opps, ball=ball)
+
+    def on_setup(self, ev: dict, cmd: PlayerCmd) -> None:
+        self.cell = self.target = None
+        if self.learner.config.should_say(self.episode):
+            self.say_queue = list(self.learner.weights_messages())
+        self.flush_say(cmd)
+
+    def on_go(self, ev: dict, cmd: PlayerCmd) -> None:
+        rng = np.random.default_rng([self.seed, self.trial, ROLE_SEED[self.role], self.episode])
+        self.cell = self.learner.begin_episode(self.situation(), rng=rng)
+        self.target = (float(CELL_CENTRES[self.cell, 0]), float(CELL_CENTRES[self.cell, 1]))
+        self.on_target()
+
+    def on_target(self) -> None:
+        pass
+
+    def on_end(self, ev: dict, cmd: PlayerCmd) -> None:
+        reward = ev.get("reward")
+        if self.learner.decision is None or not isinstance(reward, (int, float)) or isinstance(reward, bool):
+            return
+        cell = self.learner.decision.cell
+        self.learner.end_episode(float(reward))
+        self.last_episode = self.episode
+        if self.report_fn is not None:
+            self.report_fn({"ep": self.episode, "cell": cell, "weights": self.learner.weights})
+        self.save_state()
+
+    def on_heard(self, sender: str, msg) -> None:
+        self.learner.hear_teammate(msg, sender)
+
+    def flush_say(self, cmd: PlayerCmd) -> None:
+        if self.say_queue and cmd.say is None:
+            cmd.say = self.say_queue.pop(0)
+            self.said += 1
+
+    def act(self, sense) -> PlayerCmd:
+        cmd = super().act(sense)
+        self.flush_say(cmd)
+        return cmd
+
+    def target_is_goal(self) -> bool:
+        return self.cell is not None and is_goal_cell(self.cell)

@@ -1,0 +1,216 @@
+"""Plumbing every player process shares, once: arguments, bus, presence, joining, the sense loop.
+
+A player process is ``run_player(AgentClass, argv, prog)``.  It
+
+1. parses the common flags (``--run``, the bus flags of :func:`common.bus.add_bus_arguments`,
+   ``--side``, ``--unum``, ``--join-wait``, ``--log-level``) plus the agent's own
+   (``AgentClass.add_arguments``), printing one line and exiting 2 on bad input;
+2. opens the zenoh session, declares its liveliness token ``fk/{run}/alive/{id}``, a publisher on
+   ``fk/{run}/player/{id}/cmd`` (congestion control BLOCK: the lockstep must not lose it) and a
+   callback subscriber on ``.../sense`` and ``.../error``;
+3. joins by querying ``fk/{run}/server/init`` (retried, bounded by ``--join-wait``);
+4. answers every sense straight from the subscriber callback: ``agent.act(sense) -> PlayerCmd`` is
+   published at once, so per-cycle latency is one decode, a little arithmetic and one encode;
+5. exits 0 on SIGTERM/SIGINT or when the agent says it is done (the trainer's ``{"ev": "stop"}``),
+   closing the session so zenoh's callback threads end.
+
+An agent is any object with ``act(sense) -> PlayerCmd``, ``done: bool``, optionally
+``on_joined(InitReply)``, ``on_error(ErrorMsg)`` and ``close()``; it may publish logging-only
+reports by calling ``self.report_fn(dict)`` when the base gives it one (learners do).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from common.bus import (
+    BusError,
+    add_bus_arguments,
+    bus_config_from_args,
+    close_quietly,
+    declare_token,
+    open_session,
+)
+from common.keys import Keys, player_id
+from common.protocol import (
+    PROTOCOL_VERSION,
+    ErrorMsg,
+    InitReply,
+    InitRequest,
+    PlayerCmd,
+    Sense,
+    decode,
+    encode,
+)
+from common.runtime import UsageError, run_cli, setup_logging, stop_event
+
+log = logging.getLogger("services.player")
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that raises UsageError (one line, exit 2 via run_cli) instead of printing usage."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(message)
+
+
+def base_parser(prog: str, description: str) -> ArgumentParser:
+    p = ArgumentParser(prog=prog, description=description)
+    p.add_argument("--run", default=os.environ.get("FK_RUN"), help="run id (default $FK_RUN)")
+    add_bus_arguments(p)
+    p.add_argument("--join-wait", type=float, default=60.0, metavar="SECONDS",
+                   help="how long to keep asking the server to let us join (default 60)")
+    p.add_argument("--log-level", default=None, help="logging level (default $FK_LOG_LEVEL or WARNING)")
+    return p
+
+
+def check_run(run: str | None) -> Keys:
+    if not run:
+        raise UsageError("--run is required (or set FK_RUN)")
+    try:
+        return Keys(run)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def join(session: zenoh.Session, keys: Keys, request: InitRequest, wait_s: float,
+         stop: threading.Event | None = None) -> InitReply:
+    """Ask the server to let us join, retrying until it answers or ``wait_s`` passes.
+
+    Raises BusError with a one-line reason when the server refuses or never answers.
+    """
+    deadline = time.monotonic() + max(0.1, wait_s)
+    payload = encode(request)
+    while True:
+        left = deadline - time.monotonic()
+        for reply in session.get(keys.init, payload=payload, timeout=max(0.2, min(2.0, left))):
+            sample = reply.ok
+            if sample is None:
+                continue
+            msg = decode(sample.payload.to_bytes(), InitReply)
+            if not msg:
+                log.warning("malformed init reply: %s", msg.reason)
+                continue
+            if msg.ok:
+                return msg
+            raise BusError(f"the server refused to let {request.client} join: {msg.error}")
+        if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
+            raise BusError(f"no simulation server answered on {keys.init} within {wait_s:g} s")
+        time.sleep(0.1)
+
+
+class PlayerLink:
+    """The bus side of one player: token, cmd publisher, sense/error subscribers, report publisher."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, pid: str, agent: Any, stop: threading.Event):
+        self.session, self.keys, self.pid, self.agent, self.stop = session, keys, pid, agent, stop
+        self.malformed = 0
+        self.errors = 0
+        self.failures = 0
+        self.senses = 0
+        self._token = declare_token(session, keys.alive(pid))
+        self._cmd = session.declare_publisher(keys.cmd(pid), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._report = session.declare_publisher(keys.report(pid))
+        agent.report_fn = self.report
+        self._subs = [session.declare_subscriber(keys.sense(pid), self._on_sense),
+                      session.declare_subscriber(keys.error(pid), self._on_error)]
+
+    def report(self, msg: dict) -> None:
+        self._report.put(encode(msg))
+
+    def _on_sense(self, sample: zenoh.Sample) -> None:
+        sense = decode(sample.payload.to_bytes(), Sense)
+        if not sense:
+            self.malformed += 1
+            if self.malformed in (1, 10, 100) or self.malformed % 1000 == 0:
+                log.warning("%s: dropped %d malformed sense messages (%s)", self.pid, self.malformed, sense.reason)
+            return
+        self.senses += 1
+        try:
+            cmd = self.agent.act(sense)
+        except Exception:  # an agent bug must not stall the lockstep: answer "nothing" this cycle
+            self.failures += 1
+            if self.failures in (1, 10, 100) or self.failures % 1000 == 0:
+                log.exception("%s: agent failed on cycle %d (%d failures)", self.pid, sense.cycle, self.failures)
+            cmd = PlayerCmd(sense.cycle)
+        self._cmd.put(encode(cmd))
+        if getattr(self.agent, "done", False):
+            self.stop.set()
+
+    def _on_error(self, sample: zenoh.Sample) -> None:
+        err = decode(sample.payload.to_bytes(), ErrorMsg)
+        if not err:
+            return
+        self.errors += 1
+        if self.errors in (1, 10, 100) or self.errors % 1000 == 0:
+            log.warning("%s: server refused %s at cycle %d: %s (%d so far)", self.pid, err.command, err.cycle,
+                        err.reason, self.errors)
+        handler = getattr(self.agent, "on_error", None)
+        if handler is not None:
+            handler(err)
+
+    def close(self) -> None:
+        for s in self._subs:
+            try:
+                s.undeclare()
+            except Exception:
+                pass
+        try:
+            self._token.undeclare()
+        except Exception:
+            pass
+
+
+def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: str) -> int:
+    """Entry point of every player process (see the module docstring)."""
+    parser = base_parser(prog, description)
+    parser.add_argument("--side", choices=("l", "r"), default=getattr(agent_cls, "default_side", "l"))
+    parser.add_argument("--unum", type=int, default=getattr(agent_cls, "default_unum", 1))
+    agent_cls.add_arguments(parser)
+
+    def run() -> int:
+        ns = parser.parse_args(argv)
+        keys = check_run(ns.run)
+        try:
+            pid = player_id(ns.side, ns.unum)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        try:
+            agent = agent_cls.from_args(ns)   # validates the agent's own flags
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        setup_logging(prog, ns.log_level)
+        cfg = bus_config_from_args(ns)
+        stop = stop_event()
+        session = open_session(cfg, wait_s=ns.connect_wait)
+        link = None
+        try:
+            link = PlayerLink(session, keys, pid, agent, stop)
+            request = InitRequest(PROTOCOL_VERSION, "player", ns.side, ns.unum, agent.role, agent.goalie)
+            reply = join(session, keys, request, ns.join_wait, stop)
+            if hasattr(agent, "on_joined"):
+                agent.on_joined(reply)
+            log.info("%s joined run %s as %s at cycle %s", prog, keys.run, reply.id, reply.cycle)
+            while not stop.wait(0.5):
+                pass
+        finally:
+            if link is not None:
+                link.close()
+            if hasattr(agent, "close"):
+                agent.close()
+            close_quietly(session)
+        return 0
+
+    return run_cli(prog, run)
+
+
+def main_for(agent_cls: Any, prog: str, description: str) -> None:
+    sys.exit(run_player(agent_cls, None, prog, description))

@@ -1,0 +1,420 @@
+"""The trainer (offline coach): places everything each episode, starts the free kick, judges the
+episode and tells the learners the outcome and the reward; logs one CSV row per episode.
+
+    python -m services.trainer --run R --connect E --experiment N --episodes K --trial T --seed S --out DIR
+           [--start-episode K0] [--setup-cycles 2] [--max-cycles 50] [--join-wait 60] [--progress 50]
+
+Episode n, cycle by cycle (the trainer answers every look with one trainer cmd):
+
+* look t: ``move`` ball and the four players (services.episode.sample_placement with a generator
+  seeded by (seed, trial, n), so a resumed run places exactly the same), ``recover``,
+  ``change_mode free_kick_l``, ``say {"ev": "setup", "ep": n, "exp": N, "trial": T}``;
+* look t + setup_cycles: ``change_mode free_kick_l``, ``say {"ev": "go", "ep": n}``;
+* from the next look on, every look goes to services.episode.EpisodeJudge; on its verdict
+  ``say {"ev": "end", "ep": n, "outcome", "pass", "shot", "reward"}`` and, in the same cmd, the
+  setup of episode n + 1 (the players hear both says in order in one sense).
+
+The learners answer each end with their logging-only report (key ``fk/{run}/player/{id}/report``,
+``{"ep", "cell", "weights"}``); the row of episode n is written (and flushed) once both reports are
+in, or ``REPORT_WAIT`` cycles later with empty fields for a missing one.  At the end the trainer
+says ``{"ev": "stop"}``, writes DIR/summary.json and exits 0.
+
+Resume: with ``--start-episode K0`` the run starts at episode K0 and rows >= K0 already in
+DIR/episodes.csv are dropped; without it an existing episodes.csv of the same experiment and trial
+makes the run continue after its last row.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import sys
+import threading
+import time
+from collections import Counter, deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from common.bus import bus_config_from_args, close_quietly, declare_token, open_session
+from common.keys import id_from_key
+from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
+from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from services.episode import EpisodeJudge, sample_placement
+from services.learning import get_experiment
+from services.player_base import base_parser, check_run, join
+
+log = logging.getLogger("services.trainer")
+
+COLUMNS = ["experiment", "trial", "episode", "kicker_cell", "receiver_cell", "outcome", "pass", "shot", "reward",
+           "cycles", "wk1", "wk2", "wk3", "wk4", "wk5", "wr1", "wr2", "wr3", "wr4", "wr5",
+           "end", "direct", "by", "pass_cycle", "start_cycle", "seed", "run"]
+PLAYERS = ("l1", "l2", "r1", "r2")
+KICKER, RECEIVER = "l1", "l2"
+REPORT_WAIT = 20   # cycles a row waits for the learners' reports
+
+
+def episode_rng(seed: int, trial: int, episode: int) -> np.random.Generator:
+    return np.random.default_rng([int(seed), int(trial), int(episode), 7])
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+class EpisodeLog:
+    """DIR/episodes.csv: one row per episode, flushed at once (survives a crash of any process)."""
+
+    def __init__(self, path: Path, experiment: int, trial: int, start_episode: int | None):
+        self.path = path
+        rows = self.read(path) if path.exists() else []
+        is_mine = [r.get("experiment") == str(experiment) and r.get("trial") == str(trial) for r in rows]
+        keep = [r for r, m in zip(rows, is_mine, strict=True) if not m]
+        mine = [r for r, m in zip(rows, is_mine, strict=True) if m]
+        if start_episode is None:
+            done = [int(r["episode"]) for r in mine if r.get("episode", "").isdigit()]
+            start_episode = max(done) + 1 if done else 0
+        mine = [r for r in mine if r.get("episode", "").isdigit() and int(r["episode"]) < start_episode]
+        self.start_episode = start_episode
+        self.previous = mine
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "w", newline="") as f:      # rewrite without duplicates, then append
+            w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
+            w.writeheader()
+            for r in keep + mine:
+                w.writerow(r)
+        self._f = open(path, "a", newline="")
+        self._w = csv.DictWriter(self._f, fieldnames=COLUMNS, extrasaction="ignore")
+
+    @staticmethod
+    def read(path: Path) -> list[dict[str, str]]:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def write(self, row: dict) -> None:
+        self._w.writerow({k: _fmt(v) for k, v in row.items()})
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
+
+
+@dataclass
+class TrainerConfig:
+    experiment: int = 1
+    episodes: int = 2000
+    trial: int = 0
+    seed: int = 0
+    out: Path = Path("out")
+    run: str = "run"
+    start_episode: int | None = None
+    setup_cycles: int = 2
+    max_cycles: int = 50
+    join_wait: float = 60.0
+    progress: int = 50
+
+
+class Trainer:
+    """The trainer's logic without the bus: ``on_look(look) -> list of trainer commands``.
+
+    Reports from the learners arrive through :meth:`on_report` (any thread).
+    """
+
+    WAIT, SETUP, PLAY, STOPPING, DONE = "wait", "setup", "play", "stopping", "done"
+
+    def __init__(self, cfg: TrainerConfig):
+        self.cfg = cfg
+        self.exp = get_experiment(cfg.experiment).number
+        self.log = EpisodeLog(Path(cfg.out) / "episodes.csv", self.exp, cfg.trial, cfg.start_episode)
+        self.episode = self.log.start_episode
+        self.state = self.WAIT
+        self.state_cycle = 0
+        self.judge: EpisodeJudge | None = None
+        self.pending: list[dict] = []       # rows waiting for reports
+        self.reports: dict[int, dict[str, dict]] = {}
+        self.lock = threading.Lock()
+        self.recent: deque[tuple[int, int]] = deque(maxlen=50)
+        self.outcomes: Counter[str] = Counter()
+        self.done_episodes = 0
+        self.passes = self.goals = 0
+        self.t_start = time.monotonic()
+        self.first_cycle: int | None = None
+        self.last_cycle = 0
+        self.placement = None
+        self.wait_since = time.monotonic()
+        self.first_block: list[tuple[int, int]] = []
+        for r in self.log.previous:   # resumed: count what is already done
+            self._count(r.get("outcome", ""), int(r.get("pass") or 0), int(r.get("shot") or 0), resumed=True)
+
+    # ---------------------------------------------------------------- bookkeeping
+    def _count(self, outcome: str, passed: int, shot: int, resumed: bool = False) -> None:
+        self.outcomes[outcome] += 1
+        self.recent.append((passed, shot))
+        if len(self.first_block) < 50:
+            self.first_block.append((passed, shot))
+        self.passes += passed
+        self.goals += shot
+        if not resumed:
+            self.done_episodes += 1
+
+    def on_report(self, pid: str, msg: dict) -> None:
+        ep = msg.get("ep")
+        if pid not in (KICKER, RECEIVER) or not isinstance(ep, int):
+            return
+        with self.lock:
+            self.reports.setdefault(ep, {})[pid] = msg
+
+    def _flush_rows(self, cycle: int, force: bool = False) -> None:
+        with self.lock:
+            still = []
+            for row in self.pending:
+                reps = self.reports.get(row["episode"], {})
+                if force or len(reps) == 2 or cycle - row["_at"] >= REPORT_WAIT:
+                    for pid, prefix, cellcol in ((KICKER, "wk", "kicker_cell"), (RECEIVER, "wr", "receiver_cell")):
+                        rep = reps.get(pid)
+                        ws = (rep or {}).get("weights") or [None] * 5
+                        row[cellcol] = (rep or {}).get("cell")
+                        for j in range(5):
+                            w = ws[j] if j < len(ws) else None
+                            row[f"{prefix}{j + 1}"] = w if isinstance(w, (int, float)) and math.isfinite(w) else None
+                    self.reports.pop(row["episode"], None)
+                    self.log.write(row)
+                else:
+                    still.append(row)
+            self.pending = still
+
+    # ---------------------------------------------------------------- episodes
+    def _setup_cmds(self, cycle: int) -> list[list]:
+        self.placement = sample_placement(episode_rng(self.cfg.seed, self.cfg.trial, self.episode))
+        self.state, self.state_cycle = self.SETUP, cycle
+        return [*self.placement.moves(), ["recover"], ["change_mode", "free_kick_l"],
+                ["say", {"ev": "setup", "ep": self.episode, "exp": self.exp, "trial": self.cfg.trial}]]
+
+    def _end(self, result, cycle: int) -> list[list]:
+        row = {"experiment": self.exp, "trial": self.cfg.trial, "episode": self.episode,
+               "outcome": result.outcome, "pass": result.passed, "shot": result.shot, "reward": result.reward,
+               "cycles": result.cycles, "end": result.end, "direct": int(result.direct), "by": result.by,
+               "pass_cycle": result.pass_cycle, "start_cycle": self.judge.start_cycle, "seed": self.cfg.seed,
+               "run": self.cfg.run, "_at": cycle}
+        self.pending.append(row)
+        self._count(result.outcome, result.passed, result.shot)
+        cmds = [["say", result.end_message(self.episode)]]
+        if self.cfg.progress and self.done_episodes % self.cfg.progress == 0:
+            self.print_progress()
+        self.episode += 1
+        if self.episode >= self.cfg.episodes:
+            self.state, self.state_cycle = self.STOPPING, cycle
+            return cmds
+        return cmds + self._setup_cmds(cycle)
+
+    def on_look(self, look: Look) -> list[list]:
+        cycle = look.cycle
+        if self.first_cycle is None:
+            self.first_cycle = cycle
+        self.last_cycle = cycle
+        if self.pending:
+            self._flush_rows(cycle)
+        if self.state == self.WAIT:
+            present = {p.id for p in look.players}
+            if not all(p in present for p in PLAYERS):
+                return []
+            self.t_start, self.first_cycle = time.monotonic(), cycle
+            if self.episode >= self.cfg.episodes:
+                self.state, self.state_cycle = self.STOPPING, cycle
+                return []
+            return self._setup_cmds(cycle)
+        if self.state == self.SETUP:
+            if cycle - self.state_cycle < self.cfg.setup_cycles:
+                return []
+            self.state = self.PLAY
+            self.judge = EpisodeJudge(KICKER, RECEIVER, max_cycles=self.cfg.max_cycles)
+            return [["change_mode", "free_kick_l"], ["say", {"ev": "go", "ep": self.episode}]]
+        if self.state == self.PLAY:
+            result = self.judge.feed(look)
+            if result is None:
+                return []
+            return self._end(result, cycle)
+        if self.state == self.STOPPING:
+            if self.pending and cycle - self.state_cycle < REPORT_WAIT:
+                return []
+            self._flush_rows(cycle, force=True)
+            self.state = self.DONE
+            return [["say", {"ev": "stop"}]]
+        return []
+
+    # ---------------------------------------------------------------- reporting
+    def rates(self, rows) -> tuple[float, float]:
+        rows = list(rows)
+        if not rows:
+            return 0.0, 0.0
+        return sum(p for p, _ in rows) / len(rows), sum(s for _, s in rows) / len(rows)
+
+    def cycles_per_s(self) -> float:
+        dt = time.monotonic() - self.t_start
+        return (self.last_cycle - (self.first_cycle or 0)) / dt if dt > 0 else 0.0
+
+    def print_progress(self) -> None:
+        p, s = self.rates(self.recent)
+        dt = time.monotonic() - self.t_start
+        print(f"[{self.cfg.run}] episode {self.episode + 1}/{self.cfg.episodes}  last {len(self.recent)}: "
+              f"pass {p:.0%} score {s:.0%}  {self.done_episodes / dt if dt > 0 else 0:.1f} episodes/s  "
+              f"{self.cycles_per_s():.0f} cycles/s", file=sys.stderr, flush=True)
+
+    def summary(self) -> dict:
+        dt = time.monotonic() - self.t_start
+        total = sum(self.outcomes.values())
+        p_first, s_first = self.rates(self.first_block)
+        p_last, s_last = self.rates(self.recent)
+        return {"run": self.cfg.run, "experiment": self.exp, "trial": self.cfg.trial, "seed": self.cfg.seed,
+                "episodes": total, "episodes_this_session": self.done_episodes,
+                "start_episode": self.log.start_episode, "pass_rate": self.passes / total if total else 0.0,
+                "score_rate": self.goals / total if total else 0.0, "pass_rate_first50": p_first,
+                "score_rate_first50": s_first, "pass_rate_last50": p_last, "score_rate_last50": s_last,
+                "outcomes": dict(self.outcomes), "wall_s": dt,
+                "cycles": self.last_cycle - (self.first_cycle or 0), "cycles_per_s": self.cycles_per_s(),
+                "episodes_per_s": self.done_episodes / dt if dt > 0 else 0.0}
+
+    def close(self) -> None:
+        self._flush_rows(self.last_cycle, force=True)
+        self.log.close()
+        out = Path(self.cfg.out) / "summary.json"
+        tmp = out.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(self.summary(), indent=2))
+        tmp.replace(out)
+
+
+class TrainerLink:
+    """The trainer's bus side: token, look subscriber answering at once, cmd publisher, reports."""
+
+    def __init__(self, session: zenoh.Session, keys, trainer: Trainer, stop: threading.Event):
+        self.trainer, self.stop = trainer, stop
+        self.malformed = 0
+        self.failures = 0
+        self._token = declare_token(session, keys.alive_trainer)
+        self._cmd = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
+        self._subs = [session.declare_subscriber(keys.report_all, self._on_report),
+                      session.declare_subscriber(keys.look, self._on_look)]
+
+    def _on_report(self, sample: zenoh.Sample) -> None:
+        msg = unpack_map(sample.payload.to_bytes())
+        pid = id_from_key(str(sample.key_expr))
+        if isinstance(msg, dict) and pid is not None:
+            self.trainer.on_report(pid, msg)
+
+    def _on_look(self, sample: zenoh.Sample) -> None:
+        look = decode(sample.payload.to_bytes(), Look)
+        if not look:
+            self.malformed += 1
+            if self.malformed in (1, 10, 100):
+                log.warning("dropped %d malformed looks (%s)", self.malformed, look.reason)
+            return
+        if self.stop.is_set():
+            return
+        try:
+            cmds = self.trainer.on_look(look)
+        except Exception:
+            self.failures += 1
+            log.exception("trainer failed on cycle %d", look.cycle)
+            cmds = []
+        self._cmd.put(encode(TrainerCmd(look.cycle, cmds)))
+        if self.trainer.state == Trainer.DONE:
+            self.stop.set()
+
+    def close(self) -> None:
+        for s in self._subs:
+            try:
+                s.undeclare()
+            except Exception:
+                pass
+        try:
+            self._token.undeclare()
+        except Exception:
+            pass
+
+
+def _int(name: str, text: str, lo: int = 0) -> int:
+    try:
+        v = int(text)
+    except (TypeError, ValueError):
+        raise UsageError(f"{name} must be an integer, got {text!r}") from None
+    if v < lo:
+        raise UsageError(f"{name} must be >= {lo}, got {v}")
+    return v
+
+
+def parser():
+    p = base_parser("services.trainer", "The trainer (offline coach) of the free-kick study.")
+    p.add_argument("--experiment", default="1", help="experiment 1..4")
+    p.add_argument("--episodes", default="2000", help="episodes of the trial (total, including resumed ones)")
+    p.add_argument("--trial", default="0")
+    p.add_argument("--seed", default="0")
+    p.add_argument("--out", default="out", help="directory for episodes.csv and summary.json")
+    p.add_argument("--start-episode", default=None, help="resume at this episode (default: after the CSV's last)")
+    p.add_argument("--setup-cycles", default="2", help="cycles between setup and go (default 2)")
+    p.add_argument("--max-cycles", default="50", help="episode length limit in cycles (default 50)")
+    p.add_argument("--progress", default="50", help="print progress every N episodes on stderr (0: never)")
+    return p
+
+
+def config_from_args(ns) -> TrainerConfig:
+    try:
+        exp = get_experiment(ns.experiment).number
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return TrainerConfig(experiment=exp, episodes=_int("--episodes", ns.episodes, 1), trial=_int("--trial", ns.trial),
+                         seed=_int("--seed", ns.seed), out=Path(ns.out), run=ns.run,
+                         start_episode=None if ns.start_episode is None else _int("--start-episode", ns.start_episode),
+                         setup_cycles=_int("--setup-cycles", ns.setup_cycles, 1),
+                         max_cycles=_int("--max-cycles", ns.max_cycles, 1), join_wait=ns.join_wait,
+                         progress=_int("--progress", ns.progress))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = parser()
+
+    def run() -> int:
+        ns = p.parse_args(argv)
+        keys = check_run(ns.run)
+        cfg = config_from_args(ns)
+        setup_logging("services.trainer", ns.log_level)
+        try:
+            trainer = Trainer(cfg)
+        except OSError as exc:
+            raise UsageError(f"cannot write the episode log in {cfg.out}: {exc}") from None
+        stop = stop_event()
+        session = open_session(bus_config_from_args(ns), wait_s=ns.connect_wait)
+        link = None
+        rc = 0
+        try:
+            link = TrainerLink(session, keys, trainer, stop)
+            join(session, keys, InitRequest(PROTOCOL_VERSION, "trainer", role="trainer"), cfg.join_wait, stop)
+            joined_by = time.monotonic() + cfg.join_wait
+            while not stop.wait(0.05):
+                if trainer.state == Trainer.WAIT and time.monotonic() > joined_by:
+                    print(f"services.trainer: error: the four players did not join within {cfg.join_wait:g} s",
+                          file=sys.stderr)
+                    rc = 1
+                    break
+            if trainer.state == Trainer.DONE:
+                time.sleep(0.2)   # let the stop say reach the server before the session goes
+        finally:
+            if link is not None:
+                link.close()
+            close_quietly(session)
+            trainer.close()
+        return rc
+
+    return run_cli("services.trainer", run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
