@@ -11,35 +11,34 @@
 # of all its dependencies, for the base image's Python), the install is fully offline
 # (pip --no-index); otherwise pip builds the project and fetches its dependencies from PyPI.
 ARG BASE=python:3.11-slim
-FROM ${BASE}
 
+# ---- build stage: the venv with the project and its dependencies --------------------------
+FROM ${BASE} AS build
+ENV PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_CACHE_DIR=1
+COPY . /src
+RUN set -eu; \
+    python3 -m venv /opt/freekick; \
+    if ls /src/dist/wheels/freekick-*.whl >/dev/null 2>&1; then \
+        /opt/freekick/bin/pip install --no-index --find-links /src/dist/wheels freekick; \
+    else \
+        /opt/freekick/bin/pip install /src; \
+    fi; \
+    /opt/freekick/bin/python -c "import common, sim_server, services, zenoh, msgpack, numpy"
+
+# ---- runtime stage: the venv only (no sources, no wheelhouse), run as a non-root user ------
+FROM ${BASE}
 ARG FK_UID=10001
 ENV PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
-    PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    PIP_NO_CACHE_DIR=1 \
     VIRTUAL_ENV=/opt/freekick \
     PATH=/opt/freekick/bin:$PATH
-
-# The venv keeps the project away from the distribution's Python packages; /data is where
-# the trainer writes its episode log (a named volume or a bind mount in compose).
-RUN python3 -m venv /opt/freekick \
- && groupadd --gid "${FK_UID}" freekick \
+# /data is where the trainer writes its episode log (a named volume or a bind mount in compose).
+RUN groupadd --gid "${FK_UID}" freekick \
  && useradd --no-log-init --uid "${FK_UID}" --gid freekick --home-dir /home/freekick \
         --create-home --shell /usr/sbin/nologin freekick \
  && mkdir -p /data \
  && chown freekick:freekick /data
-
-# The build context is bind-mounted (read-write, writes discarded), not copied: neither the
-# sources nor the wheelhouse end up in a layer, only the installed packages do.
-RUN --mount=type=bind,target=/src,rw \
-    set -eu; \
-    if ls /src/dist/wheels/freekick-*.whl >/dev/null 2>&1; then \
-        pip install --no-index --find-links /src/dist/wheels freekick; \
-    else \
-        pip install /src; \
-    fi; \
-    python -c "import common, sim_server, services, zenoh, msgpack, numpy"
+COPY --from=build /opt/freekick /opt/freekick
 
 USER freekick
 WORKDIR /data

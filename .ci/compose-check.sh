@@ -126,9 +126,11 @@ fi
 cat > "$CONTAINERS_CONF" <<'EOF'
 [containers]
 default_ulimits = ["nofile=20000:20000", "nproc=32768:32768"]
+log_driver = "k8s-file"
 
 [engine]
 runtime = "runc"
+events_logger = "file"
 EOF
 end "$(podman --version), $("$PC" --version 2>/dev/null | grep -i podman-compose)"
 
@@ -229,7 +231,11 @@ if [[ $MODE == full ]]; then
   begin compose
   log "podman-compose up --exit-code-from trainer (run $FK_RUN, $FK_EPISODES episodes, experiment $FK_EXPERIMENT)"
   rc=0
-  timeout "$UP_TIMEOUT" "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" up --no-build --exit-code-from trainer || rc=$?
+  set +e
+  timeout "$UP_TIMEOUT" "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" up --no-build --exit-code-from trainer \
+    | grep -v -E '^[0-9a-f]{64}$'          # drop the ids podman prints for each created object
+  rc=${PIPESTATUS[0]}
+  set -e
   log "containers:"
   podman ps -a --filter "label=io.podman.compose.project=$PROJECT" --format '  {{.Names}} exit={{.ExitCode}} {{.Status}}'
   if [[ $rc != 0 ]]; then log "compose up exited $rc (124 = timeout after ${UP_TIMEOUT} s)"; exit 1; fi
