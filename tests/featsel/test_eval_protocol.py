@@ -13,7 +13,7 @@ from featsel.weka import JavaRandom, weighted_auc, weighted_f1, weka_cv_folds
 @pytest.fixture(scope="module")
 def weka_rows(shared_datasets):
     rows, info = evaluate(shared_datasets, ["sonar", "ionosphere", "ecoli"], "weka", False,
-                          methods=["Baseline", "CFS", "Consistency"], progress=lambda _m: None)
+                          methods=["Baseline", "CFS", "Consistency", "SFS-entropy"], progress=lambda _m: None)
     return rows
 
 
@@ -21,7 +21,7 @@ def _key(r):
     return r["dataset"], r["method"]
 
 
-@pytest.mark.parametrize("method", ["Baseline", "CFS", "Consistency"])
+@pytest.mark.parametrize("method", ["Baseline", "CFS", "Consistency", "SFS-entropy"])
 @pytest.mark.parametrize("name", ["sonar", "ionosphere", "ecoli"])
 def test_rows_equal_paper_to_three_decimals(weka_rows, name, method):
     row = {_key(r): r for r in weka_rows}[(name, method)]
