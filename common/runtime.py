@@ -50,3 +50,18 @@ def run_cli(prog: str, main: Callable[[], int | None]) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+
+
+def die_with_parent() -> None:
+    """``preexec_fn`` for children: deliver SIGTERM to the child when its parent dies (Linux prctl).
+
+    A study or launcher killed with SIGKILL then leaves no orphan processes behind.  A no-op where
+    prctl is unavailable.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass

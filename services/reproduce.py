@@ -26,7 +26,7 @@ from pathlib import Path
 
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
-from common.runtime import UsageError, run_cli, setup_logging
+from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
 
 DEFAULT_SEED = 2011
 #: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
@@ -128,9 +128,9 @@ class Study:
     def _command(self, spec: TrialSpec, endpoint: str) -> list[str]:
         cmd = [sys.executable, "-m", "services.cli", "train", "--experiment", str(spec.experiment),
                "--episodes", str(spec.episodes), "--trial", str(spec.trial), "--seed", str(spec.seed),
-               "--out", str(self.trial_dir(spec)), "--connect", endpoint, "--run", spec.run_id(self.study_id),
+               "--out", str(self.trial_dir(spec)), "--connect", endpoint, "--run-id", spec.run_id(self.study_id),
                "--defender-strength", str(spec.defender_strength),
-               "--goalie-strength", str(spec.goalie_strength), "--quiet"]
+               "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh"]
         if spec.frozen:
             cmd.append("--frozen")
         if spec.fullstate:
@@ -154,7 +154,7 @@ class Study:
         log_path = self.trial_dir(spec) / "train.log"
         with open(log_path, "w") as log_fh:
             proc = subprocess.Popen(self._command(spec, endpoint), stdout=log_fh, stderr=subprocess.STDOUT,
-                                    start_new_session=True)
+                                    stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
             with self.lock:
                 self.running[spec.name] = proc
             try:
@@ -215,21 +215,15 @@ class Study:
             _stop(p)
 
 
-def _stop(proc: subprocess.Popen, grace: float = 8.0) -> None:
-    """SIGTERM the child's process group (the launcher and its services), then SIGKILL after ``grace``."""
+def _stop(proc: subprocess.Popen, grace: float = 10.0) -> None:
+    """SIGTERM the launcher (it stops its own services), then SIGKILL after ``grace``."""
     if proc.poll() is not None:
         return
-    try:
-        os.killpg(proc.pid, signal.SIGTERM)
-    except (ProcessLookupError, PermissionError):
-        pass
+    proc.terminate()
     try:
         proc.wait(timeout=grace)
     except subprocess.TimeoutExpired:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
+        proc.kill()
         proc.wait(timeout=5)
 
 
