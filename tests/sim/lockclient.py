@@ -135,3 +135,54 @@ def trivial_player(endpoint: str, run: str, side: str, unum: int, seconds: float
 if __name__ == "__main__":
     ep, run_id, side_, unum_, secs = sys.argv[1:6]
     sys.exit(trivial_player(ep, run_id, side_, int(unum_), float(secs)))
+
+
+class Driver:
+    """Lockstep from the test's side: the trainer and some players in one session.
+
+    ``sync()`` waits for the messages of the current cycle; ``step(trainer=[...], cmds={pid: {...}})``
+    sends this cycle's cmds (an empty one for every player not named) and returns the look and the
+    senses of the next cycle.
+    """
+
+    def __init__(self, client: Client, players: list[str], timeout: float = 5.0) -> None:
+        self.client = client
+        self.players = list(players)
+        self.timeout = timeout
+        self.look: Look | None = None
+        self.senses: dict[str, Sense] = {}
+
+    def _wait(self, cycle: int) -> None:
+        look = self.look
+        while look is None or look.cycle < cycle:
+            look = self.client.looks.get(timeout=self.timeout)
+        cycle = look.cycle
+        senses = {}
+        for pid in self.players:
+            s = self.senses.get(pid)
+            while s is None or s.cycle < cycle:
+                s = self.client.senses[pid].get(timeout=self.timeout)
+            senses[pid] = s
+        self.look, self.senses = look, senses
+
+    def sync(self) -> Look:
+        while True:  # drain to the newest look
+            try:
+                self.look = self.client.looks.get(timeout=self.timeout if self.look is None else 0.2)
+            except queue.Empty:
+                break
+        self._wait(self.look.cycle)
+        return self.look
+
+    def step(self, trainer: list | None = None, cmds: dict[str, dict] | None = None) -> Look:
+        t = self.look.cycle
+        self.client.send("trainer", {"cycle": t, "cmds": list(trainer or [])})
+        for pid in self.players:
+            body = dict((cmds or {}).get(pid, {}))
+            body["cycle"] = t
+            self.client.send(pid, body)
+        self._wait(t + 1)
+        return self.look
+
+    def player(self, pid: str):
+        return next(p for p in self.look.players if p.id == pid)
