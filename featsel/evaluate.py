@@ -95,7 +95,7 @@ def class_indices(name: str, y) -> tuple[np.ndarray, list[str]]:
 # --------------------------------------------------------------------------- selection
 
 
-def proposed_choice(X, n_keep: int) -> dict:
+def proposed_choice(X, n_keep: int, bandwidth="scott") -> dict:
     """The epsilon at which the DistributionSelector keeps ``n_keep`` features.
 
     The selector's own ``n_keep`` search gives the smallest pairwise-MSE value
@@ -105,9 +105,9 @@ def proposed_choice(X, n_keep: int) -> dict:
     """
     from featsel.selector import DistributionSelector
 
-    probe = DistributionSelector(n_keep=n_keep).fit(X)
+    probe = DistributionSelector(n_keep=n_keep, bandwidth=bandwidth).fit(X)
     eps = float(probe.threshold_)
-    sel = DistributionSelector(threshold=eps).fit(X)
+    sel = DistributionSelector(threshold=eps, bandwidth=bandwidth).fit(X)
     kept = int(sel.get_support().sum())
     if kept != n_keep:  # epsilon alone cannot hit the count: keep the n_keep cut of the removal sequence
         sel = probe
@@ -117,8 +117,9 @@ def proposed_choice(X, n_keep: int) -> dict:
 class _Selectors:
     """Per data set: how each method picks columns from (X, y)."""
 
-    def __init__(self, name: str, n_classes: int, X_full) -> None:
+    def __init__(self, name: str, n_classes: int, X_full, bandwidth="scott") -> None:
         self.name = name
+        self.bandwidth = bandwidth
         self.n_classes = n_classes
         paper = PAPER.get(name)
         d = X_full.shape[1]
@@ -144,12 +145,12 @@ class _Selectors:
 
             if in_fold and self.proposed_info is not None:
                 # the epsilon chosen on the full data is the user's parameter; refit it on the fold
-                sel = DistributionSelector(threshold=self.proposed_info["epsilon"]).fit(X)
+                sel = DistributionSelector(threshold=self.proposed_info["epsilon"], bandwidth=self.bandwidth).fit(X)
                 return list(np.flatnonzero(sel.get_support()))
             if self.prop_k is not None:
-                info = proposed_choice(X, self.prop_k)
+                info = proposed_choice(X, self.prop_k, self.bandwidth)
             else:
-                sel = DistributionSelector().fit(X)
+                sel = DistributionSelector(bandwidth=self.bandwidth).fit(X)
                 info = {"epsilon": float(sel.threshold_), "exact": True,
                         "selected": list(np.flatnonzero(sel.get_support()))}
             if not in_fold:
@@ -231,21 +232,22 @@ def _cv_weka(X, y, n_classes: int, select=None) -> dict:
 
 
 def evaluate(data_dir, datasets=None, protocol: str = "weka", select_in_fold: bool = False,
-             methods=None, progress=_progress) -> tuple[list[dict], dict]:
+             methods=None, progress=_progress, bandwidth="scott") -> tuple[list[dict], dict]:
     """Run the evaluation; returns (rows, info). Rows carry the CSV fields plus extras."""
     from featsel.io import load_dataset
 
     datasets = list(datasets or DEFAULT_DATASETS)
     methods = list(methods or METHODS)
     rows: list[dict] = []
-    info: dict = {"protocol": protocol, "select_in_fold": select_in_fold, "proposed": {}, "n_features": {}}
+    info: dict = {"protocol": protocol, "select_in_fold": select_in_fold, "proposed": {}, "n_features": {},
+                  "bandwidth": bandwidth}
     loaded = {name: load_dataset(name, data_dir) for name in datasets}  # bad names fail before any work
     for name in datasets:
         X, y_raw, names = loaded[name]
         y, classes = class_indices(name, y_raw)
         k = len(classes)
         info["n_features"][name] = X.shape[1]
-        sels = _Selectors(name, k, X)
+        sels = _Selectors(name, k, X, bandwidth)
         for method in methods:
             t0 = time.time()
             full_sel = sels.select(method, X, y)
@@ -305,6 +307,9 @@ def results_markdown(rows: list[dict], info: dict) -> str:
              if info["select_in_fold"] else "once on the full data set (as in the paper)")
     out = ["# featsel evaluation: ours vs the paper", "",
            f"- Protocol: {proto}.", f"- Feature selection: {where}.",
+           f"- Proposed: DistributionSelector(bandwidth={info.get('bandwidth', 'scott')!r}, removal='recount', "
+           "tie_break='last', grid_size=256), epsilon chosen per data set as below. SFS-entropy: alpha from the "
+           "mean distance over all features, the paper's feature count.",
            "- Measures: weighted averages over the classes (Weka's default); each cell is `ours (paper)`; "
            "Δ = ours − paper.", ""]
     for name in dict.fromkeys(r["dataset"] for r in rows):
@@ -341,12 +346,12 @@ def results_markdown(rows: list[dict], info: dict) -> str:
 # --------------------------------------------------------------------------- sweep
 
 
-def default_thresholds(X, n: int = 15) -> list[float]:
+def default_thresholds(X, n: int = 15, bandwidth="scott") -> list[float]:
     """Quantiles (0 .. 100 %) of the pairwise PDF MSE values of the data set."""
     from featsel.kde import pairwise_mse
     from featsel.selector import DistributionSelector
 
-    sel = DistributionSelector(threshold=0.0).fit(X)
+    sel = DistributionSelector(threshold=0.0, bandwidth=bandwidth).fit(X)
     live = ~sel.constant_
     m = pairwise_mse(sel.pdfs_[live])
     iu = np.triu_indices(m.shape[0], k=1)
@@ -354,18 +359,19 @@ def default_thresholds(X, n: int = 15) -> list[float]:
     return sorted({float(v) for v in np.quantile(vals, np.linspace(0.0, 1.0, n))})
 
 
-def sweep(name: str, data_dir, thresholds=None, protocol: str = "weka", progress=_progress) -> list[dict]:
+def sweep(name: str, data_dir, thresholds=None, protocol: str = "weka", progress=_progress,
+          bandwidth="scott") -> list[dict]:
     from featsel.io import load_dataset
     from featsel.selector import REMOVAL_RULES, DistributionSelector
 
     X, y_raw, _ = load_dataset(name, data_dir)
     y, classes = class_indices(name, y_raw)
     k = len(classes)
-    thresholds = list(thresholds) if thresholds else default_thresholds(X)
+    thresholds = list(thresholds) if thresholds else default_thresholds(X, bandwidth=bandwidth)
     rows = []
     for removal in REMOVAL_RULES:
         for eps in thresholds:
-            sel = DistributionSelector(threshold=eps, removal=removal).fit(X)
+            sel = DistributionSelector(threshold=eps, removal=removal, bandwidth=bandwidth).fit(X)
             cols = list(np.flatnonzero(sel.get_support()))
             res = _cv_weka(X[:, cols], y, k) if protocol == "weka" else _cv_sklearn(X[:, cols], y, k)
             rows.append({"dataset": name, "removal": removal, "epsilon": eps, "n_selected": len(cols),
@@ -422,6 +428,18 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _bandwidth(text: str):
+    if text in ("scott", "silverman"):
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected scott, silverman or a positive number, got {text!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"bandwidth must be a positive finite number, got {text!r}")
+    return v
+
+
 def _out_dir(path: str) -> Path:
     out = Path(path)
     if out.exists() and not out.is_dir():
@@ -446,7 +464,7 @@ def _run_evaluate(ns) -> int:
     try:
         data_dir = _data_dir(ns.data_dir)
         out = _out_dir(ns.out)
-        rows, info = evaluate(data_dir, ns.datasets, ns.protocol, ns.select_in_fold)
+        rows, info = evaluate(data_dir, ns.datasets, ns.protocol, ns.select_in_fold, bandwidth=ns.bandwidth)
         from featsel.figures import figure1
 
         write_csv(rows, out / "results.csv")
@@ -463,7 +481,7 @@ def _run_sweep(ns) -> int:
     try:
         data_dir = _data_dir(ns.data_dir)
         out = _out_dir(ns.out)
-        rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol)
+        rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol, bandwidth=ns.bandwidth)
         paths = write_sweep(rows, out, ns.dataset)
     except FeatselInputError as err:
         print(f"featsel: {err}", file=sys.stderr)
@@ -481,6 +499,8 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--protocol", choices=["weka", "sklearn"], default="weka")
     p.add_argument("--select-in-fold", action="store_true",
                    help="select inside each training fold (default: once on the full data, as the paper)")
+    p.add_argument("--bandwidth", type=_bandwidth, default="scott",
+                   help="KDE bandwidth of the Proposed selector: scott, silverman or a number in scaled units")
     p.add_argument("--out", default="featsel-evaluation", help="output directory (default: featsel-evaluation)")
     p.set_defaults(func=_run_evaluate, handler=_run_evaluate)
 
@@ -493,6 +513,8 @@ def _add_sweep(sub) -> None:
     p.add_argument("--thresholds", nargs="+", type=_positive_float, default=None, metavar="EPS",
                    help="epsilon values (default: 15 quantiles of the pairwise PDF MSE)")
     p.add_argument("--protocol", choices=["weka", "sklearn"], default="weka")
+    p.add_argument("--bandwidth", type=_bandwidth, default="scott",
+                   help="KDE bandwidth: scott, silverman or a number in scaled units")
     p.add_argument("--out", default="featsel-evaluation", help="output directory (default: featsel-evaluation)")
     p.set_defaults(func=_run_sweep, handler=_run_sweep)
 
