@@ -377,7 +377,7 @@ class DropBallRule:
             return
         kind, _ = split_mode(ref.mode)
         if kind in KICK_RESTARTS or kind == "goal_kick":
-            if cycle + 1 - ref.mode_since >= p.drop_ball_time:
+            if cycle + 1 - ref.mode_since > p.drop_ball_time:
                 self.drop(ref, w, cycle)
             return
         if ref.mode != "play_on":
@@ -385,7 +385,7 @@ class DropBallRule:
         if w.kickers or math.hypot(b.x - ref.stuck_at[0], b.y - ref.stuck_at[1]) > p.ball_stuck_area:
             ref.stuck_at = (b.x, b.y)
             ref.stuck_since = cycle + 1
-        elif cycle + 1 - ref.stuck_since >= p.drop_ball_time:
+        elif cycle + 1 - ref.stuck_since > p.drop_ball_time:
             self.drop(ref, w, cycle)
 
     @staticmethod
