@@ -5,7 +5,8 @@ state file.
 Per episode (docs/services.md, "Episode protocol"):
 
 * ``setup ep n``: look around; when ``config.should_say(n)`` (n = 0, 10, 20, ...) queue the say
-  messages of the current weights w1..w4 (``Learner.weights_messages``), one message a cycle.
+  messages of the current weights w1..w4 (``Learner.weights_messages``), one message a cycle, the
+  whole set said ``SAY_REPEAT`` (2) times (the setup cycles; a remainder goes on during the episode).
 * ``go ep n``: build the :class:`Situation` from the world model, choose the cell (Boltzmann over
   the 35 cells, a generator seeded by (seed, role, n) so a resumed run draws the same), play.
 * ``end ep n``: ``Learner.end_episode(reward)``, publish the logging-only report
@@ -41,6 +42,7 @@ from services.learning import CELL_CENTRES, Learner, Situation, get_experiment, 
 log = logging.getLogger("services.learner")
 
 ROLE_SEED = {"kicker": 1, "receiver": 2}
+SAY_REPEAT = 2   # the weight messages are said this many times (one message a cycle)
 
 
 def parse_weights(text: str | None) -> list[float | None] | None:
@@ -159,8 +161,11 @@ class LearnerAgent(Agent):
 
     def on_setup(self, ev: dict, cmd: PlayerCmd) -> None:
         self.cell = self.target = None
+        self.say_queue = []
         if self.learner.config.should_say(self.episode):
-            self.say_queue = list(self.learner.weights_messages())
+            # said in every setup cycle: a listener hears one teammate message a cycle, chosen at
+            # random when several speak, so a repeat makes the delivery robust
+            self.say_queue = list(self.learner.weights_messages()) * SAY_REPEAT
         self.flush_say(cmd)
 
     def on_go(self, ev: dict, cmd: PlayerCmd) -> None:
@@ -180,7 +185,9 @@ class LearnerAgent(Agent):
         self.learner.end_episode(float(reward))
         self.last_episode = self.episode
         if self.report_fn is not None:
-            self.report_fn({"ep": self.episode, "cell": cell, "weights": self.learner.weights})
+            self.report_fn({"ep": self.episode, "cell": cell, "weights": self.learner.weights,
+                            "teammate": list(self.learner.teammate.weights),
+                            "teammate_updates": self.learner.teammate.updates})
         self.save_state()
 
     def on_heard(self, sender: str, msg) -> None:

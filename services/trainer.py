@@ -121,6 +121,34 @@ class TrainerConfig:
     max_cycles: int = 50
     join_wait: float = 60.0
     progress: int = 50
+    placements: list[dict] | None = None   # scripted situations instead of sample_placement
+
+
+def fixed_moves(p: dict) -> list[list]:
+    """Trainer moves for one scripted placement ``{"ball": [x, y], "l1": [x, y, body?], ...}``."""
+    bx, by = p["ball"][:2]
+    cmds: list[list] = [["move", "ball", float(bx), float(by), 0.0, 0.0, 0.0]]
+    for pid in PLAYERS:
+        x, y, *rest = p[pid]
+        body = float(rest[0]) if rest else math.degrees(math.atan2(by - y, bx - x))
+        cmds.append(["move", pid, float(x), float(y), body])
+    return cmds
+
+
+def load_placements(path: str) -> list[dict]:
+    """Read a JSON list of scripted placements; UsageError naming the problem."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as exc:
+        raise UsageError(f"cannot read --placements {path}: {exc}") from None
+    if not isinstance(data, list) or not data:
+        raise UsageError(f"--placements {path}: expected a non-empty JSON list of placements")
+    for i, p in enumerate(data):
+        try:
+            fixed_moves(p)
+        except (KeyError, TypeError, ValueError):
+            raise UsageError(f"--placements {path}: entry {i} needs ball, l1, l2, r1, r2 as [x, y] pairs") from None
+    return data
 
 
 class Trainer:
@@ -194,9 +222,13 @@ class Trainer:
 
     # ---------------------------------------------------------------- episodes
     def _setup_cmds(self, cycle: int) -> list[list]:
-        self.placement = sample_placement(episode_rng(self.cfg.seed, self.cfg.trial, self.episode))
+        if self.cfg.placements:
+            moves = fixed_moves(self.cfg.placements[self.episode % len(self.cfg.placements)])
+        else:
+            self.placement = sample_placement(episode_rng(self.cfg.seed, self.cfg.trial, self.episode))
+            moves = self.placement.moves()
         self.state, self.state_cycle = self.SETUP, cycle
-        return [*self.placement.moves(), ["recover"], ["change_mode", "free_kick_l"],
+        return [*moves, ["recover"], ["change_mode", "free_kick_l"],
                 ["say", {"ev": "setup", "ep": self.episode, "exp": self.exp, "trial": self.cfg.trial}]]
 
     def _end(self, result, cycle: int) -> list[list]:
@@ -362,6 +394,8 @@ def parser():
     p.add_argument("--setup-cycles", default="2", help="cycles between setup and go (default 2)")
     p.add_argument("--max-cycles", default="50", help="episode length limit in cycles (default 50)")
     p.add_argument("--progress", default="50", help="print progress every N episodes on stderr (0: never)")
+    p.add_argument("--placements", default=None, metavar="FILE",
+                   help="JSON list of scripted placements used in turn instead of the paper's random ones")
     return p
 
 
@@ -375,7 +409,8 @@ def config_from_args(ns) -> TrainerConfig:
                          start_episode=None if ns.start_episode is None else _int("--start-episode", ns.start_episode),
                          setup_cycles=_int("--setup-cycles", ns.setup_cycles, 1),
                          max_cycles=_int("--max-cycles", ns.max_cycles, 1), join_wait=ns.join_wait,
-                         progress=_int("--progress", ns.progress))
+                         progress=_int("--progress", ns.progress),
+                         placements=None if ns.placements is None else load_placements(ns.placements))
 
 
 def main(argv: list[str] | None = None) -> int:
