@@ -1,0 +1,75 @@
+"""Episodes and cycles per second of one real training run, beside the bare lockstep rate.
+
+    python benchmarks/episodes.py [--episodes 300] [--topology embedded|router|peer] [--fullstate]
+
+Runs ``services.launcher.run_training`` (router/server/trainer/four players, each its own OS
+process on loopback) for a short experiment-1 run and prints the trainer's measured rates (from
+the first episode's setup to the last verdict), then the trivial-client lockstep rate of
+``benchmarks/lockstep.py`` measured in the same invocation, so the two numbers share the machine's
+current load.  Target: >= 1,000 cycles/s with the real agents.  On the shared 2-core machine the
+numbers are noisy: read them as ranges and rerun.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from services.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
+
+
+def trivial_lockstep_rate(cycles: int) -> tuple[float | None, str]:
+    """The sim's own benchmark with trivial clients (benchmarks/lockstep.py), if it offers one."""
+    try:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import lockstep  # type: ignore[import-not-found]
+    except ImportError as exc:
+        return None, f"benchmarks/lockstep.py not importable ({exc})"
+    for name in ("trivial_rate", "measure", "run_benchmark", "benchmark"):
+        fn = getattr(lockstep, name, None)
+        if callable(fn):
+            try:
+                res = fn(cycles=cycles)
+            except TypeError:
+                res = fn()
+            if isinstance(res, dict):
+                rate = res.get("cycles_per_s") or res.get("rate")
+                return (float(rate) if rate is not None else None), f"lockstep.{name}: {json.dumps(res)[:200]}"
+            return float(res), f"lockstep.{name}"
+    return None, "benchmarks/lockstep.py has no rate function yet"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=300)
+    p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
+    p.add_argument("--fullstate", action="store_true")
+    p.add_argument("--lockstep-cycles", type=int, default=3000)
+    ns = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.monotonic()
+        out = run_training(TrainingConfig(experiment=1, episodes=ns.episodes, out=Path(tmp), topology=ns.topology,
+                                          fullstate=ns.fullstate, progress=0, run_id="bench", timeout=600))
+        wall = time.monotonic() - t0
+        s = json.loads((out / "summary.json").read_text())
+    print(f"training run ({ns.topology}{', fullstate' if ns.fullstate else ''}): {s['episodes']} episodes, "
+          f"{s['cycles']} cycles in {s['wall_s']:.1f} s -> {s['episodes_per_s']:.1f} episodes/s, "
+          f"{s['cycles_per_s']:.0f} cycles/s ({s['cycles'] / max(1, s['episodes']):.1f} cycles/episode incl. setup); "
+          f"whole launch {wall:.1f} s; pass {s['pass_rate']:.0%}, score {s['score_rate']:.0%}")
+    rate, how = trivial_lockstep_rate(ns.lockstep_cycles)
+    if rate is None:
+        print(f"trivial-client lockstep: not measured: {how}")
+    else:
+        print(f"trivial-client lockstep: {rate:.0f} cycles/s ({how}); real agents reach "
+              f"{s['cycles_per_s'] / rate:.0%} of it")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
