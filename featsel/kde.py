@@ -24,6 +24,7 @@ pieces of numerical work dominate, and both live here:
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -77,7 +78,11 @@ def kde_bandwidths(X: np.ndarray, bandwidth="scott") -> np.ndarray:
     factor = bandwidth_factor(bandwidth, max(n_samples, 1))
     if n_samples < 2:
         return np.zeros(n_features)
-    return X.std(axis=0, ddof=1) * factor
+    # one pass over the data (the columns are scaled to [0, 1], so no cancellation worth the name)
+    mean = X.mean(axis=0)
+    sq = np.einsum("ij,ij->j", X, X)
+    var = np.maximum(sq - n_samples * mean * mean, 0.0) / (n_samples - 1)
+    return np.sqrt(var) * factor
 
 
 def _linear_bin(X01: np.ndarray, grid_size: int) -> np.ndarray:
@@ -86,15 +91,20 @@ def _linear_bin(X01: np.ndarray, grid_size: int) -> np.ndarray:
     Returns counts of shape (n, grid_size); every row sums to N.
     """
     n_samples, n_features = X01.shape
-    pos = np.clip(X01, 0.0, 1.0) * (grid_size - 1)
-    lo = np.minimum(np.floor(pos).astype(np.int64), grid_size - 2)
-    frac = pos - lo
-    offsets = (np.arange(n_features, dtype=np.int64) * grid_size)[None, :]
-    idx = lo + offsets
+    pos = np.array(X01.T, dtype=np.float64, order="C")  # feature-major copy: contiguous per feature
+    np.clip(pos, 0.0, 1.0, out=pos)
+    pos *= grid_size - 1
+    idx = pos.astype(np.intp)  # floor for non-negative values
+    np.minimum(idx, grid_size - 2, out=idx)
+    pos -= idx  # fractional part: the weight of the upper neighbour
+    idx += (np.arange(n_features, dtype=np.intp) * grid_size)[:, None]
+    flat = idx.ravel()
     total = n_features * grid_size
-    counts = np.bincount(idx.ravel(), weights=(1.0 - frac).ravel(), minlength=total)
-    counts += np.bincount((idx + 1).ravel(), weights=frac.ravel(), minlength=total)
-    return counts.reshape(n_features, grid_size)
+    upper = np.bincount(flat, weights=pos.ravel(), minlength=total).reshape(n_features, grid_size)
+    counts = np.bincount(flat, minlength=total).reshape(n_features, grid_size).astype(np.float64)
+    counts -= upper
+    counts[:, 1:] += upper[:, :-1]
+    return counts
 
 
 def binned_kde(X01: np.ndarray, h: np.ndarray, grid_size: int = 256, batch_size: int = 2048):
@@ -206,28 +216,35 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
     if len(keep) < 2:
         return empty
+    s_all = np.einsum("ij,ij->i", P[keep], P[keep]) / G
+    # Rows sorted by r = sqrt(s) = |p| / sqrt(G): since sqrt(MSE_ij) >= |r_i - r_j| (triangle
+    # inequality), a block of rows only needs the columns whose r lies within sqrt(eps) of its own.
+    order = np.argsort(s_all, kind="stable")
+    keep = keep[order]
+    s = s_all[order]
+    r = np.sqrt(s)
     Pk = P[keep]
     m = len(keep)
     Q = (Pk / np.sqrt(G)).astype(dtype)
-    s = np.einsum("ij,ij->i", Pk, Pk) / G
     u = float(np.finfo(dtype).eps) / 2.0
     # |fl(2<q_i,q_j>) - 2<q_i,q_j>| <= (G+2) u (s_i + s_j) for non-negative rows (any summation
     # order), plus a few roundings of the sum: screening with (1 - tol)(s_i + s_j) never misses a pair.
     tol = (G + 6) * u
     s_low = ((1.0 - tol) * s).astype(dtype)
     eps_c = dtype(eps)
+    reach = math.sqrt(eps) * (1.0 + 1e-9) + 1e-300 if math.isfinite(eps) else np.inf
     block = int(max(1, min(m, block_bytes // (np.dtype(dtype).itemsize * m))))
     out_i, out_j = [], []
     for a in range(0, m, block):
         b = min(a + block, m)
-        slab = Q[a:b] @ Q[a:].T  # (b-a) x (m-a): only the upper part of the matrix
+        hi = m if not np.isfinite(reach) else int(np.searchsorted(r, r[b - 1] + reach, side="right"))
+        slab = Q[a:b] @ Q[a:hi].T  # (b-a) x (hi-a): only the upper part of the matrix
         slab *= -2.0
         slab += s_low[a:b, None]
-        slab += s_low[None, a:]
+        slab += s_low[None, a:hi]
         hit = slab <= eps_c
         del slab
-        # keep only j > i inside the diagonal square
-        hit[np.tril_indices(b - a, k=0, m=m - a)] = False
+        hit[:, :b - a] &= ~np.tri(b - a, dtype=bool)  # j > i inside the diagonal square
         ii, jj = np.nonzero(hit)
         del hit
         if len(ii):
@@ -239,4 +256,7 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     cj = np.concatenate(out_j)
     exact = pair_mse(Pk, ci, cj)
     ok = exact <= eps
-    return keep[ci[ok]], keep[cj[ok]], exact[ok]
+    gi, gj, mse = keep[ci[ok]], keep[cj[ok]], exact[ok]
+    lo_, hi_ = np.minimum(gi, gj), np.maximum(gi, gj)
+    srt = np.argsort(lo_ * np.int64(n) + hi_, kind="stable")
+    return lo_[srt], hi_[srt], mse[srt]

@@ -20,6 +20,7 @@ import math
 import numbers
 
 import numpy as np
+import scipy.sparse as sp
 from sklearn.base import BaseEstimator
 from sklearn.feature_selection import SelectorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -41,14 +42,10 @@ _ALL_PAIRS_LIMIT = 3000
 
 
 def _adjacency(n: int, i: np.ndarray, j: np.ndarray, mse: np.ndarray):
+    """Symmetric CSR adjacency (indptr, neighbours, MSE) in linear time."""
     src = np.concatenate([i, j])
-    dst = np.concatenate([j, i])
-    w = np.concatenate([mse, mse])
-    order = np.argsort(src, kind="stable")
-    dst, w = dst[order], w[order]
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
-    return indptr, dst, w
+    adj = sp.csr_array((np.concatenate([mse, mse]), (src, np.concatenate([j, i]))), shape=(n, n))
+    return adj.indptr.astype(np.int64), adj.indices.astype(np.int64), adj.data
 
 
 def _static_order(candidates: np.ndarray, counters: np.ndarray, msesum: np.ndarray, tie_break: str):
@@ -137,27 +134,29 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
     removed: list[int] = []
 
     if rule == "recount":
-        cnt = counters.copy()
+        # live[f] = number of kept similar partners of a kept f, negative once f is removed
+        live = counters.copy()
+        live[~alive] = -1
+        rev = live[::-1]
         while True:
-            live = np.where(alive, cnt, -1)
-            top = live.max()
+            if tie_break == "last":
+                f = n_features - 1 - int(np.argmax(rev))  # the last of the maxima
+            else:
+                f = int(np.argmax(live))  # the first of the maxima
+            top = live[f]
             if top <= 0:
                 break
-            cands = np.flatnonzero(live == top)
-            if len(cands) == 1:
-                f = int(cands[0])
-            elif tie_break == "last":
-                f = int(cands[-1])
-            elif tie_break == "first":
-                f = int(cands[0])
-            else:
-                # fresh sums over the kept partners (no drift from repeated subtraction)
-                m = np.array([w[indptr[c]:indptr[c + 1]][alive[dst[indptr[c]:indptr[c + 1]]]].sum()
-                              for c in cands])
-                f = int(cands[np.flatnonzero(m <= m.min())[-1]])
+            if tie_break == "closest":
+                cands = np.flatnonzero(live == top)
+                if len(cands) > 1:
+                    # fresh sums over the kept partners (no drift from repeated subtraction)
+                    m = np.array([w[indptr[c]:indptr[c + 1]][alive[dst[indptr[c]:indptr[c + 1]]]].sum()
+                                  for c in cands])
+                    f = int(cands[np.flatnonzero(m <= m.min())[-1]])
             alive[f] = False
             removed.append(f)
-            cnt[dst[indptr[f]:indptr[f + 1]]] -= 1
+            live[dst[indptr[f]:indptr[f + 1]]] -= 1
+            live[f] = -1
         return np.asarray(removed, dtype=np.int64)
 
     order = _static_order(np.flatnonzero(alive & (counters > 0)), counters, msesum, tie_break)
