@@ -28,7 +28,9 @@ Selection is done once on the full data (as in the paper) unless
 The Proposed rows use, per data set, the epsilon at which the selector keeps
 the paper's number of features (the smallest pairwise PDF MSE value that
 leaves that many; see docs/featsel-evaluation.md).  SFS-entropy also keeps the
-paper's count.
+paper's count.  On a data set the paper does not cover, the Proposed selector
+uses its default epsilon and SFS-entropy keeps as many features as it does;
+the class order is then the sorted class names.
 """
 
 from __future__ import annotations
@@ -92,6 +94,13 @@ def class_indices(name: str, y) -> tuple[np.ndarray, list[str]]:
     return np.array([idx[v] for v in y], dtype=int), list(order)
 
 
+def _check_cv_data(name: str, X, y_raw, folds: int = 10) -> None:
+    if len(X) < folds:
+        raise FeatselInputError(f"{name}: {len(X)} rows, {folds}-fold cross-validation needs at least {folds}")
+    if len(set(np.asarray(y_raw).tolist())) < 2:
+        raise FeatselInputError(f"{name}: only one class, the evaluation needs at least two")
+
+
 # --------------------------------------------------------------------------- selection
 
 
@@ -122,9 +131,13 @@ class _Selectors:
         self.bandwidth = bandwidth
         self.n_classes = n_classes
         paper = PAPER.get(name)
-        d = X_full.shape[1]
-        self.sfs_k = paper["SFS-entropy"][0] if paper else max(1, d // 4)
         self.prop_k = paper["Proposed"][0] if paper else None
+        if paper:
+            self.sfs_k = paper["SFS-entropy"][0]
+        else:  # no paper count: SFS keeps as many features as the Proposed selector at its default epsilon
+            from featsel.selector import DistributionSelector
+
+            self.sfs_k = int(DistributionSelector(bandwidth=bandwidth).fit(X_full).get_support().sum())
         self.proposed_info: dict | None = None
 
     def select(self, method: str, X, y, in_fold: bool = False) -> list[int]:
@@ -242,6 +255,8 @@ def evaluate(data_dir, datasets=None, protocol: str = "weka", select_in_fold: bo
     info: dict = {"protocol": protocol, "select_in_fold": select_in_fold, "proposed": {}, "n_features": {},
                   "bandwidth": bandwidth}
     loaded = {name: load_dataset(name, data_dir) for name in datasets}  # bad names fail before any work
+    for name, (X, y_raw, _) in loaded.items():
+        _check_cv_data(name, X, y_raw)
     for name in datasets:
         X, y_raw, names = loaded[name]
         y, classes = class_indices(name, y_raw)
@@ -365,6 +380,7 @@ def sweep(name: str, data_dir, thresholds=None, protocol: str = "weka", progress
     from featsel.selector import REMOVAL_RULES, DistributionSelector
 
     X, y_raw, _ = load_dataset(name, data_dir)
+    _check_cv_data(name, X, y_raw)
     y, classes = class_indices(name, y_raw)
     k = len(classes)
     thresholds = list(thresholds) if thresholds else default_thresholds(X, bandwidth=bandwidth)
@@ -470,8 +486,8 @@ def _run_evaluate(ns) -> int:
         write_csv(rows, out / "results.csv")
         (out / "results.md").write_text(results_markdown(rows, info), encoding="utf-8")
         figure1(rows, out / "fig1.png")
-    except FeatselInputError as err:
-        print(f"featsel: {err}", file=sys.stderr)
+    except (FeatselInputError, ValueError) as err:
+        print("featsel: " + (" ".join(str(err).split()) or type(err).__name__), file=sys.stderr)
         return 2
     _progress(f"wrote {out / 'results.csv'}, {out / 'results.md'}, {out / 'fig1.png'}")
     return 0
@@ -483,8 +499,8 @@ def _run_sweep(ns) -> int:
         out = _out_dir(ns.out)
         rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol, bandwidth=ns.bandwidth)
         paths = write_sweep(rows, out, ns.dataset)
-    except FeatselInputError as err:
-        print(f"featsel: {err}", file=sys.stderr)
+    except (FeatselInputError, ValueError) as err:
+        print("featsel: " + (" ".join(str(err).split()) or type(err).__name__), file=sys.stderr)
         return 2
     _progress("wrote " + ", ".join(str(p) for p in paths))
     return 0

@@ -82,3 +82,19 @@ def test_bad_input_is_one_line_exit_2(tmp_path, shared_datasets, args, needle):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_evaluate_other_data_set_and_too_small_one(tmp_path, shared_datasets):
+    lines = (shared_datasets / "ecoli.csv").read_text().splitlines()
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "mini.csv").write_text("\n".join([lines[0], *lines[1::3]]) + "\n")
+    (data / "tiny.csv").write_text("\n".join(lines[:6]) + "\n")
+    proc = _featsel("evaluate", "--data-dir", str(data), "--datasets", "mini", "--out", str(tmp_path / "o"))
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(open(tmp_path / "o" / "results.csv", newline="")))
+    by = {r["method"]: r for r in rows}
+    assert by["SFS-entropy"]["n_selected"] == by["Proposed"]["n_selected"]
+    proc = _featsel("evaluate", "--data-dir", str(data), "--datasets", "tiny", "--out", str(tmp_path / "o2"))
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["featsel: tiny: 5 rows, 10-fold cross-validation needs at least 10"]
