@@ -166,13 +166,24 @@ class Driver:
         self.look, self.senses = look, senses
 
     def sync(self) -> Look:
-        while True:  # drain to the newest look
-            try:
-                self.look = self.client.looks.get(timeout=self.timeout if self.look is None else 0.2)
-            except queue.Empty:
-                break
-        self._wait(self.look.cycle)
-        return self.look
+        """Wait until the look and every player's sense are of the same cycle (a player that joined
+        after a cycle was published gets its first sense a cycle later: answer until they agree)."""
+        for _ in range(50):
+            self.look = _newest(self.client.looks, self.look, self.timeout)
+            senses = {pid: _newest(self.client.senses[pid], self.senses.get(pid), 0.0) for pid in self.players}
+            self.senses = {pid: s for pid, s in senses.items() if s is not None}
+            if all(s is not None and s.cycle == self.look.cycle for s in senses.values()):
+                return self.look
+            t = self.look.cycle
+            self.client.send("trainer", {"cycle": t, "cmds": []})
+            for pid in self.players:
+                self.client.send(pid, {"cycle": t})
+            self._wait_look(t + 1)
+        raise AssertionError("the lockstep did not settle")
+
+    def _wait_look(self, cycle: int) -> None:
+        while self.look.cycle < cycle:
+            self.look = self.client.looks.get(timeout=self.timeout)
 
     def step(self, trainer: list | None = None, cmds: dict[str, dict] | None = None) -> Look:
         t = self.look.cycle
@@ -186,3 +197,14 @@ class Driver:
 
     def player(self, pid: str):
         return next(p for p in self.look.players if p.id == pid)
+
+
+def _newest(q: queue.Queue, current, timeout: float):
+    """The newest item of ``q`` without waiting, or (when there is none yet) waiting ``timeout``."""
+    try:
+        if current is None and timeout > 0:
+            current = q.get(timeout=timeout)
+        while True:
+            current = q.get_nowait()
+    except queue.Empty:
+        return current
