@@ -186,6 +186,36 @@ def pair_mse(P: np.ndarray, i: np.ndarray, j: np.ndarray, chunk: int = 8192) -> 
     return out
 
 
+def _screen_coefficients(Pk: np.ndarray, eps: float):
+    """Low-frequency orthonormal DCT coefficients used for the pair screen.
+
+    With the orthonormal DCT-II ``c = D p`` (Parseval: ``|p_i - p_j| = |c_i - c_j|``), the
+    MSE over the first ``k`` coefficients is a lower bound of the full MSE, so screening on it
+    misses no similar pair; the exact check that follows removes the false candidates.  KDE
+    curves are smooth, so a few dozen coefficients usually hold nearly all the energy: ``k`` is
+    the smallest multiple of 8 whose left-out energy is at most ``eps / 100`` (in MSE units) for
+    every row, so false candidates have MSE below about 1.44 eps.
+
+    Returns ``(Q, s_k, k)`` with ``Q = c[:, :k] / sqrt(G)`` and ``s_k = |Q|^2`` per row.
+    """
+    G = Pk.shape[1]
+    if not math.isfinite(eps) or G <= 16:
+        Q = Pk / np.sqrt(G)
+        return Q, np.einsum("ij,ij->i", Q, Q), G
+    C = sp_fft.dct(Pk, type=2, norm="ortho", axis=1)
+    C /= np.sqrt(G)
+    energy = C * C
+    # tail[:, t] = energy left out when keeping the first t coefficients
+    tail_max = np.max(np.cumsum(energy[:, ::-1], axis=1)[:, ::-1], axis=0)
+    k = G
+    for t in range(8, G, 8):
+        if tail_max[t] <= eps / 100.0:
+            k = t
+            break
+    Q = np.ascontiguousarray(C[:, :k])
+    return Q, energy[:, :k].sum(axis=1), k
+
+
 def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: int = 64 << 20,
                   exclude: np.ndarray | None = None):
     """All pairs i < j with ``mean_g (P[i, g] - P[j, g])^2 <= eps``, blockwise.
@@ -225,23 +255,33 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     r = np.sqrt(s)
     Pk = P[keep]
     m = len(keep)
-    Q = (Pk / np.sqrt(G)).astype(dtype)
+    Q, s_k, k = _screen_coefficients(Pk, eps)
     u = float(np.finfo(dtype).eps) / 2.0
-    # |fl(2<q_i,q_j>) - 2<q_i,q_j>| <= (G+2) u (s_i + s_j) for non-negative rows (any summation
-    # order), plus a few roundings of the sum: screening with (1 - tol)(s_i + s_j) never misses a pair.
-    tol = (G + 6) * u
-    s_low = ((1.0 - tol) * s).astype(dtype)
+    # One product gives the whole screening value: [-2q_i, s_i', 1] . [q_j, 1, s_j'] =
+    # s_i' + s_j' - 2<q_i, q_j>.  Its float rounding (any summation order, k + 2 terms, inputs
+    # rounded to dtype, the float64 DCT far smaller) is at most 2 (k + 10) u (s_i + s_j); using
+    # s' = (1 - tol) s lowers the value by more than that, so no similar pair is missed.
+    tol = 2.0 * (k + 10) * u
+    s_low = (1.0 - tol) * s_k
+    A = np.empty((m, k + 2), dtype=dtype)
+    B = np.empty((m, k + 2), dtype=dtype)
+    A[:, :k] = -2.0 * Q
+    A[:, k] = s_low
+    A[:, k + 1] = 1.0
+    B[:, :k] = Q
+    B[:, k] = 1.0
+    B[:, k + 1] = s_low
+    del Q
     eps_c = dtype(eps)
+    if eps_c < eps:  # never round the threshold down
+        eps_c = np.nextafter(eps_c, dtype(np.inf))
     reach = math.sqrt(eps) * (1.0 + 1e-9) + 1e-300 if math.isfinite(eps) else np.inf
     block = int(max(1, min(m, block_bytes // (np.dtype(dtype).itemsize * m))))
     out_i, out_j = [], []
     for a in range(0, m, block):
         b = min(a + block, m)
         hi = m if not np.isfinite(reach) else int(np.searchsorted(r, r[b - 1] + reach, side="right"))
-        slab = Q[a:b] @ Q[a:hi].T  # (b-a) x (hi-a): only the upper part of the matrix
-        slab *= -2.0
-        slab += s_low[a:b, None]
-        slab += s_low[None, a:hi]
+        slab = A[a:b] @ B[a:hi].T  # (b-a) x (hi-a): only the upper part of the matrix
         hit = slab <= eps_c
         del slab
         hit[:, :b - a] &= ~np.tri(b - a, dtype=bool)  # j > i inside the diagonal square

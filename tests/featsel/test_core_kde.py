@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import gaussian_kde
 
 from featsel.io import load_dataset
@@ -87,3 +89,21 @@ def test_exclude_drops_rows():
     excl[3] = True
     i, j, _ = similar_pairs(P, 0.0, exclude=excl)
     assert len(i) == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 40), G=st.sampled_from([8, 24, 64, 256]),
+       smooth=st.floats(0.5, 30.0), q=st.floats(0.0, 1.0))
+def test_similar_pairs_equal_dense_on_random_smooth_rows(seed, n, G, smooth, q):
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0, 1, G)
+    centres = rng.random((n, 1))
+    P = np.exp(-0.5 * ((x[None, :] - centres) * smooth) ** 2) * smooth + rng.random((n, 1))
+    P[rng.random(n) < 0.3] = P[0]  # exact duplicates: MSE 0
+    D = pairwise_mse(P)
+    iu = np.triu_indices(n, 1)
+    eps = float(np.quantile(D[iu], q)) if n > 1 else 0.0  # an exact pair value: the hardest case
+    i, j, m = similar_pairs(P, eps, block_bytes=4 * n * 3)
+    want = [(a, b) for a, b in zip(*iu, strict=True) if D[a, b] <= eps]
+    assert list(zip(i.tolist(), j.tolist(), strict=True)) == want
+    np.testing.assert_array_equal(m, D[i, j])
