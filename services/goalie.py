@@ -6,9 +6,11 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
   area, in play_on, no catch ban: ``["catch", dir]`` towards the ball;
 * ball kickable but not catchable (outside the penalty area): clear it;
 * ball moving towards the goal and the earliest reachable point of its path lies inside the
-  penalty area: intercept it;
+  penalty area: intercept it if it is a shot (its path crosses the goal line between the posts),
+  a pass only when that point is inside the goal area (it does not leave its goal open);
 * otherwise: stand on the segment goal centre -> ball, ``GUARD_DIST`` metres out from the goal
-  line centre (kept inside the goal area), facing the ball.
+  line centre (kept inside the goal area), sideways to the ball so that it can dash either way
+  along the shot's cross line at once (forwards, or backwards with dash direction 180).
 
 ``--strength`` in [0, 1] (default 1) scales:
 
@@ -28,9 +30,17 @@ from common.protocol import PlayerCmd
 from services import skills
 from services.agent import Agent, unit_strength
 from services.player_base import main_for
-from services.worldmodel import PENALTY_DEPTH, PENALTY_HALF_WIDTH, PITCH_HALF_LENGTH
+from services.worldmodel import (
+    GOAL_HALF_WIDTH,
+    PENALTY_DEPTH,
+    PENALTY_HALF_WIDTH,
+    PITCH_HALF_LENGTH,
+    norm_deg,
+)
 
 GUARD_DIST = 2.0
+GOAL_AREA_DEPTH = 5.5
+GOAL_AREA_HALF_WIDTH = 9.16
 MOVING = 0.25
 CATCH_BAN = 5
 
@@ -42,6 +52,11 @@ class GoalieParams:
         self.power = 40.0 + 60.0 * strength
         self.lookahead = int(round(4 + 26 * strength))
         self.reach = 0.6 + 0.4 * strength
+
+
+def in_goal_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
+    sign = 1.0 if goal_x > 0 else -1.0
+    return sign * x >= abs(goal_x) - GOAL_AREA_DEPTH and abs(y) <= GOAL_AREA_HALF_WIDTH
 
 
 def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
@@ -81,6 +96,33 @@ class Goalie(Agent):
         x = sign * min(abs(gx) - 0.5, sign * x)
         return x, max(-6.0, min(6.0, y))
 
+    def is_shot(self) -> bool:
+        """The ball's predicted path crosses our goal line between the posts (plus a margin)."""
+        wm = self.wm
+        x, y, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
+        decay = wm.params["ball_decay"]
+        sign = 1.0 if self.goal_x > 0 else -1.0
+        for _ in range(60):
+            if sign * x >= abs(self.goal_x):
+                return abs(y) <= GOAL_HALF_WIDTH + 1.0
+            if vx * vx + vy * vy < 0.01:
+                return False
+            x, y, vx, vy = x + vx, y + vy, vx * decay, vy * decay
+        return False
+
+    def closest_on_path(self) -> tuple[float, float]:
+        """The point of the ball's predicted path (up to the goal line) nearest to me."""
+        wm = self.wm
+        sign = 1.0 if self.goal_x > 0 else -1.0
+        best, best_d = (wm.ball.x, wm.ball.y), 1e9
+        for bx, by in wm.ball_path(self.p.lookahead):
+            d = math.hypot(bx - wm.x, by - wm.y)
+            if d < best_d:
+                best, best_d = (bx, by), d
+            if sign * bx >= abs(self.goal_x):
+                break
+        return best
+
     def play(self, cmd: PlayerCmd) -> None:
         wm, p = self.wm, self.p
         self.look(cmd)
@@ -102,13 +144,28 @@ class Goalie(Agent):
         self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
         if self.moving_for > p.delay and towards:
             n, ix, iy = skills.intercept_point(wm, lookahead=p.lookahead, radius=catchable * 0.9)
-            if n < p.lookahead and in_penalty_area(ix, iy, self.goal_x):
-                cmd.body = skills.run_to(wm, ix, iy, tolerance=0.3, power=p.power)
+            reachable = n < p.lookahead and in_penalty_area(ix, iy, self.goal_x)
+            # a shot (its path crosses the goal line between the posts) is always met; a pass only
+            # inside the goal area, so the goalie does not leave its goal open to the receiver
+            shot = self.is_shot()
+            if reachable and (shot or in_goal_area(ix, iy, self.goal_x)):
+                cmd.body = skills.move_to(wm, ix, iy, tolerance=0.3, power=p.power)
+                return
+            if shot:   # not reachable in time by the estimate: still throw itself at the path
+                cx, cy = self.closest_on_path()
+                cmd.body = skills.move_to(wm, cx, cy, tolerance=0.2, power=p.power)
                 return
         gx, gy = self.guard_point()
-        cmd.body = skills.run_to(wm, gx, gy, tolerance=0.6, power=p.power)
-        if cmd.body is None and abs(wm.rel_dir_to(wm.ball.x, wm.ball.y)) > 30:
-            cmd.body = ["turn", round(skills.turn_moment(wm, wm.rel_dir_to(wm.ball.x, wm.ball.y)), 1)]
+        cmd.body = skills.move_to(wm, gx, gy, tolerance=0.6, power=p.power)
+        if cmd.body is None:
+            # stand sideways to the ball: a shot to either side is then a straight dash, forwards or back
+            ball_dir = wm.dir_to(wm.ball.x, wm.ball.y)
+            side = norm_deg(ball_dir + 90.0)
+            if abs(norm_deg(wm.body - side)) > 90.0:
+                side = norm_deg(ball_dir - 90.0)
+            turn = norm_deg(side - wm.body)
+            if abs(turn) > 20.0:
+                cmd.body = ["turn", round(skills.turn_moment(wm, turn), 1)]
 
     def on_setup(self, ev, cmd) -> None:
         self.moving_for = 0

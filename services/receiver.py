@@ -1,7 +1,9 @@
 """The receiver (l2, learning): at "go" chooses a target cell with the Boltzmann policy and runs to
 its centre; once the free kick is taken (play mode play_on) it intercepts the ball (earliest
-reachable point of its path) and shoots at once into the goal cell farthest from the goalie when
-it gets the ball.  It never dribbles.
+reachable point of its path) when that point lies within ``RECEIVE_RADIUS`` of its own cell
+centre or within ``CLOSE_RADIUS`` of itself - a pass to another cell is not chased, so the
+agreement of the two learners' targets decides the pass - and shoots at once into the goal cell
+farthest from the goalie when it gets the ball.  It never dribbles.
 
     python -m services.receiver --run R --connect tcp/127.0.0.1:7447 --side l --unum 2 --experiment N --seed S
            [--trial K] [--state FILE] [--init-weights W1,..,W5]
@@ -9,12 +11,16 @@ it gets the ball.  It never dribbles.
 
 from __future__ import annotations
 
+import math
+
 from common.protocol import PlayerCmd
 from services import skills
 from services.learner_agent import LearnerAgent
 from services.learning import CELL_CENTRES, GOAL_CELLS
 from services.player_base import main_for, run_player
 
+RECEIVE_RADIUS = 5.0   # metres: a pass whose interception point is this close to our cell is ours
+CLOSE_RADIUS = 3.0     # metres: a ball this close to us is ours wherever it was meant to go
 GOAL_TARGETS = [(float(CELL_CENTRES[k, 0]), float(CELL_CENTRES[k, 1])) for k in GOAL_CELLS]
 
 
@@ -54,9 +60,15 @@ class Receiver(LearnerAgent):
             self.shots += 1
             return
         if wm.mode == "play_on" and wm.ball.known() and wm.ball_age() <= 3:
-            cmd.body = skills.intercept(wm)
-        else:
-            cmd.body = skills.run_to(wm, *self.target, tolerance=0.8)
+            # the pass is under way: go for it only where it comes to us (near our cell or near us);
+            # a pass to a far cell is not chased - the agreement of the two targets is what is learned
+            _, ix, iy = skills.intercept_point(wm)
+            tx, ty = self.target
+            if (math.hypot(ix - tx, iy - ty) <= RECEIVE_RADIUS or math.hypot(ix - wm.x, iy - wm.y) <= CLOSE_RADIUS
+                    or wm.ball_dist() <= CLOSE_RADIUS):
+                cmd.body = skills.run_to(wm, ix, iy, tolerance=0.3)
+                return
+        cmd.body = skills.run_to(wm, *self.target, tolerance=0.8)
 
 
 def main(argv: list[str] | None = None) -> int:

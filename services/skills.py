@@ -137,6 +137,23 @@ def run_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.6, power: 
     return ["dash", round(power, 1), 0.0]
 
 
+def move_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.5, power: float = 100.0,
+            back_cone: float = 40.0, side_within: float = 4.0) -> list | None:
+    """Like :func:`run_to`, but without turning where a dash direction does: a target behind the
+    body is reached by a backward dash (direction 180, 0.7 of the effect), a near target off to
+    the side by a side dash (direction = its bearing; 0.4 of the effect at 90 degrees).  A goalie
+    standing sideways to the shot can so move either way at once."""
+    d = math.hypot(tx - wm.x, ty - wm.y)
+    if d <= tolerance:
+        return None
+    rel = wm.rel_dir_to(tx, ty)
+    if abs(rel) >= 180.0 - back_cone:
+        return ["dash", round(power, 1), 180.0]
+    if abs(rel) > 25.0 and d < side_within:
+        return ["dash", round(power, 1), round(rel, 1)]   # a side dash: slower, but no turn first
+    return run_to(wm, tx, ty, tolerance=tolerance, power=power, angle_tol=max(15.0, math.degrees(math.atan2(1.0, d))))
+
+
 def reach_cycles(wm: WorldModel, tx: float, ty: float, radius: float, speed: float = 1.0) -> float:
     """Estimated cycles for me to get within ``radius`` of (tx, ty) by turning then dashing."""
     d = max(0.0, math.hypot(tx - wm.x, ty - wm.y) - radius)
