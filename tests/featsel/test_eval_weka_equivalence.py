@@ -70,7 +70,8 @@ class WekaRunner:
         return np.array(rows)
 
     def cv(self, classifier: str, name: str, extra: list[str]) -> str:
-        return self.run(classifier, name, [classifier, *extra, "-t", str(self.arff(name)), "-x", "10", "-s", "1"])
+        args = [classifier, *extra, "-t", str(self.arff(name)), "-x", "10", "-s", "1"]
+        return self.run(classifier, name, args)
 
 
 @pytest.fixture(scope="session")
@@ -142,3 +143,31 @@ def test_cv_predictions_equal_weka(weka, shared_datasets, name, classifier, shor
     stats = parse_weka_weighted(weka.cv(classifier, name, [*extra, "-i"]))
     assert round(ours["f1"], 3) == pytest.approx(stats["f1"], abs=1e-9)
     assert round(ours["auc"], 3) == pytest.approx(stats["auc"], abs=1e-9)
+
+
+_CFS_NB = ("CfsSubsetEval", "cfs", "weka.classifiers.bayes.NaiveBayes", "nb", [])
+_CONS_1NN = ("ConsistencySubsetEval", "consistency", "weka.classifiers.lazy.IBk", "1nn", ["--", "-K", "1"])
+
+
+# (sonar's in-fold consistency search is the slowest case; ionosphere and ecoli cover that path)
+@pytest.mark.parametrize("name,evaluator,select,classifier,short,extra", [
+    (name, *case) for case in (_CFS_NB, _CONS_1NN) for name in DATASETS
+    if not (case is _CONS_1NN and name == "sonar")
+])
+def test_select_in_fold_equals_attribute_selected_classifier(weka, shared_datasets, name, evaluator, select,
+                                                             classifier, short, extra):
+    """--select-in-fold = Weka's AttributeSelectedClassifier: selection on every training fold."""
+    from featsel.rivals.cfs import cfs_select
+    from featsel.rivals.consistency import consistency_select
+
+    X, y, k = _data(name, shared_datasets)
+    fn = cfs_select if select == "cfs" else consistency_select
+    ours = cross_validate_weka(X, y, k, short, select=lambda a, b: fn(a, b, k))
+    text = weka.run("asc " + evaluator + classifier, name, [
+        "weka.classifiers.meta.AttributeSelectedClassifier", "-E", f"weka.attributeSelection.{evaluator}",
+        "-S", BEST_FIRST, "-t", str(weka.arff(name)), "-x", "10", "-s", "1", "-p", "0", "-distribution",
+        "-W", classifier, *extra])
+    actual, pred, dist = _parse_predictions(text, k)
+    np.testing.assert_array_equal(ours["y_true"], actual)
+    np.testing.assert_array_equal(ours["y_pred"], pred)
+    np.testing.assert_allclose(ours["proba"], dist, atol=0.0005 + 1e-9)
