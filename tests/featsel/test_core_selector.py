@@ -279,3 +279,16 @@ def test_class_conditional_requires_y():
     X, _, _ = load_dataset("ecoli")
     with pytest.raises(ValueError, match="requires y"):
         ClassConditionalDistributionSelector().fit(X)
+
+
+def test_n_keep_search_for_many_features_brackets_epsilon(monkeypatch):
+    # above _ALL_PAIRS_LIMIT the search samples pairs and widens epsilon instead of holding all pairs
+    import featsel.selector as mod
+
+    X, _, _ = load_dataset("sonar")
+    monkeypatch.setattr(mod, "_ALL_PAIRS_LIMIT", 10)
+    for k in (3, 14, 40):
+        sel = DistributionSelector(n_keep=k).fit(X)
+        assert sel.support_.sum() == k
+        assert np.all(sel.pair_mse_ <= sel.threshold_)
+        assert DistributionSelector(threshold=sel.threshold_).fit(X).support_.sum() <= k
