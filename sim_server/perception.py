@@ -67,11 +67,13 @@ class Perception:
     def self_wire(self, pl: Player) -> dict[str, Any]:
         p, rng = self.p, self.rng
         x, y, body = pl.x, pl.y, pl.body
-        if p.self_pos_noise > 0.0:
-            x += rng.uniform(-p.self_pos_noise, p.self_pos_noise)
-            y += rng.uniform(-p.self_pos_noise, p.self_pos_noise)
-        if p.self_dir_noise > 0.0:
-            body += rng.uniform(-p.self_dir_noise, p.self_dir_noise)
+        pos_noise, dir_noise = p.self_pos_noise, p.self_dir_noise
+        if pos_noise > 0.0:  # U(-n, n), written out: random.uniform costs a Python call each
+            rand = rng.random
+            x += (2.0 * rand() - 1.0) * pos_noise
+            y += (2.0 * rand() - 1.0) * pos_noise
+        if dir_noise > 0.0:
+            body += (2.0 * rng.random() - 1.0) * dir_noise
             if body > 180.0:
                 body -= 360.0
             elif body <= -180.0:

@@ -58,7 +58,8 @@ class SimServer:
         self.params = params
         self.synch = bool(params.synch_mode)
         self.sim = Simulation(params, seed)
-        self.lock = threading.Lock()
+        self.lock = threading.Lock()  # pending, expect, cycle, joined, alive, counters (short sections)
+        self.sim_lock = threading.Lock()  # the Simulation (taken before self.lock, never after)
         self.ready = threading.Event()
         self.cycle = 0
         self.pending: dict[str, Any] = {}  # id -> PlayerCmd / TrainerCmd for self.cycle
@@ -68,6 +69,8 @@ class SimServer:
         self.alive: set[str] = set()
         self.bound: set[str] = set()  # joined ids whose token has lived since their join
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
+        #: wall time spent per phase of the loop, microseconds (reported in status as us_*)
+        self.timing: dict[str, int] = {"us_publish": 0, "us_wait": 0, "us_step": 0}
         self._key_ids: dict[str, str | None] = {}
         self._sense_pubs: dict[str, zenoh.Publisher] = {}
         self._error_pubs: dict[str, zenoh.Publisher] = {}
@@ -164,7 +167,7 @@ class SimServer:
     def _on_init(self, query: zenoh.Query) -> None:
         payload = query.payload
         req = decode(payload.to_bytes(), InitRequest) if payload is not None else DecodeError("empty init query")
-        with self.lock:
+        with self.sim_lock, self.lock:
             reply = self._join(req)
         try:
             query.reply(self.keys.init, encode(reply))
@@ -172,7 +175,7 @@ class SimServer:
             log.warning("init reply failed: %s", exc)
 
     def _join(self, req: InitRequest | DecodeError) -> InitReply:
-        # caller holds the lock
+        # caller holds sim_lock and lock
         if isinstance(req, DecodeError):
             self._count("init_refused", req.reason)
             return InitReply(ok=False, error=f"bad init request: {req.reason}")
@@ -212,7 +215,8 @@ class SimServer:
         with self.lock:
             return StatusReply(run=self.keys.run, cycle=self.cycle, mode=self.sim.referee.mode, synch=self.synch,
                                participants=[p for p in self.joined if p in self.alive],
-                               counters={**self.counters, "refused": self.counters["refused"] + self.sim.refused})
+                               counters={**self.counters, "refused": self.counters["refused"] + self.sim.refused,
+                                         **self.timing})
 
     def _on_status(self, query: zenoh.Query) -> None:
         try:
@@ -222,48 +226,51 @@ class SimServer:
 
     # ---- the loop ------------------------------------------------------------------------------
     def _publish(self) -> None:
-        """Publish the messages of the current cycle and open the wait for its cmds."""
+        """Open the wait for the cmds of the current cycle and publish its messages (each sense is
+        put as soon as it is built, so the first players start thinking while the rest is built)."""
         sim = self.sim
-        with self.lock:
-            players = [p for p in self.joined if p != TRAINER]
-            senses = [(self._sense_pubs[p], encode(sim.sense(p))) for p in players]
-            trainer = TRAINER in self.joined
-            look = sim.look() if (trainer or self._monitor_on or self._recorder) else None
-            self.expect = frozenset(p for p in self.joined if p in self.alive)
-            self.ready.clear()
-            self.waiting = True
-            self._check_ready()
-        for pub, data in senses:
-            pub.put(data)
-        if look is not None:
-            data = encode(look)
-            if trainer:
-                self._look_pub.put(data)
-            if self._monitor_on:
-                self._monitor_pub.put(data)
-            if self._recorder is not None:
-                self._recorder.write(data)
+        with self.sim_lock:
+            with self.lock:
+                players = [p for p in self.joined if p != TRAINER]
+                trainer = TRAINER in self.joined
+                self.expect = frozenset(p for p in self.joined if p in self.alive)
+                self.ready.clear()
+                self.waiting = True
+                self._check_ready()
+            pubs = self._sense_pubs
+            for pid in players:
+                pubs[pid].put(encode(sim.sense(pid)))
+            if trainer or self._monitor_on or self._recorder is not None:
+                data = encode(sim.look())
+                if trainer:
+                    self._look_pub.put(data)
+                if self._monitor_on:
+                    self._monitor_pub.put(data)
+                if self._recorder is not None:
+                    self._recorder.write(data)
 
     def _step(self) -> None:
         """Apply the stored cmds of the current cycle (trainer first) and step to the next."""
         sim = self.sim
         errors: list[tuple[str, dict]] = []
-        with self.lock:
-            self.waiting = False
-            pending, self.pending = self.pending, {}
+        with self.sim_lock:
+            with self.lock:
+                self.waiting = False
+                pending, self.pending = self.pending, {}
+                joined = list(self.joined)
+                self.cycle = sim.cycle + 1  # from now on a cmd of this cycle is late
             sim.begin_step()
             tcmd = pending.pop(TRAINER, None)
             if tcmd is not None:
-                problems = sim.trainer_cmds(tcmd.cmds)
-                for problem in problems:
-                    self._count("refused", f"trainer: {problem}")
-            for pid in self.joined:
+                for problem in sim.trainer_cmds(tcmd.cmds):
+                    with self.lock:
+                        self._count("refused", f"trainer: {problem}")
+            for pid in joined:
                 cmd = pending.get(pid)
                 if cmd is not None:
                     for err in sim.player_cmd(pid, cmd):
                         errors.append((pid, err))
             sim.end_step()
-            self.cycle = sim.cycle
         for pid, err in errors:
             self._error_pubs[pid].put(encode(err))
 
@@ -271,10 +278,14 @@ class SimServer:
         """Run until ``stop`` is set (or ``max_cycles`` steps were made)."""
         step_s = self.params.simulator_step / 1000.0
         timeout_s = self.params.synch_timeout_ms / 1000.0
+        clock = time.perf_counter
+        timing = self.timing
         next_tick = time.monotonic() + step_s
         done = 0
         while not stop.is_set() and (max_cycles is None or done < max_cycles):
+            t0 = clock()
             self._publish()
+            t1 = clock()
             if self.synch:
                 if not self.expect:
                     stop.wait(step_s)
@@ -287,5 +298,10 @@ class SimServer:
                 if delay > 0:
                     stop.wait(delay)
                 next_tick = max(next_tick + step_s, time.monotonic())
+            t2 = clock()
             self._step()
+            t3 = clock()
+            timing["us_publish"] += int((t1 - t0) * 1e6)
+            timing["us_wait"] += int((t2 - t1) * 1e6)
+            timing["us_step"] += int((t3 - t2) * 1e6)
             done += 1

@@ -1,0 +1,350 @@
+"""Lockstep throughput: sim_server + a trainer + four trivial players, six OS processes, against the
+floor of a bare zenoh lockstep of the same six processes with no simulation, in three topologies.
+
+    python benchmarks/lockstep.py [--cycles N] [--topologies router,hosted,peer] [--lowlatency]
+                                  [--profile FILE.prof]
+
+Topologies: ``router`` (a separate router process, everybody a client), ``hosted`` (the server's own
+session hosts the router: ``--mode router --listen``), ``peer`` (a peer star: the server listens, the
+others connect as peers).  The trivial clients are identical in both runs: each player answers every
+sense with a dash (a turn every 10th cycle), the trainer answers every look with an empty cmd and
+times N cycles after a warm-up.  Only the server differs: ``python -m sim_server`` or the bare
+server below (publish 4 senses + 1 look of similar size, wait for the 5 cmds, count).
+
+``run_trivial_lockstep(topology, cycles, bare=False) -> float`` is the function other benchmarks call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import select
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+TOPOLOGIES = ("router", "hosted", "peer")
+PLAYERS = (("l", 1), ("l", 2), ("r", 1), ("r", 2))
+WARMUP = 100
+
+
+# --------------------------------------------------------------------------------------------
+# the processes (run as ``python benchmarks/lockstep.py _role ...``)
+# --------------------------------------------------------------------------------------------
+def _session(mode: str, endpoint: str, lowlatency: bool):
+    from common.bus import BusConfig, open_session
+
+    return open_session(BusConfig(mode=mode, connect=[endpoint], lowlatency=lowlatency), wait_s=20)
+
+
+def _join(session, keys, req: dict) -> None:
+    import msgpack
+
+    for _ in range(100):
+        for reply in session.get(keys.init, payload=msgpack.packb(req), timeout=2.0):
+            if reply.ok is not None and msgpack.unpackb(reply.ok.payload.to_bytes()).get("ok"):
+                return
+        time.sleep(0.1)
+    raise SystemExit("no init reply")
+
+
+def role_player(mode: str, endpoint: str, run: str, side: str, unum: int, lowlatency: bool) -> int:
+    import msgpack
+    import zenoh
+
+    from common.bus import close_quietly, declare_token
+    from common.keys import Keys
+
+    session = _session(mode, endpoint, lowlatency)
+    keys = Keys(run)
+    pid = f"{side}{unum}"
+    pub = session.declare_publisher(keys.cmd(pid), congestion_control=zenoh.CongestionControl.BLOCK)
+    packb, unpackb = msgpack.packb, msgpack.unpackb
+
+    def on_sense(sample) -> None:
+        cycle = unpackb(sample.payload.to_bytes())["cycle"]
+        body = ["turn", 30.0] if cycle % 10 == 0 else ["dash", 100.0, 0.0]
+        pub.put(packb({"cycle": cycle, "body": body}))
+
+    sub = session.declare_subscriber(keys.sense(pid), on_sense)
+    token = declare_token(session, keys.alive(pid))
+    _join(session, keys, {"protocol": 1, "client": "player", "side": side, "unum": unum, "role": "", "goalie": False})
+    print("JOINED", flush=True)
+    try:
+        sys.stdin.read()  # until the parent closes our stdin
+    finally:
+        token.undeclare()
+        sub.undeclare()
+        close_quietly(session)
+    return 0
+
+
+def role_trainer(mode: str, endpoint: str, run: str, cycles: int, lowlatency: bool) -> int:
+    import msgpack
+    import zenoh
+
+    from common.bus import close_quietly, declare_token
+    from common.keys import Keys
+
+    session = _session(mode, endpoint, lowlatency)
+    keys = Keys(run)
+    pub = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
+    packb, unpackb = msgpack.packb, msgpack.unpackb
+    marks: dict[str, float] = {}
+    state = {"first": None}
+    done = threading.Event()
+
+    def on_look(sample) -> None:
+        cycle = unpackb(sample.payload.to_bytes())["cycle"]
+        first = state["first"]
+        if first is None:
+            first = state["first"] = cycle
+        if cycle == first + WARMUP:
+            marks["t0"] = time.perf_counter()
+        elif cycle == first + WARMUP + cycles:
+            marks["t1"] = time.perf_counter()
+            done.set()
+        pub.put(packb({"cycle": cycle, "cmds": []}))
+
+    sub = session.declare_subscriber(keys.look, on_look)
+    token = declare_token(session, keys.alive_trainer)
+    _join(session, keys, {"protocol": 1, "client": "trainer"})
+    ok = done.wait(120)
+    token.undeclare()
+    sub.undeclare()
+    status = ""
+    if ok:
+        try:
+            for reply in session.get(keys.status, timeout=2.0):
+                if reply.ok is not None:
+                    st = msgpack.unpackb(reply.ok.payload.to_bytes())
+                    counters, n = st.get("counters", {}), max(1, st.get("cycle", 1))
+                    status = f" timeouts={counters.get('timeouts')} late={counters.get('late')}"
+                    if "us_publish" in counters:
+                        status += "".join(f" {k[3:]}={counters[k] / n:.0f}us" for k in ("us_publish", "us_wait",
+                                                                                         "us_step"))
+        except Exception:
+            pass
+    close_quietly(session)
+    if not ok:
+        print("RESULT 0", flush=True)
+        return 1
+    print(f"RESULT {cycles / (marks['t1'] - marks['t0']):.1f}{status}", flush=True)
+    return 0
+
+
+def role_bare_server(mode: str, endpoint: str, run: str, lowlatency: bool) -> int:
+    """The floor: the same keys and message sizes, no simulation, no validation."""
+    import msgpack
+    import zenoh
+
+    from common.bus import BusConfig, close_quietly, open_session
+    from common.keys import Keys
+    from common.runtime import stop_event
+
+    if mode == "client":
+        cfg = BusConfig(mode="client", connect=[endpoint], lowlatency=lowlatency)
+    else:
+        cfg = BusConfig(mode=mode, listen=[endpoint], lowlatency=lowlatency)
+    session = open_session(cfg, wait_s=20)
+    keys = Keys(run)
+    stop = stop_event()
+    block = zenoh.CongestionControl.BLOCK
+    ids = [f"{s}{u}" for s, u in PLAYERS]
+    sense_pubs = [session.declare_publisher(keys.sense(pid), congestion_control=block) for pid in ids]
+    look_pub = session.declare_publisher(keys.look, congestion_control=block)
+    lock = threading.Lock()
+    state = {"cycle": 0, "answered": set(), "joined": set()}
+    ready = threading.Event()
+    # message bodies of the sizes sim_server sends (a sense with 3 players seen; a look of 4 players)
+    sense = {"cycle": 0, "mode": "play_on", "self": {"x": 1.0, "y": 2.0, "body": 3.0, "neck": 0.0, "stamina": 8000.0,
+                                                      "effort": 1.0, "speed": 0.5, "speed_dir": 10.0, "view": "normal"},
+             "players": [{"goalie": False, "dist": 10.1, "dir": 12, "side": "r", "unum": 2, "body": 3}] * 3,
+             "ball": {"dist": 5.5, "dir": 3, "dist_chg": 0.1, "dir_chg": 0.2}, "hear": []}
+    player = {"id": "l1", "side": "l", "unum": 1, "role": "", "goalie": False, "x": 1.0, "y": 2.0, "vx": 0.1,
+              "vy": 0.2, "body": 10.0, "neck": 0.0, "stamina": 8000.0}
+    look = {"cycle": 0, "mode": "play_on", "score": {"l": 0, "r": 0}, "ball": {"x": 0.0, "y": 0.0, "vx": 0.0, "vy": 0.0},
+            "players": [player] * 4, "events": []}
+
+    def on_cmd(sample) -> None:
+        key = str(sample.key_expr)
+        msg = msgpack.unpackb(sample.payload.to_bytes())
+        with lock:
+            if msg.get("cycle") == state["cycle"]:
+                state["answered"].add(key)
+                if len(state["answered"]) == 5:
+                    ready.set()
+
+    def on_init(query) -> None:
+        req = msgpack.unpackb(query.payload.to_bytes())
+        pid = "trainer" if req.get("client") == "trainer" else f"{req.get('side')}{req.get('unum')}"
+        with lock:
+            state["joined"].add(pid)
+        query.reply(keys.init, msgpack.packb({"ok": True, "id": pid, "cycle": state["cycle"], "server_params": {}}))
+
+    def on_status(query) -> None:
+        query.reply(keys.status, msgpack.packb({"run": run, "cycle": state["cycle"], "mode": "play_on", "synch": True,
+                                                "participants": [], "counters": {"timeouts": state.get("timeouts", 0)}}))
+
+    ents = [session.declare_subscriber(keys.cmd_all, on_cmd), session.declare_subscriber(keys.trainer_cmd, on_cmd),
+            session.declare_queryable(keys.init, on_init), session.declare_queryable(keys.status, on_status)]
+    print(f"READY {run}", flush=True)
+    while not stop.is_set() and len(state["joined"]) < 5:
+        stop.wait(0.05)
+    timeouts = 0
+    while not stop.is_set():
+        with lock:
+            t = state["cycle"]
+            state["answered"] = set()
+            ready.clear()
+        sense["cycle"] = look["cycle"] = t
+        for pub in sense_pubs:
+            pub.put(msgpack.packb(sense))
+        look_pub.put(msgpack.packb(look))
+        if not ready.wait(1.0):
+            timeouts += 1
+            state["timeouts"] = timeouts
+        with lock:
+            state["cycle"] = t + 1
+    for e in ents:
+        e.undeclare()
+    close_quietly(session)
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# the orchestration
+# --------------------------------------------------------------------------------------------
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _wait_line(proc: subprocess.Popen, token: str, timeout: float) -> str:
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        ready, _, _ = select.select([proc.stdout], [], [], min(left, 0.5))
+        if ready:
+            line = proc.stdout.readline()
+            if line.startswith(token):
+                return line.strip()
+            if not line and proc.poll() is not None:
+                break
+        elif proc.poll() is not None:
+            break
+    raise RuntimeError(f"no {token} from {proc.args!r} (exit {proc.poll()}): {proc.stderr.read() if proc.stderr else ''}")
+
+
+def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlatency: bool = False,
+                         profile: str | None = None, verbose: bool = False) -> float:
+    """Cycles per second of the six-process lockstep (``bare``: the no-simulation floor)."""
+    from common.bus import free_tcp_port
+
+    if topology not in TOPOLOGIES:
+        raise ValueError(f"unknown topology {topology!r}: use one of {', '.join(TOPOLOGIES)}")
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    run = f"bench{os.getpid()}{topology}{'bare' if bare else 'sim'}"
+    me = [sys.executable, str(Path(__file__).resolve())]
+    ll = ["--lowlatency"] if lowlatency else []
+    procs: list[subprocess.Popen] = []
+
+    def start(args: list[str], stdin=None) -> subprocess.Popen:
+        p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=stdin, text=True,
+                             env=_env(), cwd=REPO)
+        procs.append(p)
+        return p
+
+    try:
+        if topology == "router":
+            _wait_line(start([sys.executable, "-m", "common.router", "--listen", endpoint, *ll]), "READY", 20)
+            server_mode, client_mode = "client", "client"
+        elif topology == "hosted":
+            server_mode, client_mode = "router", "client"
+        else:
+            server_mode, client_mode = "peer", "peer"
+        if bare:
+            server_args = [*me, "_bare", server_mode, endpoint, run, *ll]
+        else:
+            bus = ["--connect", endpoint] if server_mode == "client" else ["--mode", server_mode, "--listen", endpoint]
+            prof = [sys.executable, "-m", "cProfile", "-o", profile] if profile else [sys.executable]
+            server_args = [*prof, "-m", "sim_server", "--run", run, *bus, *ll, "--param", "half_time=-1"]
+        _wait_line(start(server_args), "READY", 30)
+        players = []
+        for side, unum in PLAYERS:
+            players.append(start([*me, "_player", client_mode, endpoint, run, side, str(unum), *ll],
+                                 stdin=subprocess.PIPE))
+        for p in players:
+            _wait_line(p, "JOINED", 30)
+        trainer = start([*me, "_trainer", client_mode, endpoint, run, str(cycles), *ll])
+        line = _wait_line(trainer, "RESULT", 120 + cycles / 100)
+        if verbose:
+            print(f"  {topology:7s} {'bare' if bare else 'sim ':4s} {line}", flush=True)
+        return float(line.split()[1])
+    finally:
+        for p in reversed(procs):
+            if p.stdin:
+                try:
+                    p.stdin.close()
+                except OSError:
+                    pass
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "_player":
+        mode, ep, run, side, unum, *rest = argv[1:]
+        return role_player(mode, ep, run, side, int(unum), "--lowlatency" in rest)
+    if argv and argv[0] == "_trainer":
+        mode, ep, run, cycles, *rest = argv[1:]
+        return role_trainer(mode, ep, run, int(cycles), "--lowlatency" in rest)
+    if argv and argv[0] == "_bare":
+        mode, ep, run, *rest = argv[1:]
+        return role_bare_server(mode, ep, run, "--lowlatency" in rest)
+    ap = argparse.ArgumentParser(prog="benchmarks/lockstep.py", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cycles", type=int, default=2000)
+    ap.add_argument("--topologies", default=",".join(TOPOLOGIES))
+    ap.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport on every process")
+    ap.add_argument("--profile", default=None, help="run the sim_server under cProfile, writing this file "
+                                                    "(the last topology's run)")
+    ap.add_argument("--repeat", type=int, default=1, help="alternate bare/sim runs this many times")
+    ns = ap.parse_args(argv)
+    tops = [t.strip() for t in ns.topologies.split(",") if t.strip()]
+    bad = [t for t in tops if t not in TOPOLOGIES]
+    if bad or ns.cycles <= 0 or ns.repeat <= 0:
+        print(f"lockstep: error: bad topologies {bad} or cycles/repeat", file=sys.stderr)
+        return 2
+    print(f"{ns.cycles} cycles per run after {WARMUP} warm-up; server + trainer + 4 players as 6 processes"
+          f"{' (lowlatency)' if ns.lowlatency else ''}; machine shared, numbers noisy", flush=True)
+    rows = []
+    for top in tops:
+        floors, sims = [], []
+        for _ in range(ns.repeat):
+            floors.append(run_trivial_lockstep(top, ns.cycles, bare=True, lowlatency=ns.lowlatency, verbose=True))
+            sims.append(run_trivial_lockstep(top, ns.cycles, lowlatency=ns.lowlatency, verbose=True,
+                                             profile=ns.profile if top == tops[-1] else None))
+        floor, sim = max(floors), max(sims)
+        rows.append((top, floor, sim))
+    print(f"{'topology':8s} {'floor c/s':>10s} {'sim c/s':>9s} {'sim/floor':>9s}")
+    for top, floor, sim in rows:
+        print(f"{top:8s} {floor:10.0f} {sim:9.0f} {sim / floor if floor else 0:9.0%}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
