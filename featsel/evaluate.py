@@ -375,7 +375,8 @@ def default_thresholds(X, n: int = 15, bandwidth="scott") -> list[float]:
 
 
 def sweep(name: str, data_dir, thresholds=None, protocol: str = "weka", progress=_progress,
-          bandwidth="scott") -> list[dict]:
+          bandwidth="scott", tie_breaks=("last",)) -> list[dict]:
+    """Fit the proposed selector for every (removal rule, tie-break, epsilon); score each subset."""
     from featsel.io import load_dataset
     from featsel.selector import REMOVAL_RULES, DistributionSelector
 
@@ -386,18 +387,21 @@ def sweep(name: str, data_dir, thresholds=None, protocol: str = "weka", progress
     thresholds = list(thresholds) if thresholds else default_thresholds(X, bandwidth=bandwidth)
     rows = []
     for removal in REMOVAL_RULES:
-        for eps in thresholds:
-            sel = DistributionSelector(threshold=eps, removal=removal, bandwidth=bandwidth).fit(X)
-            cols = list(np.flatnonzero(sel.get_support()))
-            res = _cv_weka(X[:, cols], y, k) if protocol == "weka" else _cv_sklearn(X[:, cols], y, k)
-            rows.append({"dataset": name, "removal": removal, "epsilon": eps, "n_selected": len(cols),
-                         "selected": " ".join(str(i + 1) for i in cols), "nb_f1": res["nb_f1"],
-                         "nb_auc": res["nb_auc"], "knn_f1": res["knn_f1"], "knn_auc": res["knn_auc"]})
-            progress(f"sweep {name} {removal} eps={eps:.4g}: {len(cols)} kept")
+        for tie in tie_breaks:
+            for eps in thresholds:
+                sel = DistributionSelector(threshold=eps, removal=removal, tie_break=tie, bandwidth=bandwidth).fit(X)
+                cols = list(np.flatnonzero(sel.get_support()))
+                res = _cv_weka(X[:, cols], y, k) if protocol == "weka" else _cv_sklearn(X[:, cols], y, k)
+                rows.append({"dataset": name, "removal": removal, "tie_break": tie, "epsilon": eps,
+                             "n_selected": len(cols), "selected": " ".join(str(i + 1) for i in cols),
+                             "nb_f1": res["nb_f1"], "nb_auc": res["nb_auc"], "knn_f1": res["knn_f1"],
+                             "knn_auc": res["knn_auc"]})
+                progress(f"sweep {name} {removal}/{tie} eps={eps:.4g}: {len(cols)} kept")
     return rows
 
 
-SWEEP_COLUMNS = ["dataset", "removal", "epsilon", "n_selected", "selected", "nb_f1", "nb_auc", "knn_f1", "knn_auc"]
+SWEEP_COLUMNS = ["dataset", "removal", "tie_break", "epsilon", "n_selected", "selected", "nb_f1", "nb_auc", "knn_f1",
+                 "knn_auc"]
 
 
 def write_sweep(rows: list[dict], out: Path, name: str) -> list[Path]:
@@ -408,15 +412,16 @@ def write_sweep(rows: list[dict], out: Path, name: str) -> list[Path]:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(SWEEP_COLUMNS)
         for r in rows:
-            w.writerow([r["dataset"], r["removal"], f"{r['epsilon']:.6g}", r["n_selected"], r["selected"],
+            w.writerow([r["dataset"], r["removal"], r["tie_break"], f"{r['epsilon']:.6g}", r["n_selected"],
+                        r["selected"],
                         f"{r['nb_f1']:.4f}", f"{r['nb_auc']:.4f}", f"{r['knn_f1']:.4f}", f"{r['knn_auc']:.4f}"])
     md = [f"# featsel sweep: {name}", "",
           "Kept features and weighted scores (Weka 3.6 protocol, selection on the full data) per epsilon "
           "and step-4 removal rule.", "",
-          "| removal | epsilon | # kept | NB F1 | NB AUC | 1-NN F1 | 1-NN AUC |",
-          "| --- | --- | --- | --- | --- | --- | --- |"]
+          "| removal | tie-break | epsilon | # kept | NB F1 | NB AUC | 1-NN F1 | 1-NN AUC |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        md.append(f"| {r['removal']} | {r['epsilon']:.4g} | {r['n_selected']} | {r['nb_f1']:.3f} | "
+        md.append(f"| {r['removal']} | {r['tie_break']} | {r['epsilon']:.4g} | {r['n_selected']} | {r['nb_f1']:.3f} | "
                   f"{r['nb_auc']:.3f} | {r['knn_f1']:.3f} | {r['knn_auc']:.3f} |")
     md_path = out / f"sweep_{name}.md"
     md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
@@ -497,7 +502,8 @@ def _run_sweep(ns) -> int:
     try:
         data_dir = _data_dir(ns.data_dir)
         out = _out_dir(ns.out)
-        rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol, bandwidth=ns.bandwidth)
+        rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol, bandwidth=ns.bandwidth,
+                     tie_breaks=list(dict.fromkeys(ns.tie_breaks)))
         paths = write_sweep(rows, out, ns.dataset)
     except (FeatselInputError, ValueError) as err:
         print("featsel: " + (" ".join(str(err).split()) or type(err).__name__), file=sys.stderr)
@@ -531,6 +537,8 @@ def _add_sweep(sub) -> None:
     p.add_argument("--protocol", choices=["weka", "sklearn"], default="weka")
     p.add_argument("--bandwidth", type=_bandwidth, default="scott",
                    help="KDE bandwidth: scott, silverman or a number in scaled units")
+    p.add_argument("--tie-breaks", nargs="+", choices=["last", "first", "closest"], default=["last"],
+                   help="step-4 tie-break rules to sweep as well (default: last)")
     p.add_argument("--out", default="featsel-evaluation", help="output directory (default: featsel-evaluation)")
     p.set_defaults(func=_run_sweep, handler=_run_sweep)
 

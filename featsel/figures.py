@@ -62,10 +62,13 @@ def figure1(rows: list[dict], path, paper: dict | None = None) -> Path:
 
 
 def sweep_figure(rows: list[dict], path, name: str) -> Path:
-    """Two panels: kept features vs epsilon, and NB/1-NN F1 vs epsilon, per removal rule."""
+    """Two panels: kept features vs epsilon, and NB/1-NN F1 vs epsilon, per removal rule (and tie-break)."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    for removal in dict.fromkeys(r["removal"] for r in rows):
-        rr = sorted((r for r in rows if r["removal"] == removal), key=lambda r: r["epsilon"])
+    ties = {r.get("tie_break", "last") for r in rows}
+    for rule in dict.fromkeys((r["removal"], r.get("tie_break", "last")) for r in rows):
+        removal = rule[0] if len(ties) == 1 else f"{rule[0]}/{rule[1]}"
+        rr = sorted((r for r in rows if (r["removal"], r.get("tie_break", "last")) == rule),
+                    key=lambda r: r["epsilon"])
         eps = [max(r["epsilon"], 1e-12) for r in rr]
         a1.plot(eps, [r["n_selected"] for r in rr], marker="o", label=removal)
         a2.plot(eps, [r["nb_f1"] for r in rr], marker="o", label=f"NB F1 ({removal})")

@@ -55,10 +55,12 @@ def test_evaluate_select_in_fold_sklearn(tmp_path, shared_datasets):
 def test_sweep_table_and_plot(tmp_path, shared_datasets):
     out = tmp_path / "s"
     proc = _featsel("sweep", "--dataset", "ecoli", "--data-dir", str(shared_datasets), "--thresholds", "0",
-                    "0.5", "100", "--out", str(out))
+                    "0.5", "100", "--tie-breaks", "last", "first", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     rows = list(csv.DictReader(open(out / "sweep_ecoli.csv", newline="")))
+    assert len(rows) == 3 * 2 * 3
     assert {r["removal"] for r in rows} == {"recount", "static", "pairwise"}
+    assert {r["tie_break"] for r in rows} == {"last", "first"}
     kept = {(r["removal"], float(r["epsilon"])): int(r["n_selected"]) for r in rows}
     assert all(kept[(rule, 0.0)] == 7 for rule in ("recount", "static", "pairwise"))
     assert all(kept[(rule, 100.0)] == 1 for rule in ("recount", "static", "pairwise"))  # every pair similar
