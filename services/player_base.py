@@ -118,7 +118,7 @@ class PlayerLink:
         self.senses = 0
         self._token = declare_token(session, keys.alive(pid))
         self._cmd = session.declare_publisher(keys.cmd(pid), congestion_control=zenoh.CongestionControl.BLOCK)
-        self._report = session.declare_publisher(keys.report(pid))
+        self._report = session.declare_publisher(keys.report(pid), congestion_control=zenoh.CongestionControl.BLOCK)
         agent.report_fn = self.report
         self._subs = [session.declare_subscriber(keys.sense(pid), self._on_sense),
                       session.declare_subscriber(keys.error(pid), self._on_error)]

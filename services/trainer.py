@@ -56,7 +56,8 @@ COLUMNS = ["experiment", "trial", "episode", "kicker_cell", "receiver_cell", "ou
            "end", "direct", "by", "pass_cycle", "start_cycle", "seed", "run"]
 PLAYERS = ("l1", "l2", "r1", "r2")
 KICKER, RECEIVER = "l1", "l2"
-REPORT_WAIT = 20   # cycles a row waits for the learners' reports
+REPORT_WAIT = 20   # cycles a row waits for the learners' reports ...
+REPORT_WAIT_S = 2.0   # ... and at least this many seconds
 
 
 def episode_rng(seed: int, trial: int, episode: int) -> np.random.Generator:
@@ -202,11 +203,15 @@ class Trainer:
             self.reports.setdefault(ep, {})[pid] = msg
 
     def _flush_rows(self, cycle: int, force: bool = False) -> None:
+        """Write the waiting rows in episode order: a row goes once both reports are in, or after
+        REPORT_WAIT cycles *and* REPORT_WAIT_S seconds (a loaded machine may delay a report)."""
+        now = time.monotonic()
         with self.lock:
             still = []
             for row in self.pending:
                 reps = self.reports.get(row["episode"], {})
-                if force or len(reps) == 2 or cycle - row["_at"] >= REPORT_WAIT:
+                timed_out = cycle - row["_at"] >= REPORT_WAIT and now - row["_t"] >= REPORT_WAIT_S
+                if not still and (force or len(reps) == 2 or timed_out):
                     for pid, prefix, cellcol in ((KICKER, "wk", "kicker_cell"), (RECEIVER, "wr", "receiver_cell")):
                         rep = reps.get(pid)
                         ws = (rep or {}).get("weights") or [None] * 5
@@ -236,7 +241,7 @@ class Trainer:
                "outcome": result.outcome, "pass": result.passed, "shot": result.shot, "reward": result.reward,
                "cycles": result.cycles, "end": result.end, "direct": int(result.direct), "by": result.by,
                "pass_cycle": result.pass_cycle, "start_cycle": self.judge.start_cycle, "seed": self.cfg.seed,
-               "run": self.cfg.run, "_at": cycle}
+               "run": self.cfg.run, "_at": cycle, "_t": time.monotonic()}
         self.pending.append(row)
         self._count(result.outcome, result.passed, result.shot)
         cmds = [["say", result.end_message(self.episode)]]
@@ -276,8 +281,11 @@ class Trainer:
                 return []
             return self._end(result, cycle)
         if self.state == self.STOPPING:
-            if self.pending and cycle - self.state_cycle < REPORT_WAIT:
-                return []
+            if self.pending and (cycle - self.state_cycle < REPORT_WAIT
+                                 or time.monotonic() - self.pending[-1]["_t"] < REPORT_WAIT_S):
+                self._flush_rows(cycle)
+                if self.pending:
+                    return []
             self._flush_rows(cycle, force=True)
             self.state = self.DONE
             return [["say", {"ev": "stop"}]]
