@@ -120,7 +120,11 @@ def proposed_choice(X, n_keep: int, bandwidth="scott") -> dict:
     kept = int(sel.get_support().sum())
     if kept != n_keep:  # epsilon alone cannot hit the count: keep the n_keep cut of the removal sequence
         sel = probe
-    return {"epsilon": eps, "exact": kept == n_keep, "selected": list(np.flatnonzero(sel.get_support()))}
+    how = (f"the smallest pairwise PDF-MSE value at which the selector (removal='recount') keeps the paper's "
+           f"{n_keep} features" if kept == n_keep else
+           f"no epsilon alone keeps exactly {n_keep} features; the selector's n_keep cut was used")
+    return {"epsilon": eps, "exact": kept == n_keep, "how": how,
+            "selected": list(np.flatnonzero(sel.get_support()))}
 
 
 class _Selectors:
@@ -165,6 +169,7 @@ class _Selectors:
             else:
                 sel = DistributionSelector(bandwidth=self.bandwidth).fit(X)
                 info = {"epsilon": float(sel.threshold_), "exact": True,
+                        "how": "the selector's default epsilon (no paper count for this data set)",
                         "selected": list(np.flatnonzero(sel.get_support()))}
             if not in_fold:
                 self.proposed_info = info
@@ -349,10 +354,7 @@ def results_markdown(rows: list[dict], info: dict) -> str:
                     ", ".join(f"{r['method']} {r['knn_auc_weka']:.3f}" for r in soft) + "."]
         prop = info["proposed"].get(name)
         if prop:
-            how = ("the smallest pairwise PDF-MSE value at which the selector (removal='recount') keeps "
-                   f"the paper's {len(prop['selected'])} features" if prop["exact"] else
-                   "no epsilon gives the paper's count exactly; the selector's n_keep cut was used")
-            out += ["", f"Proposed: epsilon = {prop['epsilon']:.6g} ({how}); kept columns "
+            out += ["", f"Proposed: epsilon = {prop['epsilon']:.6g} ({prop['how']}); kept columns "
                     + " ".join(str(i + 1) for i in prop["selected"]) + "."]
         out.append("")
     return "\n".join(out)
