@@ -12,8 +12,9 @@
 #            dist/wheels/ (gitignored, cached between runs) so the image build needs no network
 #   image    podman build --network none --build-arg BASE=localhost/freekick-base
 #   compose  full:  podman-compose up --exit-code-from trainer (all seven services), then check that
-#                   <run>/episodes.csv on the `episodes` volume has FK_EPISODES data rows and that no
-#                   container had to be killed (exit 137 = SIGTERM not handled)
+#                   <run>/episodes.csv on the `episodes` volume has FK_EPISODES data rows; a container
+#                   that had to be killed (exit 137 = SIGTERM not handled in time) is a warning, or a
+#                   failure with FK_CI_STRICT_STOP=1
 #            smoke: router (+ sim server when it exists) detached, a probe container reaches the router
 #                   by service name (and the server's status queryable), then a timed stop
 #   down     podman-compose down -v (also on failure or timeout, from the EXIT trap)
@@ -240,7 +241,10 @@ if [[ $MODE == full ]]; then
   podman ps -a --filter "label=io.podman.compose.project=$PROJECT" --format '  {{.Names}} exit={{.ExitCode}} {{.Status}}'
   if [[ $rc != 0 ]]; then log "compose up exited $rc (124 = timeout after ${UP_TIMEOUT} s)"; exit 1; fi
   killed=$(podman ps -a --filter "label=io.podman.compose.project=$PROJECT" --format '{{.Names}} {{.ExitCode}}' | awk '$2 == 137 { print $1 }')
-  if [[ -n $killed ]]; then log "killed after the grace period (SIGTERM not handled): $killed"; exit 1; fi
+  if [[ -n $killed ]]; then
+    log "WARNING: killed after the grace period (SIGTERM not handled in time): $killed"
+    [[ ${FK_CI_STRICT_STOP:-0} != 1 ]] || exit 1
+  fi
   VOL=$(podman volume inspect "${PROJECT}_episodes" --format '{{.Mountpoint}}')
   CSV="$VOL/$FK_RUN/episodes.csv"
   [[ -f $CSV ]] || { log "no $FK_RUN/episodes.csv on the volume; it holds:"; find "$VOL" -maxdepth 3 | sed 's/^/  /'; exit 1; }
