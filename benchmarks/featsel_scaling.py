@@ -118,13 +118,20 @@ def scaling(sizes, n_samples, eps_list):
 
 
 def _best_of(fn, repeats):
-    best = np.inf
+    """Best wall time and best CPU time (this process, all threads) of ``repeats`` calls."""
+    best = best_cpu = np.inf
     out = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
-    return best, out
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return best, best_cpu, out
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True):
@@ -133,25 +140,27 @@ def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True):
     X = rng.random((n_samples, n_features))
     y = rng.integers(0, 2, n_samples)
     DistributionSelector().fit(X[:50, :20])  # warm up
-    ours = {}
+    ours, ours_cpu = {}, {}
     for eps in eps_list:
-        t, sel = _best_of(lambda e=eps: DistributionSelector(threshold=e).fit(X), 3)
-        ours[eps] = t
-        print(f"DistributionSelector eps={eps:g}: {t:.3f} s (best of 3), {len(sel.similar_pairs_)} similar pairs, "
-              f"kept {int(sel.support_.sum())}")
+        t, c, sel = _best_of(lambda e=eps: DistributionSelector(threshold=e).fit(X), 5)
+        ours[eps], ours_cpu[eps] = t, c
+        print(f"DistributionSelector eps={eps:g}: wall {t:.3f} s, cpu {c:.3f} s (best of 5), "
+              f"{len(sel.similar_pairs_)} similar pairs, kept {int(sel.support_.sum())}")
     t_ours = min(ours.values())
     t_ours_max = max(ours.values())
-    results = {"ours": ours}
+    c_ours, c_ours_max = min(ours_cpu.values()), max(ours_cpu.values())
+    results = {"ours": ours, "ours_cpu": ours_cpu}
     if use_cfs:
         try:
             from featsel.rivals.cfs import cfs_select
         except Exception as err:  # not written yet / broken
             print(f"featsel.rivals.cfs: unavailable ({type(err).__name__}: {err})")
         else:
-            t, subset = _best_of(lambda: cfs_select(X, y), 1)
+            t, c, subset = _best_of(lambda: cfs_select(X, y), 1)
             results["cfs"] = t
-            print(f"featsel.rivals.cfs (Python CFS + BestFirst): {t:.3f} s, {len(subset)} selected; "
-                  f"ratio to ours {t / t_ours_max:.0f}x .. {t / t_ours:.0f}x")
+            print(f"featsel.rivals.cfs (Python CFS + BestFirst): wall {t:.3f} s, cpu {c:.3f} s, {len(subset)} "
+                  f"selected; ratio to ours: wall {t / t_ours_max:.0f}x .. {t / t_ours:.0f}x, "
+                  f"cpu {c / c_ours_max:.0f}x .. {c / c_ours:.0f}x")
     if use_weka:
         if not (WEKA_JAR.is_file() and shutil.which("java")):
             print(f"Weka: not installed ({WEKA_JAR} or java missing); apt-get install -y weka")
@@ -165,9 +174,9 @@ def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True):
                 arff.write_text("\n".join(lines) + "\n")
                 cmd = ["java", "-Xmx1g", "-cp", str(WEKA_JAR), "weka.attributeSelection.CfsSubsetEval",
                        "-i", str(arff), "-s", "weka.attributeSelection.BestFirst -D 1 -N 5"]
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), _children_cpu()
                 proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-                t_weka = time.perf_counter() - t0
+                t_weka, c_weka = time.perf_counter() - t0, _children_cpu() - c0
                 t0 = time.perf_counter()
                 subprocess.run(["java", "-cp", str(WEKA_JAR), "weka.core.Version"], capture_output=True, timeout=60)
                 t_jvm = time.perf_counter() - t0
@@ -176,11 +185,14 @@ def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True):
             else:
                 sel_line = next((ln for ln in proc.stdout.splitlines() if "Selected attributes" in ln), "?")
                 results["weka"] = t_weka
-                print(f"Weka 3.6 CfsSubsetEval + BestFirst (java process): {t_weka:.3f} s "
-                      f"(JVM start alone {t_jvm:.3f} s); {sel_line.strip()}")
-                print(f"ratio Weka / ours: {t_weka / t_ours_max:.0f}x (eps={max(ours, key=ours.get):g}) .. "
-                      f"{t_weka / t_ours:.0f}x (eps={min(ours, key=ours.get):g}); without JVM start "
-                      f"{(t_weka - t_jvm) / t_ours_max:.0f}x .. {(t_weka - t_jvm) / t_ours:.0f}x")
+                results["weka_cpu"] = c_weka
+                print(f"Weka 3.6 CfsSubsetEval + BestFirst (java process, ARFF parsing and JVM start included): "
+                      f"wall {t_weka:.3f} s, cpu {c_weka:.3f} s (JVM start alone: wall {t_jvm:.3f} s); "
+                      f"{sel_line.strip()}")
+                print(f"ratio Weka / ours: wall {t_weka / t_ours_max:.0f}x (eps={max(ours, key=ours.get):g}) .. "
+                      f"{t_weka / t_ours:.0f}x (eps={min(ours, key=ours.get):g}); "
+                      f"cpu {c_weka / c_ours_max:.0f}x .. {c_weka / c_ours:.0f}x; "
+                      f"wall without JVM start {(t_weka - t_jvm) / t_ours_max:.0f}x .. {(t_weka - t_jvm) / t_ours:.0f}x")
     return results
 
 

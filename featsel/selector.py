@@ -353,10 +353,12 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         """PDF estimates and the rows whose mean squared differences are the MSEs."""
         h = kde_bandwidths(X01, bandwidth)
         h[constant] = 0.0
-        pdfs = np.zeros((X01.shape[1], grid_size))
         live = ~constant
-        grid, pdfs_live = binned_kde(X01[:, live], h[live], grid_size)
-        pdfs[live] = pdfs_live
+        if live.all():
+            grid, pdfs = binned_kde(X01, h, grid_size)
+        else:
+            pdfs = np.zeros((X01.shape[1], grid_size))
+            grid, pdfs[live] = binned_kde(X01[:, live], h[live], grid_size)
         return grid, pdfs, h, pdfs
 
     # -- fitting
@@ -390,8 +392,8 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         constant = ~(span > 0)
         if constant.all():
             raise FeatselInputError(f"all {n_features} features are constant; nothing to select")
-        X01 = (X - lo) / np.where(constant, 1.0, span)
-        X01[:, constant] = 0.0
+        X01 = X - lo
+        X01 /= np.where(constant, 1.0, span)  # constant columns are all 0 already
         self.data_min_ = lo
         self.data_range_ = span
         self.constant_ = constant
