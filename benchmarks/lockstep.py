@@ -305,6 +305,11 @@ def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlate
                 p.wait(timeout=5)
 
 
+def trivial_rate(cycles: int = 2000, topology: str = "peer") -> float:
+    """``run_trivial_lockstep(topology, cycles)`` under the name benchmarks/episodes.py looks for."""
+    return run_trivial_lockstep(topology, cycles)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "_player":
