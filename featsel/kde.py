@@ -14,12 +14,15 @@ pieces of numerical work dominate, and both live here:
 
 2. :func:`similar_pairs` -- all pairs (i, j), i < j, whose mean squared
    difference ``MSE_ij = mean_g (p_i[g] - p_j[g])^2`` is at most ``eps``.  It
-   uses ``MSE_ij = s_i + s_j - 2 <q_i, q_j>`` (``q = p / sqrt(G)``,
-   ``s = |q|^2``) with one float32 matrix product per block of rows, so at most
-   one ``block x n`` slab of the n x n matrix exists at a time.  The float32
-   screen uses a rigorous rounding margin (so no similar pair is missed); every
-   candidate is then recomputed exactly in float64 from the PDFs, so the pairs
-   and their MSE values do not depend on float32 rounding.
+   uses ``MSE_ij = s_i + s_j - 2 <q_i, q_j>`` on the first k orthonormal DCT
+   coefficients ``q`` of the rows (a lower bound of the MSE by Parseval, so no
+   pair is missed), rows sorted by norm so that a block of rows meets only the
+   window of columns whose norm is within ``sqrt(eps)`` (triangle inequality),
+   and one float32 matrix product per block of rows with a rigorous rounding
+   margin.  At most one ``block x n`` slab of the n x n matrix exists at a
+   time.  Every candidate is then recomputed exactly in float64 from the PDF
+   differences, so the pairs and their MSE values are those of the dense
+   float64 matrix and do not depend on float32 rounding or BLAS.
 """
 
 from __future__ import annotations
@@ -275,7 +278,8 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     eps_c = dtype(eps)
     if eps_c < eps:  # never round the threshold down
         eps_c = np.nextafter(eps_c, dtype(np.inf))
-    reach = math.sqrt(eps) * (1.0 + 1e-9) + 1e-300 if math.isfinite(eps) else np.inf
+    # slack for the float64 rounding of r (relative ~1e-16), so the window never cuts a pair
+    reach = math.sqrt(eps) * (1.0 + 1e-9) + 1e-12 * float(r[-1]) if math.isfinite(eps) else np.inf
     block = int(max(1, min(m, block_bytes // (np.dtype(dtype).itemsize * m))))
     out_i, out_j = [], []
     for a in range(0, m, block):

@@ -107,3 +107,14 @@ def test_similar_pairs_equal_dense_on_random_smooth_rows(seed, n, G, smooth, q):
     want = [(a, b) for a, b in zip(*iu, strict=True) if D[a, b] <= eps]
     assert list(zip(i.tolist(), j.tolist(), strict=True)) == want
     np.testing.assert_array_equal(m, D[i, j])
+
+
+def test_near_duplicates_at_tiny_epsilon_are_found():
+    rng = np.random.default_rng(5)
+    base = np.exp(-0.5 * ((np.linspace(0, 1, 256) - 0.4) / 0.1) ** 2) * 4
+    P = np.vstack([base * (1 + 1e-9 * rng.normal()) + 1e-9 * rng.random(256) for _ in range(30)])
+    D = pairwise_mse(P)
+    iu = np.triu_indices(30, 1)
+    for eps in np.quantile(D[iu], [0.05, 0.5]):
+        i, j, _ = similar_pairs(P, float(eps))
+        assert len(i) == int((D[iu] <= eps).sum()) > 0
