@@ -119,7 +119,13 @@ class Agent:
         The server shows a view-width change at once in the next sense, so alternating the width
         gives a fresh sighting every setup cycle (wide 180 degrees, then normal 120 degrees)."""
         cmd.neck = skills.neck_to(self.wm, 0.0)
-        cmd.view = "wide" if k % 2 == 0 else "normal"
+        cmd.view = self.setup_view(k)
+
+    def setup_view(self, k: int) -> str:
+        """A different width every setup cycle (a change shows at once in the next sense)."""
+        if k == 0:
+            return "wide" if self.wm.view != "wide" else "normal"
+        return "normal" if self.wm.view != "normal" else "wide"
 
     # ---------------------------------------------------------------- helpers
     def look(self, cmd: PlayerCmd, target: tuple[float, float] | None = None, max_age: int = 2) -> None:

@@ -27,7 +27,7 @@ class Kicker(LearnerAgent):
         return (self.wm.x, self.wm.y)
 
     def receiver_pos(self):
-        t = self.wm.player(self.teammate_id)
+        t = self.wm.find(self.teammate_id)
         return (t.x, t.y) if t is not None and t.known() else None
 
     def on_target(self) -> None:

@@ -18,9 +18,11 @@ from services import skills
 from services.learner_agent import LearnerAgent
 from services.learning import CELL_CENTRES, GOAL_CELLS
 from services.player_base import main_for, run_player
+from services.worldmodel import norm_deg
 
 RECEIVE_RADIUS = 5.0   # metres: a pass whose interception point is this close to our cell is ours
 CLOSE_RADIUS = 3.0     # metres: a ball this close to us is ours wherever it was meant to go
+PENALTY_CENTRE = (44.0, 0.0)
 GOAL_TARGETS = [(float(CELL_CENTRES[k, 0]), float(CELL_CENTRES[k, 1])) for k in GOAL_CELLS]
 
 
@@ -31,7 +33,7 @@ class Receiver(LearnerAgent):
     teammate_unum = 1
 
     def kicker_pos(self):
-        t = self.wm.player(self.teammate_id)
+        t = self.wm.find(self.teammate_id)
         return (t.x, t.y) if t is not None and t.known() else None
 
     def receiver_pos(self):
@@ -41,13 +43,25 @@ class Receiver(LearnerAgent):
         self.shots = 0
 
     def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
-        """Wide look at the ball side first, then turn round and look at the goal side (normal view)."""
-        cmd.neck = skills.neck_to(self.wm, 0.0)
+        """Wide look at the ball side first, then turn round and look back (normal view)."""
+        wm = self.wm
+        cmd.view = self.setup_view(k)
+        ball_dir = wm.dir_to(wm.ball.x, wm.ball.y) if wm.ball.known() else wm.body
         if k % 2 == 0:
-            cmd.view = "wide"
-        else:
-            cmd.view = "normal"
-            cmd.body = ["turn", 180.0]
+            self.first_look = ball_dir
+            cmd.neck = skills.neck_to(wm, norm_deg(ball_dir - wm.body))
+            return
+        # second look: towards the penalty area (where the opponents stand) unless the first, wide
+        # look covered it; otherwise straight back.  The body turns (a residual speed shortens the
+        # turn: moment / (1 + inertia * speed)) and the neck makes up the rest.
+        first = getattr(self, "first_look", ball_dir)
+        box = wm.dir_to(*PENALTY_CENTRE)
+        want = box if abs(norm_deg(box - first)) > 60.0 else norm_deg(first + 180.0)
+        turn = norm_deg(want - wm.body)
+        speed = math.hypot(wm.vx, wm.vy)
+        turned = max(-180.0, min(180.0, turn)) / (1.0 + wm.params["inertia_moment"] * speed)
+        cmd.body = ["turn", round(max(-180.0, min(180.0, turn)), 1)]
+        cmd.neck = skills.neck_to(wm, norm_deg(turn - turned))
 
     def play(self, cmd: PlayerCmd) -> None:
         wm = self.wm

@@ -206,8 +206,9 @@ def neck_to(wm: WorldModel, angle: float) -> float:
 
 
 def look_around(wm: WorldModel, step: int) -> tuple[float, str]:
-    """Scan with a wide view: the neck moment for scan position ``step`` and the view width."""
-    return neck_to(wm, SCAN[step % len(SCAN)]), "wide"
+    """Scan: the neck moment for scan position ``step`` and the view width (normal: 120 degrees
+    every other cycle; "wide" is kept for the setup scan, whose switch to it forces a sighting)."""
+    return neck_to(wm, SCAN[step % len(SCAN)]), "normal"
 
 
 def look_at(wm: WorldModel, tx: float, ty: float) -> float:

@@ -237,7 +237,11 @@ class WorldModel:
         side, unum = _get(p, "side", None), _get(p, "unum", None)
         goalie = bool(_get(p, "goalie", False))
         body = _get(p, "body", None)
-        pid = f"{side}{unum}" if side is not None and unum is not None else self._match(px, py, side, goalie)
+        if side is not None and unum is not None:
+            pid = f"{side}{unum}"
+            self._absorb_anonymous(pid, px, py, side)
+        else:
+            pid = self._match(px, py, side, goalie)
         old = self.players.get(pid)
         vx = vy = 0.0
         if old is not None and old.seen == self.cycle - 1:
@@ -249,8 +253,15 @@ class WorldModel:
                                     goalie or (old.goalie if old else False),
                                     float(body) if body is not None else None)
 
+    def _absorb_anonymous(self, pid: str, px: float, py: float, side: str) -> None:
+        """An identified sighting replaces anonymous tracks that were most likely the same player."""
+        for k in [k for k, t in self.players.items() if k.startswith("?") and t.seen != self.cycle
+                  and (t.side is None or t.side == side)
+                  and math.hypot(t.x - px, t.y - py) <= 3.0 + 1.2 * (self.cycle - t.seen)]:
+            del self.players[k]
+
     def _match(self, px: float, py: float, side: str | None, goalie: bool) -> str:
-        best, best_d = None, 6.0
+        best, best_d = None, float("inf")
         for pid, t in self.players.items():
             if t.seen == self.cycle:
                 continue
@@ -259,7 +270,7 @@ class WorldModel:
             if goalie and not t.goalie:
                 continue
             d = math.hypot(t.x - px, t.y - py)
-            if d < best_d:
+            if d < best_d and d <= 3.0 + 1.2 * (self.cycle - t.seen):   # a player runs ~1 m a cycle
                 best, best_d = pid, d
         if best is not None:
             return best
@@ -303,6 +314,16 @@ class WorldModel:
 
     def player(self, pid: str) -> Tracked | None:
         return self.players.get(pid)
+
+    def find(self, pid: str) -> Tracked | None:
+        """The track of ``pid``, or else the freshest unidentified track of its side (far players
+        are seen without their uniform number), or None."""
+        t = self.players.get(pid)
+        if t is not None:
+            return t
+        side = pid[:1]
+        anon = [t for k, t in self.players.items() if k.startswith("?") and t.side == side]
+        return max(anon, key=lambda t: t.seen) if anon else None
 
     def age(self, pid: str) -> int:
         t = self.players.get(pid)

@@ -131,5 +131,5 @@ def test_look_around_sets_neck_moment_within_limits():
     wm.neck = 30.0
     moments = [skills.look_around(wm, k)[0] for k in range(4)]
     assert moments[0] == -120.0 and moments[2] == 60.0
-    assert skills.look_around(wm, 0)[1] == "wide"
+    assert skills.look_around(wm, 0)[1] == "normal"
     assert skills.look_at(wm, 0.0, -10.0) == -120.0   # -90 is the neck limit
