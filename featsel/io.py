@@ -228,6 +228,11 @@ def read_csv(path: str | os.PathLike, target: str | None = None) -> Table:
             raise FeatselInputError(f"{source}: empty column name in header (column {column_names.index('') + 1})")
     if len(column_names) < 2 and len(data) > 0 and len(data[0]) > 1:
         raise FeatselInputError(f"{source}: unparsable CSV (header has 1 column, rows have more)")
+    if len(column_names) == 1:
+        for sep, label in ((";", "semicolons"), ("\t", "tabs"), ("|", "bars")):
+            if sep in rows[0][0]:
+                raise FeatselInputError(f"{source}: unparsable CSV, only 1 column: fields must be separated by "
+                                        f"commas, this file seems to use {label}")
     for r, row in enumerate(data):
         if len(row) != len(column_names):
             raise FeatselInputError(

@@ -125,6 +125,7 @@ def _write(tmp_path, name, text):
         ("onefeat.csv", "a,class\n1,x\n2,y\n", ["need at least 2 feature columns, got 1"]),
         ("const.csv", "a,b,class\n1,2,x\n1,2,y\n1,2,x\n", ["all 2 features are constant"]),
         ("empty.csv", "", ["empty file"]),
+        ("semi.csv", "a;b;class\n1;2;x\n3;4;y\n", ["only 1 column", "semicolons"]),
         ("bad.arff", "@relation r\n@attribute a numeric\n@attribute b numeric\n@data\n1,2\n3\n", ["unparsable ARFF"]),
         ("nodata.arff", "@relation r\n@attribute a numeric\n@attribute b numeric\n", ["unparsable ARFF", "@data"]),
         ("type.arff", "@relation r\n@attribute a numeric\n@attribute b string\n@attribute class {x}\n@data\n1,s,x\n2,t,x\n",
