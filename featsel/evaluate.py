@@ -254,7 +254,7 @@ def evaluate(data_dir, datasets=None, protocol: str = "weka", select_in_fold: bo
     """Run the evaluation; returns (rows, info). Rows carry the CSV fields plus extras."""
     from featsel.io import load_dataset
 
-    datasets = list(datasets or DEFAULT_DATASETS)
+    datasets = list(dict.fromkeys(datasets or DEFAULT_DATASETS))
     methods = list(methods or METHODS)
     rows: list[dict] = []
     info: dict = {"protocol": protocol, "select_in_fold": select_in_fold, "proposed": {}, "n_features": {},
