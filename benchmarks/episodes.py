@@ -23,26 +23,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from services.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
 
+#: launcher topology -> the lockstep benchmark's name for the same bus layout
+LOCKSTEP_TOPOLOGY = {"embedded": "hosted", "router": "router", "peer": "peer"}
 
-def trivial_lockstep_rate(cycles: int) -> tuple[float | None, str]:
-    """The sim's own benchmark with trivial clients (benchmarks/lockstep.py), if it offers one."""
+
+def trivial_lockstep_rate(cycles: int, topology: str) -> tuple[float | None, str]:
+    """The sim's own benchmark with trivial clients (benchmarks/lockstep.py ``trivial_rate``)."""
     try:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import lockstep  # type: ignore[import-not-found]
     except ImportError as exc:
         return None, f"benchmarks/lockstep.py not importable ({exc})"
-    for name in ("trivial_rate", "measure", "run_benchmark", "benchmark"):
-        fn = getattr(lockstep, name, None)
-        if callable(fn):
-            try:
-                res = fn(cycles=cycles)
-            except TypeError:
-                res = fn()
-            if isinstance(res, dict):
-                rate = res.get("cycles_per_s") or res.get("rate")
-                return (float(rate) if rate is not None else None), f"lockstep.{name}: {json.dumps(res)[:200]}"
-            return float(res), f"lockstep.{name}"
-    return None, "benchmarks/lockstep.py has no rate function yet"
+    fn = getattr(lockstep, "trivial_rate", None)
+    if not callable(fn):
+        return None, "benchmarks/lockstep.py has no trivial_rate()"
+    name = LOCKSTEP_TOPOLOGY[topology]
+    try:
+        return float(fn(cycles=cycles, topology=name)), f"benchmarks/lockstep.py, topology {name}"
+    except Exception as exc:  # a benchmark helper failing must not hide our own figure
+        return None, f"lockstep.trivial_rate failed: {exc}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,19 +49,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
     p.add_argument("--fullstate", action="store_true")
+    p.add_argument("--lowlatency", action="store_true")
     p.add_argument("--lockstep-cycles", type=int, default=3000)
     ns = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.monotonic()
         out = run_training(TrainingConfig(experiment=1, episodes=ns.episodes, out=Path(tmp), topology=ns.topology,
-                                          fullstate=ns.fullstate, progress=0, run_id="bench", timeout=600))
+                                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, progress=0, run_id="bench", timeout=600))
         wall = time.monotonic() - t0
         s = json.loads((out / "summary.json").read_text())
     print(f"training run ({ns.topology}{', fullstate' if ns.fullstate else ''}): {s['episodes']} episodes, "
           f"{s['cycles']} cycles in {s['wall_s']:.1f} s -> {s['episodes_per_s']:.1f} episodes/s, "
           f"{s['cycles_per_s']:.0f} cycles/s ({s['cycles'] / max(1, s['episodes']):.1f} cycles/episode incl. setup); "
           f"whole launch {wall:.1f} s; pass {s['pass_rate']:.0%}, score {s['score_rate']:.0%}")
-    rate, how = trivial_lockstep_rate(ns.lockstep_cycles)
+    rate, how = trivial_lockstep_rate(ns.lockstep_cycles, ns.topology)
     if rate is None:
         print(f"trivial-client lockstep: not measured: {how}")
     else:

@@ -66,6 +66,7 @@ class TrainingConfig:
     defender_strength: float = 1.0
     goalie_strength: float = 1.0
     fullstate: bool = False
+    lowlatency: bool = False              # zenoh lowlatency transport on every process (and router)
     start_episode: int | None = None
     fresh: bool = False
     setup_cycles: int = 2
@@ -174,6 +175,7 @@ def _fresh(out: Path) -> None:
 def commands(cfg: TrainingConfig, endpoint: str) -> dict[str, list[str]]:
     """The command line of every process of the run (without the interpreter)."""
     run, out = cfg.run(), Path(cfg.out)
+    ll = ["--lowlatency"] if cfg.lowlatency else []
     if cfg.connect is not None or cfg.topology == "router":
         server_bus = ["--connect", endpoint]
         bus = ["--connect", endpoint]
@@ -183,6 +185,7 @@ def commands(cfg: TrainingConfig, endpoint: str) -> dict[str, list[str]]:
     else:
         server_bus = ["--mode", "router", "--listen", endpoint]
         bus = ["--connect", endpoint]
+    server_bus, bus = server_bus + ll, bus + ll
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
               "--param", "half_time=-1", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
     learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial)]
@@ -228,7 +231,8 @@ def run_training(cfg: TrainingConfig) -> Path:
     try:
         endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
         if cfg.connect is None and cfg.topology == "router":
-            router = sup.start("router", ["-m", "common.router", "--listen", endpoint], cfg.python,
+            router = sup.start("router", ["-m", "common.router", "--listen", endpoint,
+                                          *(["--lowlatency"] if cfg.lowlatency else [])], cfg.python,
                                stdout=subprocess.PIPE)
             _wait_ready(router, 20.0)
         cmds = commands(cfg, endpoint)
@@ -280,6 +284,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--run-id", default=None, help="run id (default e<exp>t<trial>s<seed>)")
     p.add_argument("--fullstate", action="store_true", help="players get exact state (the server's fullstate)")
     p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
+    p.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport for every process")
     p.add_argument("--connect", default=None, metavar="ENDPOINT", help="use this existing router instead")
     p.add_argument("--defender-strength", type=float, default=1.0)
     p.add_argument("--goalie-strength", type=float, default=1.0)
@@ -296,7 +301,8 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
     return TrainingConfig(experiment=ns.experiment, episodes=ns.episodes, trial=ns.trial, seed=ns.seed,
                           out=Path(ns.out), run_id=ns.run_id, connect=ns.connect, topology=ns.topology,
                           defender_strength=ns.defender_strength, goalie_strength=ns.goalie_strength,
-                          fullstate=ns.fullstate, start_episode=ns.start_episode, fresh=ns.fresh,
+                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, start_episode=ns.start_episode,
+                          fresh=ns.fresh,
                           setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,
                           server_args=list(ns.server_arg))
 
