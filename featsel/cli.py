@@ -79,11 +79,23 @@ def _resolve_input(file: str, data_dir: str | None) -> Path:
 
 
 def _cmd_select(args) -> int:
+    from featsel.errors import check_bandwidth, check_grid_size, check_threshold, resolve_n_keep
     from featsel.io import read_table, write_table
 
+    # parameters first, then the data, and scikit-learn only once both are known to be good
+    # (bad input fails fast, with the selector's own messages)
+    if args.keep is None:
+        check_threshold(args.threshold)
+    check_bandwidth(args.bandwidth)
+    check_grid_size(args.grid_size)
     path = _resolve_input(args.file, args.data_dir)
     table = read_table(path, target=args.target)
-    # scikit-learn is imported only once the data are known to be good (fast one-line errors)
+    if args.keep is not None:
+        resolve_n_keep(args.keep, table.X.shape[1])
+    if np.all(table.X.max(axis=0) == table.X.min(axis=0)):
+        raise FeatselInputError(f"{path}: all {table.X.shape[1]} features are constant; nothing to select")
+    if args.per_class and table.y is None:
+        raise FeatselInputError(f"{path}: --per-class needs a target column (give --target)")
     from featsel.selector import ClassConditionalDistributionSelector, DistributionSelector
 
     params = dict(bandwidth=args.bandwidth, grid_size=args.grid_size, removal=args.removal,
@@ -93,8 +105,6 @@ def _cmd_select(args) -> int:
     else:
         params["threshold"] = args.threshold
     if args.per_class:
-        if table.y is None:
-            raise FeatselInputError(f"{path}: --per-class needs a target column (give --target)")
         selector = ClassConditionalDistributionSelector(class_weight=args.class_weight, **params)
         selector.fit(table.X, table.y)
     else:

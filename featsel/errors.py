@@ -8,7 +8,17 @@ code 2, never with a traceback.
 
 from __future__ import annotations
 
-__all__ = ["FeatselInputError"]
+import math
+import numbers
+
+__all__ = [
+    "FeatselInputError",
+    "check_threshold",
+    "resolve_n_keep",
+    "check_bandwidth",
+    "check_grid_size",
+    "check_choice",
+]
 
 
 class FeatselInputError(ValueError):
@@ -36,3 +46,54 @@ class FeatselInputError(ValueError):
     def __init__(self, message: str) -> None:
         # Keep the message on one line whatever the caller passed in.
         super().__init__(" ".join(str(message).split()))
+
+
+# Parameter checks shared by the selector and the CLI (no heavy imports, so the CLI can
+# reject bad parameters before scikit-learn is loaded).  Each raises FeatselInputError.
+
+
+def check_threshold(value):
+    """Epsilon: a finite number >= 0 (returned as float)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
+        raise FeatselInputError(f"threshold must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def resolve_n_keep(value, n_features: int) -> int:
+    """``n_keep`` as a count: an int in [1, n_features] or a fraction in (0, 1] (rounded, >= 1)."""
+    if isinstance(value, bool):
+        raise FeatselInputError(f"n_keep must be an int >= 1 or a float in (0, 1], got {value!r}")
+    if isinstance(value, numbers.Integral):
+        if value < 1:
+            raise FeatselInputError(f"n_keep must be at least 1, got {value}")
+        if value > n_features:
+            raise FeatselInputError(f"n_keep={value} exceeds the number of features ({n_features})")
+        return int(value)
+    if isinstance(value, numbers.Real) and math.isfinite(value) and 0 < value <= 1:
+        return max(1, int(round(float(value) * n_features)))
+    raise FeatselInputError(f"n_keep must be an int >= 1 or a float in (0, 1], got {value!r}")
+
+
+def check_bandwidth(value):
+    """``'scott'``, ``'silverman'`` or a finite positive number."""
+    if isinstance(value, str):
+        if value in ("scott", "silverman"):
+            return value
+        raise FeatselInputError(f"bandwidth must be 'scott', 'silverman' or a positive number, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+        raise FeatselInputError(f"bandwidth must be 'scott', 'silverman' or a positive number, got {value!r}")
+    return float(value)
+
+
+def check_grid_size(value):
+    """An int >= 2."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
+        raise FeatselInputError(f"grid_size must be an int >= 2, got {value!r}")
+    return int(value)
+
+
+def check_choice(name, value, choices):
+    """``value`` must be one of the strings ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise FeatselInputError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value

@@ -16,16 +16,20 @@ See docs/featsel.md for the full description with a worked example.
 
 from __future__ import annotations
 
-import math
-import numbers
-
 import numpy as np
 import scipy.sparse as sp
 from sklearn.base import BaseEstimator
 from sklearn.feature_selection import SelectorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from featsel.errors import FeatselInputError
+from featsel.errors import (
+    FeatselInputError,
+    check_bandwidth,
+    check_choice,
+    check_grid_size,
+    check_threshold,
+    resolve_n_keep,
+)
 from featsel.kde import binned_kde, kde_bandwidths, pair_mse, similar_pairs
 
 __all__ = ["DistributionSelector", "ClassConditionalDistributionSelector", "removal_order"]
@@ -182,51 +186,6 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
     return np.asarray(removed, dtype=np.int64)
 
 
-# --------------------------------------------------------------------------- parameters
-
-
-def _check_threshold(value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value < 0:
-        raise FeatselInputError(f"threshold must be a finite number >= 0, got {value!r}")
-    return float(value)
-
-
-def _resolve_n_keep(value, n_features: int) -> int:
-    if isinstance(value, bool):
-        raise FeatselInputError(f"n_keep must be an int >= 1 or a float in (0, 1], got {value!r}")
-    if isinstance(value, numbers.Integral):
-        if value < 1:
-            raise FeatselInputError(f"n_keep must be at least 1, got {value}")
-        if value > n_features:
-            raise FeatselInputError(f"n_keep={value} exceeds the number of features ({n_features})")
-        return int(value)
-    if isinstance(value, numbers.Real) and math.isfinite(value) and 0 < value <= 1:
-        return max(1, int(round(float(value) * n_features)))
-    raise FeatselInputError(f"n_keep must be an int >= 1 or a float in (0, 1], got {value!r}")
-
-
-def _check_bandwidth(value):
-    if isinstance(value, str):
-        if value in ("scott", "silverman"):
-            return value
-        raise FeatselInputError(f"bandwidth must be 'scott', 'silverman' or a positive number, got {value!r}")
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise FeatselInputError(f"bandwidth must be 'scott', 'silverman' or a positive number, got {value!r}")
-    return float(value)
-
-
-def _check_grid_size(value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 2:
-        raise FeatselInputError(f"grid_size must be an int >= 2, got {value!r}")
-    return int(value)
-
-
-def _check_choice(name, value, choices):
-    if not isinstance(value, str) or value not in choices:
-        raise FeatselInputError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
-    return value
-
-
 # --------------------------------------------------------------------------- the estimator
 
 
@@ -378,14 +337,14 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         self : object
             The fitted selector.
         """
-        threshold = _check_threshold(self.threshold) if self.n_keep is None else None
-        bandwidth = _check_bandwidth(self.bandwidth)
-        grid_size = _check_grid_size(self.grid_size)
-        removal = _check_choice("removal", self.removal, REMOVAL_RULES)
-        tie_break = _check_choice("tie_break", self.tie_break, TIE_BREAKS)
+        threshold = check_threshold(self.threshold) if self.n_keep is None else None
+        bandwidth = check_bandwidth(self.bandwidth)
+        grid_size = check_grid_size(self.grid_size)
+        removal = check_choice("removal", self.removal, REMOVAL_RULES)
+        tie_break = check_choice("tie_break", self.tie_break, TIE_BREAKS)
         X, y = self._validate_input(X, y)
         n_samples, n_features = X.shape
-        n_keep = None if self.n_keep is None else _resolve_n_keep(self.n_keep, n_features)
+        n_keep = None if self.n_keep is None else resolve_n_keep(self.n_keep, n_features)
 
         lo = X.min(axis=0)
         span = X.max(axis=0) - lo
@@ -529,7 +488,7 @@ class ClassConditionalDistributionSelector(DistributionSelector):
         self.class_weight = class_weight
 
     def _validate_input(self, X, y):
-        _check_choice("class_weight", self.class_weight, ("uniform", "prior"))
+        check_choice("class_weight", self.class_weight, ("uniform", "prior"))
         if y is None:
             raise ValueError(
                 f"{type(self).__name__} requires y to be passed, but the target y is None"
