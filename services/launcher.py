@@ -172,32 +172,39 @@ def _fresh(out: Path) -> None:
             pass
 
 
-def commands(cfg: TrainingConfig, endpoint: str) -> dict[str, list[str]]:
+def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None) -> dict[str, list[str]]:
     """The command line of every process of the run (without the interpreter)."""
     run, out = cfg.run(), Path(cfg.out)
     ll = ["--lowlatency"] if cfg.lowlatency else []
+    trainer_bus = learner_bus = None
     if cfg.connect is not None or cfg.topology == "router":
         server_bus = ["--connect", endpoint]
         bus = ["--connect", endpoint]
     elif cfg.topology == "peer":
+        # peers do not route for each other: the learners' reports need a direct link to the trainer
         server_bus = ["--mode", "peer", "--listen", endpoint]
         bus = ["--mode", "peer", "--connect", endpoint]
+        trainer_ep = trainer_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"
+        trainer_bus = [*bus, "--listen", trainer_ep]
+        learner_bus = [*bus, "--connect", trainer_ep]
     else:
         server_bus = ["--mode", "router", "--listen", endpoint]
         bus = ["--connect", endpoint]
+    trainer_bus = (trainer_bus or bus) + ll
+    learner_bus = (learner_bus or bus) + ll
     server_bus, bus = server_bus + ll, bus + ll
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
               "--param", "half_time=-1", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
     learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial)]
     cmds = {
         "server": server,
-        "trainer": ["-m", "services.trainer", "--run", run, *bus, "--experiment", str(cfg.experiment),
+        "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus, "--experiment", str(cfg.experiment),
                     "--episodes", str(cfg.episodes), "--trial", str(cfg.trial), "--seed", str(cfg.seed),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
-        "kicker": ["-m", "services.kicker", "--run", run, *bus, "--side", "l", "--unum", "1", *learn,
+        "kicker": ["-m", "services.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.json")],
-        "receiver": ["-m", "services.receiver", "--run", run, *bus, "--side", "l", "--unum", "2", *learn,
+        "receiver": ["-m", "services.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
                      "--state", str(out / "state_receiver.json")],
         "defender": ["-m", "services.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
                      "--strength", str(cfg.defender_strength)],

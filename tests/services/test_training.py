@@ -284,3 +284,13 @@ def test_sigterm_stops_every_child_and_keeps_the_log(spawn, tmp_path):
     import subprocess
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert "--run tsig" not in ps
+
+
+def test_each_topology_runs_a_short_training(tmp_path):
+    for topology in ("embedded", "router", "peer"):
+        out = tmp_path / topology
+        run_training(TrainingConfig(episodes=4, out=out, topology=topology, run_id=f"top-{topology}", progress=0,
+                                    timeout=60))
+        got = rows(out)
+        assert [int(r["episode"]) for r in got] == [0, 1, 2, 3], topology
+        assert all(r["wk1"] != "" for r in got), topology
