@@ -94,7 +94,8 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
         Among equal counters remove first: the later column (``'last'``, so
         earlier columns survive), the earlier column (``'first'``), or the
         feature with the smaller mean MSE to its (kept) similar partners, then
-        the later column (``'closest'``).
+        the later column (``'closest'``; under ``'recount'`` means within a
+        relative 1e-9 of each other count as equal).
     exclude : array-like of bool, shape (n_features,), optional
         Features that are already gone (never removed again, never counted).
 
@@ -141,6 +142,7 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
         # live[f] = number of kept similar partners of a kept f, negative once f is removed
         live = counters.copy()
         live[~alive] = -1
+        ms = msesum.copy()
         rev = live[::-1]
         while True:
             if tie_break == "last":
@@ -153,14 +155,17 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
             if tie_break == "closest":
                 cands = np.flatnonzero(live == top)
                 if len(cands) > 1:
-                    # fresh sums over the kept partners (no drift from repeated subtraction)
-                    m = np.array([w[indptr[c]:indptr[c + 1]][alive[dst[indptr[c]:indptr[c + 1]]]].sum()
-                                  for c in cands])
-                    f = int(cands[np.flatnonzero(m <= m.min())[-1]])
+                    # smallest sum of MSE to the kept partners (equal counters: smallest mean); sums
+                    # within 1e-9 (relative) count as equal, so subtraction round-off cannot decide
+                    m = ms[cands]
+                    f = int(cands[np.flatnonzero(m <= m.min() + 1e-9 * (abs(m.min()) + 1e-300))[-1]])
             alive[f] = False
             removed.append(f)
-            live[dst[indptr[f]:indptr[f + 1]]] -= 1
+            nb = dst[indptr[f]:indptr[f + 1]]
+            live[nb] -= 1
             live[f] = -1
+            if tie_break == "closest":
+                ms[nb] -= w[indptr[f]:indptr[f + 1]]
         return np.asarray(removed, dtype=np.int64)
 
     order = _static_order(np.flatnonzero(alive & (counters > 0)), counters, msesum, tie_break)
@@ -242,7 +247,7 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         Which of several features with equally high counters goes first: the
         later column (earlier columns survive), the earlier column, or the one
         with the smallest mean MSE to its similar partners (then the later
-        column).
+        column; see :func:`removal_order`).
 
     Attributes
     ----------
