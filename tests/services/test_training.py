@@ -294,3 +294,39 @@ def test_each_topology_runs_a_short_training(tmp_path):
         got = rows(out)
         assert [int(r["episode"]) for r in got] == [0, 1, 2, 3], topology
         assert all(r["wk1"] != "" for r in got), topology
+
+
+def test_two_runs_share_one_router_without_mixing_and_fullstate_works(router, tmp_path):
+    results: dict[str, Exception | None] = {}
+
+    def go(name, **kw):
+        try:
+            run_training(TrainingConfig(episodes=5, out=tmp_path / name, connect=router, run_id=name, progress=0,
+                                        timeout=90, **kw))
+            results[name] = None
+        except Exception as exc:  # reported below
+            results[name] = exc
+
+    threads = [threading.Thread(target=go, args=("shareA",), kwargs={"seed": 1}),
+               threading.Thread(target=go, args=("shareB",), kwargs={"seed": 2, "fullstate": True, "experiment": 4})]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(120)
+    assert results == {"shareA": None, "shareB": None}
+    a, b = rows(tmp_path / "shareA"), rows(tmp_path / "shareB")
+    assert [r["run"] for r in a] == ["shareA"] * 5 and [r["run"] for r in b] == ["shareB"] * 5
+    assert [r["experiment"] for r in b] == ["4"] * 5
+    # experiment 4: the kicker uses U1 U2 U3 U5 (no w4), the receiver U2 U3 U4 U5 (no w1)
+    assert all(r["wk4"] == "" and r["wk5"] != "" and r["wr1"] == "" and r["wr5"] != "" for r in b)
+
+
+def test_trainer_gives_up_when_the_players_do_not_join(router, spawn, tmp_path):
+    spawn("-m", "sim_server", "--run", "tlonely", "--connect", router, "--synch")
+    t0 = time.monotonic()
+    trainer = spawn("-m", "services.trainer", "--run", "tlonely", "--connect", router, "--episodes", "3",
+                    "--out", str(tmp_path), "--join-wait", "1.5", "--progress", "0")
+    _, err = trainer.communicate(timeout=30)
+    assert trainer.returncode == 1 and "did not join" in err and "Traceback" not in err
+    assert time.monotonic() - t0 < 20
+    assert rows(tmp_path) == []   # the log exists (header only) and no episode was played
