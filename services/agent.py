@@ -26,6 +26,7 @@ NARROW_WITHIN = 20.0   # metres: track a target this close with the narrow view 
 class Agent:
     role = ""
     goalie = False
+    narrow_within = NARROW_WITHIN
     default_side = "l"
     default_unum = 1
 
@@ -136,7 +137,7 @@ class Agent:
         if target is not None and abs(wm.rel_dir_to(*target)) <= 90.0 + 25.0:
             # head on the target; narrow view (a sighting every cycle) when it is near, else normal
             cmd.neck = skills.look_at(wm, *target)
-            view = "narrow" if math.hypot(target[0] - wm.x, target[1] - wm.y) < NARROW_WITHIN else "normal"
+            view = "narrow" if math.hypot(target[0] - wm.x, target[1] - wm.y) < self.narrow_within else "normal"
             if wm.view != view:
                 cmd.view = view
         else:

@@ -8,16 +8,17 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
 * ball moving towards the goal and the earliest reachable point of its path lies inside the
   penalty area: intercept it if it is a shot (its path crosses the goal line between the posts),
   a pass only when that point is inside the goal area (it does not leave its goal open);
-* otherwise: stand on the segment goal centre -> ball, ``GUARD_DIST`` metres out from the goal
-  line centre (kept inside the goal area), sideways to the ball so that it can dash either way
-  along the shot's cross line at once (forwards, or backwards with dash direction 180).
+* otherwise: stand on the bisector of the angle the goal mouth makes at the ball, ``guard`` metres
+  out from the goal line, sideways to the ball so that it can dash either way across the shot at
+  once (forwards, backwards or to a side with the dash direction).
 
 ``--strength`` in [0, 1] (default 1) scales:
 
 * reaction delay ``round(3 * (1 - strength))`` cycles after the ball starts moving;
 * dash power ``40 + 60 * strength``;
 * interception look-ahead ``4 + 26 * strength`` cycles;
-* catch reach: it tries to catch within ``catchable_area_l * (0.6 + 0.4 * strength)``.
+* catch reach: it tries to catch within ``catchable_area_l * (0.6 + 0.4 * strength)``;
+* guard depth ``1.5 + 2 * strength`` metres out from the goal line (closing the angle).
 
     python -m services.goalie --run R --connect tcp/127.0.0.1:7447 --side r --unum 1 [--strength X]
 """
@@ -38,7 +39,6 @@ from services.worldmodel import (
     norm_deg,
 )
 
-GUARD_DIST = 2.0
 GOAL_AREA_DEPTH = 5.5
 GOAL_AREA_HALF_WIDTH = 9.16
 MOVING = 0.25
@@ -52,6 +52,7 @@ class GoalieParams:
         self.power = 40.0 + 60.0 * strength
         self.lookahead = int(round(4 + 26 * strength))
         self.reach = 0.6 + 0.4 * strength
+        self.guard = 1.5 + 2.0 * strength   # metres out from the goal line
 
 
 def in_goal_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
@@ -67,6 +68,7 @@ def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bo
 class Goalie(Agent):
     role = "goalie"
     goalie = True
+    narrow_within = 60.0   # the ball is always in front of it: keep it in the narrow, every-cycle view
     default_side = "r"
     default_unum = 1
 
@@ -86,15 +88,20 @@ class Goalie(Agent):
         return cls(ns.side, ns.unum, unit_strength(ns.strength))
 
     def guard_point(self) -> tuple[float, float]:
+        """On the bisector of the angle the goal mouth makes at the ball, ``p.guard`` metres out
+        from the goal line (less when the ball is closer), inside the posts."""
         wm = self.wm
         gx = self.goal_x
-        dx, dy = wm.ball.x - gx, wm.ball.y
-        d = math.hypot(dx, dy) or 1.0
-        k = min(GUARD_DIST, d / 2.0) / d
-        x, y = gx + dx * k, dy * k
         sign = 1.0 if gx > 0 else -1.0
-        x = sign * min(abs(gx) - 0.5, sign * x)
-        return x, max(-6.0, min(6.0, y))
+        bx, by = wm.ball.x, wm.ball.y
+        a1 = math.atan2(-GOAL_HALF_WIDTH - by, gx - bx)
+        a2 = math.atan2(GOAL_HALF_WIDTH - by, gx - bx)
+        mid = math.atan2(math.sin(a1) + math.sin(a2), math.cos(a1) + math.cos(a2))
+        depth = min(self.p.guard, max(0.5, abs(gx - bx) / 2.0))
+        x = gx - sign * depth
+        c = math.cos(mid)
+        y = by + (x - bx) * math.tan(mid) if abs(c) > 1e-6 else 0.0
+        return x, max(-GOAL_HALF_WIDTH + 1.0, min(GOAL_HALF_WIDTH - 1.0, y))
 
     def is_shot(self) -> bool:
         """The ball's predicted path crosses our goal line between the posts (plus a margin)."""
@@ -109,6 +116,21 @@ class Goalie(Agent):
                 return False
             x, y, vx, vy = x + vx, y + vy, vx * decay, vy * decay
         return False
+
+    def crossing(self) -> tuple[float, float] | None:
+        """Where the ball's predicted path crosses the line x = my x (None if it does not)."""
+        wm = self.wm
+        x, y, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
+        decay = wm.params["ball_decay"]
+        for _ in range(60):
+            nx, ny = x + vx, y + vy
+            if (nx - wm.x) * (x - wm.x) <= 0.0 and nx != x:
+                k = (wm.x - x) / (nx - x)
+                return wm.x, y + k * (ny - y)
+            if vx * vx + vy * vy < 0.01:
+                return None
+            x, y, vx, vy = nx, ny, vx * decay, vy * decay
+        return None
 
     def closest_on_path(self) -> tuple[float, float]:
         """The point of the ball's predicted path (up to the goal line) nearest to me."""
@@ -148,12 +170,18 @@ class Goalie(Agent):
             # a shot (its path crosses the goal line between the posts) is always met; a pass only
             # inside the goal area, so the goalie does not leave its goal open to the receiver
             shot = self.is_shot()
-            if reachable and (shot or in_goal_area(ix, iy, self.goal_x)):
+            if reachable and not shot and in_goal_area(ix, iy, self.goal_x):
                 cmd.body = skills.move_to(wm, ix, iy, tolerance=0.3, power=p.power)
                 return
+            if reachable and shot:
+                # meet the shot where it crosses my line if I get there in time, else where reachable
+                c = self.crossing()
+                tx, ty = (ix, iy) if c is None or abs(c[1] - wm.y) > abs(n) * 1.0 + catchable else c
+                cmd.body = skills.move_to(wm, tx, ty, tolerance=0.2, power=p.power, side_within=8.0)
+                return
             if shot:   # not reachable in time by the estimate: still throw itself at the path
-                cx, cy = self.closest_on_path()
-                cmd.body = skills.move_to(wm, cx, cy, tolerance=0.2, power=p.power)
+                cx, cy = self.crossing() or self.closest_on_path()
+                cmd.body = skills.move_to(wm, cx, cy, tolerance=0.2, power=p.power, side_within=8.0)
                 return
         gx, gy = self.guard_point()
         cmd.body = skills.move_to(wm, gx, gy, tolerance=0.6, power=p.power)

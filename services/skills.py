@@ -147,10 +147,10 @@ def move_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.5, power:
     if d <= tolerance:
         return None
     rel = wm.rel_dir_to(tx, ty)
+    if d < side_within:
+        return ["dash", round(power, 1), round(rel, 1)]   # any direction: slower to the side, but no turn
     if abs(rel) >= 180.0 - back_cone:
         return ["dash", round(power, 1), 180.0]
-    if abs(rel) > 25.0 and d < side_within:
-        return ["dash", round(power, 1), round(rel, 1)]   # a side dash: slower, but no turn first
     return run_to(wm, tx, ty, tolerance=tolerance, power=power, angle_tol=max(15.0, math.degrees(math.atan2(1.0, d))))
 
 
