@@ -280,7 +280,8 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
         eps_c = np.nextafter(eps_c, dtype(np.inf))
     # slack for the float64 rounding of r (relative ~1e-16), so the window never cuts a pair
     reach = math.sqrt(eps) * (1.0 + 1e-9) + 1e-12 * float(r[-1]) if math.isfinite(eps) else np.inf
-    block = int(max(1, min(m, block_bytes // (np.dtype(dtype).itemsize * m))))
+    # at most 512 rows per block: the lower-left part of each diagonal square is wasted work
+    block = int(max(1, min(m, 512, block_bytes // (np.dtype(dtype).itemsize * m))))
     out_i, out_j = [], []
     for a in range(0, m, block):
         b = min(a + block, m)
