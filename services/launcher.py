@@ -67,6 +67,7 @@ class TrainingConfig:
     goalie_strength: float = 1.0
     fullstate: bool = False
     lowlatency: bool = False              # zenoh lowlatency transport on every process (and router)
+    frozen: bool = False                  # learners never update (untrained play, for calibration)
     start_episode: int | None = None
     fresh: bool = False
     setup_cycles: int = 2
@@ -195,7 +196,8 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     server_bus, bus = server_bus + ll, bus + ll
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
               "--param", "half_time=-1", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
-    learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial)]
+    learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial),
+             *(["--frozen"] if cfg.frozen else [])]
     cmds = {
         "server": server,
         "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus, "--experiment", str(cfg.experiment),
@@ -292,6 +294,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--fullstate", action="store_true", help="players get exact state (the server's fullstate)")
     p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
     p.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport for every process")
+    p.add_argument("--frozen", action="store_true", help="learners keep their initial weights (calibration)")
     p.add_argument("--connect", default=None, metavar="ENDPOINT", help="use this existing router instead")
     p.add_argument("--defender-strength", type=float, default=1.0)
     p.add_argument("--goalie-strength", type=float, default=1.0)
@@ -308,7 +311,8 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
     return TrainingConfig(experiment=ns.experiment, episodes=ns.episodes, trial=ns.trial, seed=ns.seed,
                           out=Path(ns.out), run_id=ns.run_id, connect=ns.connect, topology=ns.topology,
                           defender_strength=ns.defender_strength, goalie_strength=ns.goalie_strength,
-                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, start_episode=ns.start_episode,
+                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, frozen=ns.frozen,
+                          start_episode=ns.start_episode,
                           fresh=ns.fresh,
                           setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,
                           server_args=list(ns.server_arg))

@@ -74,8 +74,10 @@ class LearnerAgent(Agent):
     teammate_unum = 2
 
     def __init__(self, side: str, unum: int, experiment: int = 1, seed: int = 0, state: str | None = None,
-                 init_weights: list[float | None] | None = None, teammate: str | None = None, trial: int = 0):
+                 init_weights: list[float | None] | None = None, teammate: str | None = None, trial: int = 0,
+                 frozen: bool = False):
         super().__init__(side, unum)
+        self.frozen = bool(frozen)
         self.seed = int(seed)
         self.trial = int(trial)
         self.experiment = get_experiment(experiment)
@@ -106,6 +108,7 @@ class LearnerAgent(Agent):
         parser.add_argument("--init-weights", default=None, metavar="W1,..,W5",
                             help="initial weights w1..w5 ('-' for unused) instead of random U[10,30]")
         parser.add_argument("--teammate", default=None, help="the teammate's player id (default: l2 / l1)")
+        parser.add_argument("--frozen", action="store_true", help="never update the weights (calibration runs)")
         parser.add_argument("--fullstate", action="store_true",
                             help="accepted for symmetry: the world model uses sense.full whenever the server sends it")
 
@@ -116,7 +119,8 @@ class LearnerAgent(Agent):
         except ValueError:
             raise ValueError(f"--seed and --trial must be integers, got {ns.seed!r} {ns.trial!r}") from None
         return cls(ns.side, ns.unum, experiment=get_experiment(ns.experiment).number, seed=seed, state=ns.state,
-                   init_weights=parse_weights(ns.init_weights), teammate=ns.teammate, trial=trial)
+                   init_weights=parse_weights(ns.init_weights), teammate=ns.teammate, trial=trial,
+                   frozen=ns.frozen)
 
     # ---------------------------------------------------------------- state file
     def state(self) -> dict:
@@ -182,7 +186,10 @@ class LearnerAgent(Agent):
         if self.learner.decision is None or not isinstance(reward, (int, float)) or isinstance(reward, bool):
             return
         cell = self.learner.decision.cell
-        self.learner.end_episode(float(reward))
+        if self.frozen:   # calibration runs: play with the initial weights, never update
+            self.learner.decision = None
+        else:
+            self.learner.end_episode(float(reward))
         self.last_episode = self.episode
         if self.report_fn is not None:
             self.report_fn({"ep": self.episode, "cell": cell, "weights": self.learner.weights,

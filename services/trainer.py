@@ -315,7 +315,8 @@ class Trainer:
         p_first, s_first = self.rates(self.first_block)
         p_last, s_last = self.rates(self.recent)
         return {"run": self.cfg.run, "experiment": self.exp, "trial": self.cfg.trial, "seed": self.cfg.seed,
-                "episodes": total, "episodes_this_session": self.done_episodes,
+                "complete": self.state == self.DONE and total >= self.cfg.episodes,
+                "episodes_planned": self.cfg.episodes, "episodes": total, "episodes_this_session": self.done_episodes,
                 "start_episode": self.log.start_episode, "pass_rate": self.passes / total if total else 0.0,
                 "score_rate": self.goals / total if total else 0.0, "pass_rate_first50": p_first,
                 "score_rate_first50": s_first, "pass_rate_last50": p_last, "score_rate_last50": s_last,

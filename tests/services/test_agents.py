@@ -126,3 +126,15 @@ def test_goalie_catches_a_close_ball_in_its_penalty_area_in_play_on():
     g2.act(sense(1, x=51.0, mode="free_kick_l", hear=[trainer({"ev": "go", "ep": 0})], ball=SeenBall(0.9, 10.0)))
     c = g2.act(sense(2, x=51.0, mode="free_kick_l", ball=SeenBall(0.9, 10.0)))
     assert c.body is None or c.body[0] != "catch"
+
+
+def test_frozen_learner_reports_but_never_updates():
+    k = Kicker("l", 1, experiment=1, seed=4, frozen=True)
+    reports = []
+    k.report_fn = reports.append
+    w0 = list(k.learner.weights)
+    k.act(sense(1, players=FIELD, hear=[trainer({"ev": "setup", "ep": 0, "exp": 1, "trial": 0})]))
+    k.act(sense(2, players=FIELD, hear=[trainer({"ev": "go", "ep": 0})]))
+    k.act(sense(3, mode="play_on", hear=[trainer({"ev": "end", "ep": 0, "outcome": "GOAL", "pass": 1, "shot": 1,
+                                                  "reward": 100.0})]))
+    assert k.learner.weights == w0 and reports[-1]["weights"] == w0 and reports[-1]["cell"] is not None

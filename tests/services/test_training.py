@@ -62,7 +62,7 @@ def test_thirty_episode_run_then_resume_without_duplicates(router, tmp_path):
         bound = 0.1 * abs(float(got[20]["reward"])) / 10.0 * 10.0 + 1e-3
         assert all(abs(a - b) <= bound for a, b in zip(w19[:4], w20[:4], strict=True)), (w19, w20)
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["episodes"] == 30 and summary["start_episode"] == 20
+    assert summary["episodes"] == 30 and summary["start_episode"] == 20 and summary["complete"] is True
     assert 0.0 <= summary["pass_rate"] <= 1.0 and summary["cycles_per_s"] > 0
 
 
