@@ -23,7 +23,8 @@
 #        exists, smoke before).  Safe to rerun; exits non-zero on any failure.
 # Environment: FK_EPISODES (20), FK_RUN (ci), FK_EXPERIMENT (1), FK_SEED (1), FK_TRIAL (0),
 #        FK_CI_CACHE (/var/cache/freekick-ci), FK_CI_PROJECT (freekick-ci), FK_CI_UP_TIMEOUT (900 s),
-#        FK_CI_KEEP=1 (leave the containers and volume for inspection), FK_CI_REBUILD_BASE=1.
+#        FK_CI_KEEP=1 (leave the containers and volume for inspection), FK_CI_REBUILD_BASE=1,
+#        FK_CI_SHARED=1 (full mode: also two runs at once on one shared router, FK_CI_SHARED_EPISODES each).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -56,7 +57,7 @@ esac
 
 # ---------------------------------------------------------------- step bookkeeping
 T_START=$(date +%s.%N)
-STEP="" ; STEP_T0=0 ; SUMMARY=() ; COMPOSE_STARTED=0
+STEP="" ; STEP_T0=0 ; SUMMARY=() ; COMPOSE_STARTED=0 ; EXTRA_PROJECTS=() ; SHARED_NET=""
 PC="$CACHE/venv/bin/podman-compose"
 
 log() { echo "[compose-check] $*"; }
@@ -74,16 +75,19 @@ compose() { "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" "$@"; }
 teardown() {
   [[ $COMPOSE_STARTED == 1 ]] || return 0
   if [[ ${FK_CI_KEEP:-0} == 1 ]]; then
-    log "FK_CI_KEEP=1: leaving project $PROJECT up (clean with: $PC -p $PROJECT -f $COMPOSE_FILE down -v)"
+    log "FK_CI_KEEP=1: leaving project(s) ${EXTRA_PROJECTS[*]} $PROJECT up (clean with: $PC -p $PROJECT -f $COMPOSE_FILE down -v)"
     return 0
   fi
-  local t0; t0=$(date +%s.%N)
+  local t0 p left; t0=$(date +%s.%N)
   timeout 120 "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" down -v -t 10 >/dev/null 2>&1 || true
-  # anything podman-compose could not remove (e.g. after a timeout): by the project's label only
-  local left
-  left=$(podman ps -aq --filter "label=io.podman.compose.project=$PROJECT" 2>/dev/null || true)
-  if [[ -n $left ]]; then timeout 60 podman rm -f -t 5 $left >/dev/null 2>&1 || true; fi
-  timeout 30 podman volume rm -f "${PROJECT}_episodes" >/dev/null 2>&1 || true
+  # anything podman-compose could not remove (after a timeout; the shared-router projects): by label only
+  for p in "$PROJECT" "${EXTRA_PROJECTS[@]}"; do
+    left=$(podman ps -aq --filter "label=io.podman.compose.project=$p" 2>/dev/null || true)
+    if [[ -n $left ]]; then timeout 60 podman rm -f -t 5 $left >/dev/null 2>&1 || true; fi
+    timeout 30 podman volume rm -f "${p}_episodes" >/dev/null 2>&1 || true
+    timeout 30 podman network rm -f "${p}_default" >/dev/null 2>&1 || true
+  done
+  if [[ -n $SHARED_NET ]]; then timeout 30 podman network rm -f "$SHARED_NET" >/dev/null 2>&1 || true; fi
   COMPOSE_STARTED=0
   SUMMARY+=("$(printf '%-8s %7s s' down "$(secs "$t0")")")
 }
@@ -253,6 +257,33 @@ if [[ $MODE == full ]]; then
   head -3 "$CSV" | sed 's/^/  /'
   [[ $ROWS == "$FK_EPISODES" ]] || { log "wrong number of episode rows"; exit 1; }
   end "$FK_EPISODES episodes, exit code 0, log on volume ${PROJECT}_episodes"
+
+  if [[ ${FK_CI_SHARED:-0} == 1 ]]; then
+    # docs/deployment.md "Several runs on one router": a router project plus two run projects on
+    # one pre-created network (docker-compose.shared-router.yml), both runs at the same time.
+    begin shared
+    SHARED_NET="${PROJECT}-bus"
+    EXTRA_PROJECTS=("${PROJECT}-bus" "${PROJECT}-a" "${PROJECT}-b")
+    SHARED_EPISODES=${FK_CI_SHARED_EPISODES:-10}
+    podman network exists "$SHARED_NET" || timeout 30 podman network create "$SHARED_NET" >/dev/null
+    SHARED_PC=(env "FK_NETWORK=$SHARED_NET" "$PC" -f "$COMPOSE_FILE" -f "$ROOT/docker-compose.shared-router.yml")
+    timeout 120 "${SHARED_PC[@]}" -p "${PROJECT}-bus" up --no-build -d router 2>&1 | grep -v -E '^[0-9a-f]{64}$' || true
+    for r in a b; do
+      FK_RUN="$FK_RUN-$r" FK_EPISODES=$SHARED_EPISODES timeout 120 "${SHARED_PC[@]}" -p "${PROJECT}-$r" up --no-build -d \
+        server trainer kicker receiver defender goalie 2>&1 | grep -v -E '^[0-9a-f]{64}$' || true
+    done
+    for r in a b; do
+      code=$(timeout "$UP_TIMEOUT" podman wait "${PROJECT}-${r}_trainer_1") \
+        || { log "run $r: trainer did not finish"; podman logs --tail 20 "${PROJECT}-${r}_trainer_1"; exit 1; }
+      [[ $code == 0 ]] || { log "run $r: trainer exited $code"; podman logs --tail 20 "${PROJECT}-${r}_trainer_1"; exit 1; }
+      VOL=$(podman volume inspect "${PROJECT}-${r}_episodes" --format '{{.Mountpoint}}')
+      ROWS=$(python3 -c 'import csv,sys; r=list(csv.reader(open(sys.argv[1]))); print(len([x for x in r[1:] if x]))' \
+        "$VOL/$FK_RUN-$r/episodes.csv")
+      log "run $FK_RUN-$r: trainer exit 0, $ROWS episode rows"
+      [[ $ROWS == "$SHARED_EPISODES" ]] || { log "run $r: expected $SHARED_EPISODES rows"; exit 1; }
+    done
+    end "two runs x $SHARED_EPISODES episodes at once on one router"
+  fi
 else
   begin compose
   SERVICES=(router)
