@@ -180,8 +180,11 @@ def pairwise_mse(P: np.ndarray) -> np.ndarray:
     return pair_mse(P, a, b).reshape(n, n)
 
 
-def pair_mse(P: np.ndarray, i: np.ndarray, j: np.ndarray, chunk: int = 8192) -> np.ndarray:
-    """Exact float64 MSE of the listed pairs ``(i[k], j[k])``, computed from differences."""
+def pair_mse(P: np.ndarray, i: np.ndarray, j: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """Exact float64 MSE of the listed pairs ``(i[k], j[k])``, computed from differences.
+
+    Small chunks keep the gathered rows in cache (256 pairs: about twice as fast as 8192).
+    """
     out = np.empty(len(i))
     for a in range(0, len(i), chunk):
         d = P[i[a:a + chunk]] - P[j[a:a + chunk]]

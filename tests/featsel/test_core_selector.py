@@ -22,6 +22,7 @@ from featsel.selector import (
 # ----------------------------------------------------------------- estimator contract
 
 
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.SkipTestWarning")  # array-API check needs SCIPY_ARRAY_API
 @pytest.mark.parametrize("est", [DistributionSelector(), ClassConditionalDistributionSelector()],
                          ids=lambda e: type(e).__name__)
 def test_check_estimator_passes(est):
