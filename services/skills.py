@@ -176,14 +176,18 @@ def intercept_point(wm: WorldModel, horizon: int = 50, speed: float = 1.0, looka
     if radius is None:
         radius = p["player_size"] + p["ball_size"] + p["kickable_margin"] - 0.15
     n_max = horizon if lookahead is None else max(1, min(horizon, lookahead))
-    path = wm.ball_path(n_max)
     x, y, inv = wm.x, wm.y, 1.0 / max(speed, 1e-3)
-    for n, (bx, by) in enumerate(path, start=1):
+    decay = p["ball_decay"]
+    bx, by, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
+    for n in range(1, n_max + 1):   # the ball's path, one cycle at a time (pos += v; v *= decay)
+        bx += vx
+        by += vy
+        vx *= decay
+        vy *= decay
         d = math.hypot(bx - x, by - y) - radius
         # cheap necessary condition first (a turn only adds); the full estimate only when it holds
         if d <= 0.0 or (d * inv + 0.7 <= n and reach_cycles(wm, bx, by, radius, speed) <= n):
             return n, bx, by
-    bx, by = path[-1]
     return n_max, bx, by
 
 

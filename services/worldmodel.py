@@ -11,8 +11,8 @@ read positions in global coordinates (metres, degrees from +x towards +y, as PRO
 * With ``sense.full`` (the server's fullstate option) exact positions and velocities replace the
   estimates, including the player's own pose.
 
-Only attributes of the sense message are read (``cycle``, ``mode``, ``me``/``self``, ``ball``,
-``players``, ``hear``, ``full``), so tests may feed any object of that shape.
+:meth:`WorldModel.update` reads the attributes of a decoded ``common.protocol.Sense`` (the codec has
+validated types and finiteness), nothing else.
 """
 
 from __future__ import annotations
@@ -88,19 +88,6 @@ class Tracked:
 
 
 @dataclass
-class Heard:
-    sender: str
-    cycle: int
-    msg: Any
-
-
-def _get(obj: Any, name: str, default: Any = None) -> Any:
-    if isinstance(obj, dict):
-        return obj.get(name, default)
-    return getattr(obj, name, default)
-
-
-@dataclass
 class WorldModel:
     """A player's belief, updated once per sense.
 
@@ -134,7 +121,7 @@ class WorldModel:
     view: str = "normal"
     ball: Tracked = field(default_factory=Tracked)
     players: dict[str, Tracked] = field(default_factory=dict)
-    heard: list[Heard] = field(default_factory=list)
+    heard: list = field(default_factory=list)   # common.protocol.Heard of the last sense, own echo excluded
     _anon: int = 0
 
     @property
@@ -147,51 +134,38 @@ class WorldModel:
 
     # ------------------------------------------------------------------ update
     def update(self, sense: Any) -> None:
-        """Fold one sense message into the belief."""
+        """Fold one sense message (a decoded ``common.protocol.Sense``) into the belief."""
         prev_cycle = self.cycle
-        self.cycle = int(_get(sense, "cycle", self.cycle + 1))
-        self.mode = _get(sense, "mode", self.mode) or self.mode
-        me = _get(sense, "me", None) or _get(sense, "self", None)
-        if me is not None:
-            self.x = float(_get(me, "x", self.x))
-            self.y = float(_get(me, "y", self.y))
-            self.body = float(_get(me, "body", self.body))
-            self.neck = float(_get(me, "neck", self.neck))
-            self.stamina = float(_get(me, "stamina", self.stamina))
-            self.view = _get(me, "view", self.view) or self.view
-            speed = float(_get(me, "speed", 0.0) or 0.0)
-            sdir = float(_get(me, "speed_dir", 0.0) or 0.0)
-            a = math.radians(sdir)   # freekick's sim: global direction of the velocity (rcssserver: head-relative)
+        self.cycle = sense.cycle
+        self.mode = sense.mode or self.mode
+        me = sense.me
+        self.x, self.y, self.body, self.neck = me.x, me.y, me.body, me.neck
+        self.stamina, self.view = me.stamina, me.view or self.view
+        speed = me.speed or 0.0
+        if speed:
+            a = math.radians(me.speed_dir or 0.0)   # freekick's sim: global direction (rcssserver: head-relative)
             self.vx, self.vy = speed * math.cos(a), speed * math.sin(a)
-        self.heard = []
-        for h in _get(sense, "hear", None) or ():
-            sender = _get(h, "sender", None) or _get(h, "from", None)
-            if sender == self.my_id:
-                continue
-            self.heard.append(Heard(str(sender), int(_get(h, "cycle", self.cycle) or 0), _get(h, "msg")))
-        full = _get(sense, "full", None)
-        if full is not None:
-            self._update_full(full)
+        else:
+            self.vx = self.vy = 0.0
+        my_id = self.my_id
+        self.heard = [h for h in sense.hear if h.sender != my_id] if sense.hear else []
+        if sense.full is not None:
+            self._update_full(sense.full)
             return
-        self._update_ball(_get(sense, "ball", None), prev_cycle)
-        for p in _get(sense, "players", None) or ():
+        self._update_ball(sense.ball, prev_cycle)
+        for p in sense.players:
             self._update_player(p)
 
     def _update_full(self, full: Any) -> None:
-        b = _get(full, "ball")
-        self.ball = Tracked(float(_get(b, "x")), float(_get(b, "y")), float(_get(b, "vx")),
-                            float(_get(b, "vy")), self.cycle)
-        for p in _get(full, "players", None) or ():
-            side, unum = _get(p, "side"), _get(p, "unum")
-            pid = _get(p, "id", None) or f"{side}{unum}"
-            if pid == self.my_id:
-                self.x, self.y = float(_get(p, "x")), float(_get(p, "y"))
-                self.vx, self.vy = float(_get(p, "vx")), float(_get(p, "vy"))
-                self.body = float(_get(p, "body"))
+        b = full.ball
+        self.ball = Tracked(b.x, b.y, b.vx, b.vy, self.cycle)
+        my_id = self.my_id
+        for p in full.players:
+            pid = p.id or f"{p.side}{p.unum}"
+            if pid == my_id:
+                self.x, self.y, self.vx, self.vy, self.body = p.x, p.y, p.vx, p.vy, p.body
                 continue
-            self.players[pid] = Tracked(float(_get(p, "x")), float(_get(p, "y")), float(_get(p, "vx")),
-                                        float(_get(p, "vy")), self.cycle, side, unum,
-                                        bool(_get(p, "goalie", False)), _get(p, "body", None))
+            self.players[pid] = Tracked(p.x, p.y, p.vx, p.vy, self.cycle, p.side, p.unum, p.goalie, p.body)
 
     def _rel_to_global(self, dist: float, direction: float) -> tuple[float, float, float]:
         a = math.radians(self.head + direction)
@@ -208,9 +182,9 @@ class WorldModel:
                     ball.vx *= decay
                     ball.vy *= decay
             return
-        dist, direction = float(_get(b, "dist")), float(_get(b, "dir"))
+        dist, direction = b.dist, b.dir
         bx, by, a = self._rel_to_global(dist, direction)
-        dist_chg, dir_chg = _get(b, "dist_chg", None), _get(b, "dir_chg", None)
+        dist_chg, dir_chg = b.dist_chg, b.dir_chg
         if dist_chg is not None and dir_chg is not None:
             # relative radial + tangential velocity, then add our own velocity
             vr, vt = float(dist_chg), math.radians(float(dir_chg)) * dist
@@ -232,11 +206,8 @@ class WorldModel:
         self.ball = Tracked(bx, by, vx, vy, self.cycle)
 
     def _update_player(self, p: Any) -> None:
-        dist, direction = float(_get(p, "dist")), float(_get(p, "dir"))
-        px, py, _ = self._rel_to_global(dist, direction)
-        side, unum = _get(p, "side", None), _get(p, "unum", None)
-        goalie = bool(_get(p, "goalie", False))
-        body = _get(p, "body", None)
+        px, py, _ = self._rel_to_global(p.dist, p.dir)
+        side, unum, goalie, body = p.side, p.unum, p.goalie, p.body
         if side is not None and unum is not None:
             pid = f"{side}{unum}"
             self._absorb_anonymous(pid, px, py, side)
