@@ -30,6 +30,7 @@ import csv
 import json
 import logging
 import math
+import os
 import sys
 import threading
 import time
@@ -88,11 +89,13 @@ class EpisodeLog:
         self.start_episode = start_episode
         self.previous = mine
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "w", newline="") as f:      # rewrite without duplicates, then append
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        with open(tmp, "w", newline="") as f:      # rewrite without duplicates (atomically), then append
             w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
             w.writeheader()
             for r in keep + mine:
                 w.writerow(r)
+        os.replace(tmp, path)
         self._f = open(path, "a", newline="")
         self._w = csv.DictWriter(self._f, fieldnames=COLUMNS, extrasaction="ignore")
 
