@@ -3,14 +3,15 @@
 Play, one decision a cycle from its own world model:
 
 * ball kickable: clear it (kick it hard away from the goal, towards the touch line);
-* ball moving (a pass): run to the earliest reachable point of its decaying path
-  (:func:`services.skills.intercept_point`), after a reaction delay;
+* once the free kick is taken (play_on: a pass under way, or a loose ball): run to the earliest
+  reachable point of the ball's decaying path (:func:`services.skills.intercept_point`), after a
+  reaction delay;
 * otherwise: mark the receiver - stand between the receiver and the ball, ``MARK_DIST`` metres
   from the receiver.
 
 ``--strength`` in [0, 1] (default 1) scales three things at once:
 
-* reaction delay: ``round(3 * (1 - strength))`` cycles after the ball starts moving before it reacts;
+* reaction delay: ``round(3 * (1 - strength))`` cycles after the kick before it reacts;
 * dash power: ``40 + 60 * strength``;
 * interception look-ahead: ``4 + 46 * strength`` cycles of the ball's path are searched (a short
   look-ahead makes it chase the ball instead of cutting the pass off).
@@ -28,7 +29,6 @@ from services.agent import Agent, unit_strength
 from services.player_base import main_for
 
 MARK_DIST = 2.0
-MOVING = 0.25   # ball speed (m/cycle) above which the ball counts as passed
 
 
 class DefenderParams:
@@ -73,8 +73,8 @@ class Defender(Agent):
             away = 1.0 if wm.y >= 0 else -1.0
             cmd.body = skills.shoot(wm, wm.x - 10.0, wm.y + 30.0 * away)
             return
-        speed = math.hypot(wm.ball.vx, wm.ball.vy)
-        self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
+        # once the free kick is taken (play_on) the ball is fair game, moving or lying loose
+        self.moving_for = self.moving_for + 1 if wm.mode == "play_on" else 0
         if self.moving_for > p.delay:
             cmd.body = skills.intercept(wm, power=p.power, lookahead=p.lookahead)
             return
