@@ -200,9 +200,11 @@ def test_default_data_dir_env_override(tmp_path, monkeypatch):
 
 
 def test_select_works_when_featsel_evaluate_is_missing(monkeypatch, capsys, tmp_path):
+    import featsel
     from featsel import cli
 
     monkeypatch.setitem(sys.modules, "featsel.evaluate", None)  # import now raises ImportError
+    monkeypatch.delattr(featsel, "evaluate", raising=False)  # (set if another test imported it)
     parser = cli.build_parser()
     assert {"select", "evaluate", "sweep"} <= set(parser._subparsers._group_actions[0].choices)
     assert cli.main(["evaluate", "--anything"]) == 2
