@@ -224,11 +224,14 @@ def run_training(cfg: TrainingConfig) -> Path:
     """
     cfg.validate()
     out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
-    if cfg.fresh:
-        _fresh(out)
-    logs = out / "logs"
-    logs.mkdir(exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if cfg.fresh:
+            _fresh(out)
+        logs = out / "logs"
+        logs.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise LaunchError(f"cannot use the output directory {out}: {exc.strerror or exc}") from None
     sup = Supervisor(logs)
     stopping = {"signal": None}
 

@@ -257,6 +257,9 @@ def test_bad_input_to_the_commands_is_one_line_and_exit_2(spawn, tmp_path):
         ["-m", "services.receiver", "--run", "x", "--connect", "nonsense"],
         ["-m", "services.launcher", "--experiment", "5", "--out", str(tmp_path)],
         ["-m", "services.launcher", "--topology", "mesh", "--out", str(tmp_path)],
+        ["-m", "services.launcher", "--episodes", "2", "--out", "/proc/no/such/dir"],
+        ["-m", "services.trainer", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--out", "/proc/no/such"],
+        ["-m", "services.kicker", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--init-weights", "1,2,3"],
     ]
     for args in cases:
         p = spawn(*args)
