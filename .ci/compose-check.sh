@@ -57,7 +57,7 @@ esac
 
 # ---------------------------------------------------------------- step bookkeeping
 T_START=$(date +%s.%N)
-STEP="" ; STEP_T0=0 ; SUMMARY=() ; COMPOSE_STARTED=0 ; EXTRA_PROJECTS=() ; SHARED_NET=""
+STEP="" ; STEP_T0=0 ; SUMMARY=() ; COMPOSE_STARTED=0
 PC="$CACHE/venv/bin/podman-compose"
 
 log() { echo "[compose-check] $*"; }
@@ -72,22 +72,29 @@ end() {
 quiet_pip() { grep -v "is ignored: it is neither a file nor a directory" || true; }   # this host's pip.conf noise
 compose() { "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" "$@"; }
 
-teardown() {
-  [[ $COMPOSE_STARTED == 1 ]] || return 0
-  if [[ ${FK_CI_KEEP:-0} == 1 ]]; then
-    log "FK_CI_KEEP=1: leaving project(s) ${EXTRA_PROJECTS[*]} $PROJECT up (clean with: $PC -p $PROJECT -f $COMPOSE_FILE down -v)"
-    return 0
-  fi
-  local t0 p left; t0=$(date +%s.%N)
-  timeout 120 "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" down -v -t 10 >/dev/null 2>&1 || true
-  # anything podman-compose could not remove (after a timeout; the shared-router projects): by label only
-  for p in "$PROJECT" "${EXTRA_PROJECTS[@]}"; do
+# Remove this script's projects by their compose label (its own project and the shared-router
+# ones): containers, volumes, networks.  Used before a run (leftovers of an interrupted or
+# FK_CI_KEEP run) and after it (whatever `down` could not remove).
+clean_projects() {
+  local p left
+  for p in "$PROJECT" "${PROJECT}-bus" "${PROJECT}-a" "${PROJECT}-b"; do
     left=$(podman ps -aq --filter "label=io.podman.compose.project=$p" 2>/dev/null || true)
     if [[ -n $left ]]; then timeout 60 podman rm -f -t 5 $left >/dev/null 2>&1 || true; fi
     timeout 30 podman volume rm -f "${p}_episodes" >/dev/null 2>&1 || true
     timeout 30 podman network rm -f "${p}_default" >/dev/null 2>&1 || true
   done
-  if [[ -n $SHARED_NET ]]; then timeout 30 podman network rm -f "$SHARED_NET" >/dev/null 2>&1 || true; fi
+  timeout 30 podman network rm -f "${PROJECT}-bus" >/dev/null 2>&1 || true
+}
+
+teardown() {
+  [[ $COMPOSE_STARTED == 1 ]] || return 0
+  if [[ ${FK_CI_KEEP:-0} == 1 ]]; then
+    log "FK_CI_KEEP=1: leaving project $PROJECT (and ${PROJECT}-bus/-a/-b with FK_CI_SHARED=1) in place; the next run cleans them"
+    return 0
+  fi
+  local t0; t0=$(date +%s.%N)
+  timeout 120 "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" down -v -t 10 >/dev/null 2>&1 || true
+  clean_projects
   COMPOSE_STARTED=0
   SUMMARY+=("$(printf '%-8s %7s s' down "$(secs "$t0")")")
 }
@@ -229,7 +236,7 @@ timeout 900 podman build -q --network none --build-arg "BASE=$BASE_IMAGE" -t "$I
 end "$IMAGE $(podman image inspect "$IMAGE" --format '{{.Size}}' | awk '{ printf "%.0f MB", $1 / 1e6 }')"
 
 # ---------------------------------------------------------------- compose
-timeout 120 "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" down -v -t 5 >/dev/null 2>&1 || true   # a previous run's leftovers
+clean_projects   # a previous run's leftovers
 COMPOSE_STARTED=1
 
 if [[ $MODE == full ]]; then
@@ -263,7 +270,6 @@ if [[ $MODE == full ]]; then
     # one pre-created network (docker-compose.shared-router.yml), both runs at the same time.
     begin shared
     SHARED_NET="${PROJECT}-bus"
-    EXTRA_PROJECTS=("${PROJECT}-bus" "${PROJECT}-a" "${PROJECT}-b")
     SHARED_EPISODES=${FK_CI_SHARED_EPISODES:-10}
     podman network exists "$SHARED_NET" || timeout 30 podman network create "$SHARED_NET" >/dev/null
     SHARED_PC=(env "FK_NETWORK=$SHARED_NET" "$PC" -f "$COMPOSE_FILE" -f "$ROOT/docker-compose.shared-router.yml")
