@@ -107,6 +107,7 @@ def role_trainer(mode: str, endpoint: str, run: str, cycles: int, lowlatency: bo
             first = state["first"] = cycle
         if cycle == first + WARMUP:
             marks["t0"] = time.perf_counter()
+            print("MARK", flush=True)
         elif cycle == first + WARMUP + cycles:
             marks["t1"] = time.perf_counter()
             done.set()
@@ -127,8 +128,9 @@ def role_trainer(mode: str, endpoint: str, run: str, cycles: int, lowlatency: bo
                     counters, n = st.get("counters", {}), max(1, st.get("cycle", 1))
                     status = f" timeouts={counters.get('timeouts')} late={counters.get('late')}"
                     if "us_publish" in counters:
-                        status += "".join(f" {k[3:]}={counters[k] / n:.0f}us" for k in ("us_publish", "us_wait",
-                                                                                         "us_step"))
+                        status += "".join(f" {k[3:]}={counters[k] / n:.0f}us" for k in ("us_publish", "us_put",
+                                                                                         "us_wait", "us_step")
+                                          if k in counters)
         except Exception:
             pass
     close_quietly(session)
@@ -190,7 +192,8 @@ def role_bare_server(mode: str, endpoint: str, run: str, lowlatency: bool) -> in
 
     def on_status(query) -> None:
         query.reply(keys.status, msgpack.packb({"run": run, "cycle": state["cycle"], "mode": "play_on", "synch": True,
-                                                "participants": [], "counters": {"timeouts": state.get("timeouts", 0)}}))
+                                                "participants": [], "counters": {"timeouts": state.get("timeouts", 0),
+                                                                                 "us_put": state.get("us_put", 0)}}))
 
     ents = [session.declare_subscriber(keys.cmd_all, on_cmd), session.declare_subscriber(keys.trainer_cmd, on_cmd),
             session.declare_queryable(keys.init, on_init), session.declare_queryable(keys.status, on_status)]
@@ -204,9 +207,13 @@ def role_bare_server(mode: str, endpoint: str, run: str, lowlatency: bool) -> in
             state["answered"] = set()
             ready.clear()
         sense["cycle"] = look["cycle"] = t
-        for pub in sense_pubs:
-            pub.put(msgpack.packb(sense))
-        look_pub.put(msgpack.packb(look))
+        out = [msgpack.packb(sense) for _ in sense_pubs]
+        data = msgpack.packb(look)
+        t_put = time.perf_counter()
+        for pub, payload in zip(sense_pubs, out, strict=True):
+            pub.put(payload)
+        look_pub.put(data)
+        state["us_put"] = state.get("us_put", 0) + int((time.perf_counter() - t_put) * 1e6)
         if not ready.wait(1.0):
             timeouts += 1
             state["timeouts"] = timeouts
@@ -241,6 +248,32 @@ def _wait_line(proc: subprocess.Popen, token: str, timeout: float) -> str:
         elif proc.poll() is not None:
             break
     raise RuntimeError(f"no {token} from {proc.args!r} (exit {proc.poll()}): {proc.stderr.read() if proc.stderr else ''}")
+
+
+def _cpu_seconds(pid: int) -> float:
+    """user + system CPU time of a process so far (Linux /proc), 0 when unavailable."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def _thread_cpu(pid: int) -> dict[str, float]:
+    """CPU seconds per thread name of a process (Linux /proc/PID/task)."""
+    out: dict[str, float] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            name = Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip()
+            fields = Path(f"/proc/{pid}/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
+            out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
 
 
 def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlatency: bool = False,
@@ -284,9 +317,23 @@ def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlate
         for p in players:
             _wait_line(p, "JOINED", 30)
         trainer = start([*me, "_trainer", client_mode, endpoint, run, str(cycles), *ll])
+        _wait_line(trainer, "MARK", 120)
+        server_pid = procs[1 if topology == "router" else 0].pid
+        cpu0, threads0 = [_cpu_seconds(p.pid) for p in procs], _thread_cpu(server_pid)
         line = _wait_line(trainer, "RESULT", 120 + cycles / 100)
+        cpu1, threads1 = [_cpu_seconds(p.pid) for p in procs], _thread_cpu(server_pid)
+        per = [(b - a) / cycles * 1e6 for a, b in zip(cpu0, cpu1, strict=True)]
+        names = (["router"] if topology == "router" else []) + ["server"] + ["player"] * 4 + ["trainer"]
+        cpu = dict.fromkeys(names, 0.0)
+        for name, us in zip(names, per, strict=True):
+            cpu[name] += us
         if verbose:
-            print(f"  {topology:7s} {'bare' if bare else 'sim ':4s} {line}", flush=True)
+            cpu_text = " ".join(f"{k}={v:.0f}" for k, v in cpu.items())
+            print(f"  {topology:7s} {'bare' if bare else 'sim ':4s} {line}  cpu us/cycle: {cpu_text} "
+                  f"total={sum(per):.0f}", flush=True)
+            busy = sorted(((threads1[k] - threads0.get(k, 0.0)) / cycles * 1e6, k) for k in threads1)
+            print("          server threads us/cycle: " + " ".join(f"{k}={v:.0f}" for v, k in reversed(busy) if v >= 5),
+                  flush=True)
         return float(line.split()[1])
     finally:
         for p in reversed(procs):

@@ -62,6 +62,13 @@ class Perception:
     def __init__(self, params: ServerParams, rng: random.Random) -> None:
         self.p = params
         self.rng = rng
+        views = ("narrow", "normal", "wide")
+        self._half_cone = {v: params.visible_angle_for(v) / 2.0 for v in views}
+        self._interval = {v: params.see_interval_for(v) for v in views}
+
+    def sees(self, pl: Player, cycle: int) -> bool:
+        """Whether ``pl`` sees on ``cycle`` (see the module docstring for the schedule)."""
+        return (cycle - pl.view_since) % self._interval[pl.view] == 0
 
     # ---- self ----------------------------------------------------------------------------
     def self_wire(self, pl: Player) -> dict[str, Any]:
@@ -88,7 +95,7 @@ class Perception:
         """The ball (or None) and the players this player sees now."""
         p, rng = self.p, self.rng
         head = pl.body + pl.neck
-        half_cone = p.visible_angle_for(pl.view) / 2.0
+        half_cone = self._half_cone[pl.view]
         close, far_max, qstep = p.visible_distance, p.max_observation_length, p.quantize_step
         px, py = pl.x, pl.y
         b = w.ball

@@ -60,6 +60,8 @@ class Referee:
 
     world: World
     mode: str = "before_kick_off"
+    kind: str = "before_kick_off"  # split_mode(mode), kept in step with it by set_mode
+    side: str | None = None
     score: dict[str, int] = field(default_factory=lambda: {"l": 0, "r": 0})
     time: int = 0  # game time in cycles: advances only while time_runs(mode)
     mode_since: int = 0  # cycle the current mode started
@@ -87,9 +89,9 @@ class Referee:
     def set_mode(self, mode: str, cycle: int) -> None:
         """Change the play mode (a referee decision or the trainer's change_mode) and announce it."""
         self.mode = mode
+        self.kind, self.side = kind, _side = split_mode(mode)
         self.mode_since = cycle
         self.calls.append(mode)
-        kind, _side = split_mode(mode)
         if kind in KICK_RESTARTS or kind == "goal_kick":
             self.goal_kick_taken = False
             self.offside_candidates.clear()
@@ -182,7 +184,7 @@ class OffsideRule:
     """Candidates at each kick (play_on and the offside restarts); called when one touches the ball."""
 
     def analyse(self, ref: Referee, w: World, cycle: int, prev_ball) -> None:
-        kind, _ = split_mode(ref.mode)
+        kind = ref.kind
         if ref.mode != "play_on" and kind not in OFFSIDE_RESTARTS:
             return
         kickers = set(w.kickers)
@@ -248,7 +250,7 @@ class RestartTakenRule:
     kick (or when the ball moves); goal_kick -> play_on once the kicked ball leaves the area."""
 
     def analyse(self, ref: Referee, w: World, cycle: int, prev_ball) -> None:
-        kind, side = split_mode(ref.mode)
+        kind, side = ref.kind, ref.side
         b = w.ball
         if kind == "goal_kick":
             if w.kickers:
@@ -339,7 +341,7 @@ class StoppageRule:
     free kick (indirect for catch_fault and back_pass) of the other side where the fault was."""
 
     def analyse(self, ref: Referee, w: World, cycle: int, prev_ball) -> None:
-        kind, side = split_mode(ref.mode)
+        kind, side = ref.kind, ref.side
         if kind not in STOPPAGES or side is None:
             return
         p = w.params
@@ -375,7 +377,7 @@ class DropBallRule:
         p, b = w.params, w.ball
         if p.drop_ball_time <= 0:
             return
-        kind, _ = split_mode(ref.mode)
+        kind = ref.kind
         if kind in KICK_RESTARTS or kind == "goal_kick":
             if cycle + 1 - ref.mode_since > p.drop_ball_time:
                 self.drop(ref, w, cycle)
@@ -402,7 +404,7 @@ class ClearBallAreaRule:
     around the ball every cycle (offside_kick_margin for the offending side of an offside)."""
 
     def analyse(self, ref: Referee, w: World, cycle: int, prev_ball) -> None:
-        kind, side = split_mode(ref.mode)
+        kind, side = ref.kind, ref.side
         if side is None:
             return
         p = w.params

@@ -70,7 +70,7 @@ class SimServer:
         self.bound: set[str] = set()  # joined ids whose token has lived since their join
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         #: wall time spent per phase of the loop, microseconds (reported in status as us_*)
-        self.timing: dict[str, int] = {"us_publish": 0, "us_wait": 0, "us_step": 0}
+        self.timing: dict[str, int] = {"us_publish": 0, "us_put": 0, "us_wait": 0, "us_step": 0}
         self._key_ids: dict[str, str | None] = {}
         self._sense_pubs: dict[str, zenoh.Publisher] = {}
         self._error_pubs: dict[str, zenoh.Publisher] = {}
@@ -167,8 +167,12 @@ class SimServer:
     def _on_init(self, query: zenoh.Query) -> None:
         payload = query.payload
         req = decode(payload.to_bytes(), InitRequest) if payload is not None else DecodeError("empty init query")
-        with self.sim_lock, self.lock:
-            reply = self._join(req)
+        try:
+            with self.sim_lock, self.lock:
+                reply = self._join(req)
+        except Exception as exc:  # a bug or a zenoh failure must not leave the querier without an answer
+            log.exception("join failed")
+            reply = InitReply(ok=False, error=f"server error: {type(exc).__name__}")
         try:
             query.reply(self.keys.init, encode(reply))
         except Exception as exc:  # the querier may be gone already
@@ -238,16 +242,21 @@ class SimServer:
                 self.waiting = True
                 self._check_ready()
             pubs = self._sense_pubs
-            for pid in players:
-                pubs[pid].put(encode(sim.sense(pid)))
+            out = [(pubs[pid], encode(sim.sense(pid))) for pid in players]
+            look = None
             if trainer or self._monitor_on or self._recorder is not None:
-                data = encode(sim.look())
+                look = encode(sim.look())
                 if trainer:
-                    self._look_pub.put(data)
+                    out.append((self._look_pub, look))
+            t_put = time.perf_counter()
+            for pub, data in out:  # back to back: zenoh batches them into fewer writes
+                pub.put(data)
+            self.timing["us_put"] += int((time.perf_counter() - t_put) * 1e6)
+            if look is not None:
                 if self._monitor_on:
-                    self._monitor_pub.put(data)
+                    self._monitor_pub.put(look)
                 if self._recorder is not None:
-                    self._recorder.write(data)
+                    self._recorder.write(look)
 
     def _step(self) -> None:
         """Apply the stored cmds of the current cycle (trainer first) and step to the next."""

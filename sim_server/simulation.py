@@ -23,7 +23,7 @@ from common.keys import player_id
 from common.protocol import PlayerCmd, say_problem
 from sim_server import physics
 from sim_server.params import ServerParams
-from sim_server.perception import Perception, sees_this_cycle
+from sim_server.perception import Perception
 from sim_server.physics import Player, World
 from sim_server.referee import Referee, catch_allowed, kick_allowed
 
@@ -191,7 +191,10 @@ class Simulation:
         self._events = events
         common = self._common + [{"from": "referee", "cycle": t, "msg": m} for m in ref.calls]
         perception = self.perception
-        self._hear = {pid: perception.hear_wire(pl, w, self._says, common) for pid, pl in w.players.items()}
+        if self._says:
+            self._hear = {pid: perception.hear_wire(pl, w, self._says, common) for pid, pl in w.players.items()}
+        else:  # the usual cycle: everybody hears the same (read-only) list
+            self._hear = dict.fromkeys(w.players, common)
         self._players_wire = None
 
     def step(self) -> None:
@@ -206,7 +209,7 @@ class Simulation:
         pl = w.players[pid]
         perception = self.perception
         msg: dict[str, Any] = {"cycle": self.cycle, "mode": self.referee.mode, "self": perception.self_wire(pl)}
-        if sees_this_cycle(self.params, pl, self.cycle):
+        if perception.sees(pl, self.cycle):
             ball, players = perception.see_wire(pl, w)
             msg["players"] = players
             if ball is not None:
