@@ -401,7 +401,8 @@ class DropBallRule:
 
 class ClearBallAreaRule:
     """While a restart is pending, the other side is moved out of a circle of 9.15 + player_size
-    around the ball every cycle (offside_kick_margin for the offending side of an offside)."""
+    around the ball every cycle (offside_kick_margin for the offending side of an offside); in a
+    goal kick also out of the kicking side's penalty area."""
 
     def analyse(self, ref: Referee, w: World, cycle: int, prev_ball) -> None:
         kind, side = ref.kind, ref.side
@@ -418,6 +419,10 @@ class ClearBallAreaRule:
         for pl in w.players.values():
             if pl.side != away:
                 continue
+            if kind == "goal_kick" and in_penalty_area(p, side, pl.x, pl.y):  # out of the area, to its front
+                half = p.pitch_length / 2.0 - p.penalty_area_length
+                pl.x = (-half + p.player_size) if side == "l" else (half - p.player_size)
+                pl.vx = pl.vy = 0.0
             dx, dy = pl.x - bx, pl.y - by
             d = math.hypot(dx, dy)
             if d >= radius:

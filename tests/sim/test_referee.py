@@ -68,6 +68,14 @@ def test_opponents_are_cleared_to_9_15_plus_player_size_every_cycle() -> None:
     assert math.hypot(r2.x - 20.5, r2.y) == pytest.approx(9.45)
 
 
+def test_goal_kick_clears_attackers_from_the_penalty_area() -> None:
+    sim = game()
+    place(sim, "goal_kick_r", ball=(47.0, 9.16, 0, 0), **far_away(l2=(40.0, -15.0, 0.0)))
+    l2 = sim.world.players["l2"]
+    assert l2.x <= 52.5 - 16.5 - 0.3 + 1e-9
+    assert math.hypot(l2.x - 47.0, l2.y - 9.16) >= 9.45 - 1e-9
+
+
 def test_goal_counts_and_goal_mode_waits_then_kick_off() -> None:
     sim = game(after_goal_wait=5)
     place(sim, "play_on", ball=(47.0, 0.0, 2.8, 0.0), **far_away(r1=(40.0, 20.0, 180.0)))
