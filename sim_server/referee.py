@@ -142,6 +142,17 @@ class Referee:
         self.set_mode(f"free_kick_{g.side}", cycle)
         self.last_toucher = goalie_id
 
+    def on_failed_kick(self, pid: str, dist: float, cycle: int) -> None:
+        """An offside candidate that tries to kick within offside_active_area_size of the ball (and
+        misses it) is offside too (rcssserver's OffsideRef)."""
+        p = self.world.params
+        if (p.use_offside and self.mode == "play_on" and pid in self.offside_candidates
+                and dist <= p.offside_active_area_size):
+            self.restart_at = self.offside_candidates.pop(pid)
+            self.offside_candidates.clear()
+            self.events.append(("offside", pid))
+            self.set_mode(f"offside_{self.world.players[pid].side}", cycle)
+
     def move_problem(self, pid: str) -> str | None:
         """Why a player's own move is not allowed now, or None."""
         w = self.world

@@ -16,6 +16,7 @@ reaches the clients in the messages of cycle t+1.
 
 from __future__ import annotations
 
+import math
 import random
 from typing import Any
 
@@ -149,7 +150,10 @@ class Simulation:
         elif name == "kick":
             if not kick_allowed(ref.mode):
                 return f"kick is not allowed in {ref.mode}"
-            return physics.kick(w, pl, body[1], body[2])
+            reason = physics.kick(w, pl, body[1], body[2])
+            if reason is not None:
+                ref.on_failed_kick(pl.id, math.hypot(w.ball.x - pl.x, w.ball.y - pl.y), self.cycle)
+            return reason
         elif name == "catch":
             if not pl.goalie:
                 return "only a goalie can catch"

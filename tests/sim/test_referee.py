@@ -149,6 +149,21 @@ def test_offside_candidate_touching_the_ball_is_offside_then_free_kick_for_the_o
     assert sim.world.ball.x == pytest.approx(16.0)
 
 
+def test_offside_candidate_failing_a_kick_near_the_ball_is_offside() -> None:
+    sim = game()
+    place(sim, "free_kick_l", ball=(10.0, 0.0, 0, 0),
+          **far_away(l1=(9.5, 0.0, 0.0), l2=(16.0, 0.0, 180.0), r2=(14.0, 10.0, 180.0)))
+    step(sim, l1={"body": ["kick", 40, 0]})
+    for _ in range(10):
+        b, l2 = sim.world.ball, sim.world.players["l2"]
+        if 1.2 < math.hypot(b.x - l2.x, b.y - l2.y) <= 2.5:
+            errs = step(sim, l2={"body": ["kick", 20, 0]})
+            assert [e["command"] for e in errs] == ["kick"]
+            break
+        step(sim)
+    assert sim.referee.mode == "offside_l"
+
+
 def test_no_offside_when_the_receiver_is_level_or_when_use_offside_is_off() -> None:
     for overrides, l2_x in (({}, 13.0), ({"use_offside": False}, 16.0)):
         sim = game(**overrides)
