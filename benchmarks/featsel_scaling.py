@@ -196,8 +196,13 @@ def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True):
     return results
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        self.exit(2, f"featsel_scaling: {message}\n")
+
+
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = _Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1000,5000,10000", help="comma-separated feature counts")
     ap.add_argument("--instances", type=int, default=1000)
     ap.add_argument("--eps", default="0.002,0.01", help="comma-separated thresholds for the scaling part")
