@@ -31,8 +31,7 @@ class Client:
     """Join as trainer and/or players; ``sense``/``look`` queues hold the decoded messages."""
 
     def __init__(self, endpoint: str, run: str, mode: str = "client") -> None:
-        cfg = BusConfig(mode=mode, connect=[endpoint]) if mode == "client" else BusConfig(mode=mode, connect=[endpoint])
-        self.session = open_session(cfg, wait_s=10)
+        self.session = open_session(BusConfig(mode=mode, connect=[endpoint]), wait_s=10)
         self.keys = Keys(run)
         self.senses: dict[str, queue.Queue] = {}
         self.errors: dict[str, queue.Queue] = {}

@@ -55,8 +55,11 @@ def test_missed_deadline_idles_the_player_and_a_vanished_one_is_not_waited_for(s
         c.close()
 
 
-def test_no_participant_idles_at_simulator_step_pace(spawn, router) -> None:
-    start_server(spawn, router, "idle")
+def test_no_participant_idles_at_simulator_step_pace_and_init_returns_the_whole_table(spawn, router,
+                                                                                       tmp_path) -> None:
+    config = tmp_path / "server.toml"
+    config.write_text("[server]\nball_decay = 0.9\nuse_offside = false\n")
+    start_server(spawn, router, "idle", "--config", str(config), "--param", "ball_decay=0.91", "--fullstate")
     c = Client(router, "idle")
     try:
         first = c.status()
@@ -64,6 +67,13 @@ def test_no_participant_idles_at_simulator_step_pace(spawn, router) -> None:
         second = c.status()
         assert 5 <= second.cycle - first.cycle <= 14  # 10 cycles a second
         assert second.participants == []
+        reply = c.join_player("l", 1)
+        params = reply.server_params
+        assert reply.ok and len(params) == 237
+        assert (params["ball_decay"], params["use_offside"], params["fullstate"]) == (0.91, False, True)
+        assert params["kickable_margin"] == 0.7 and params["synch_mode"] is True
+        sense = c.senses["l1"].get(timeout=5)
+        assert sense.full is not None and [p.id for p in sense.full.players] == ["l1"]
     finally:
         c.close()
 
