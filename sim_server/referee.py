@@ -73,6 +73,7 @@ class Referee:
     offside_candidates: dict[str, tuple[float, float]] = field(default_factory=dict)
     restart_at: tuple[float, float] | None = None  # where the restart after a stoppage goes
     goal_kick_taken: bool = False
+    kick_mark: int = 0  # kicks of this step made before the current mode began (set_mode mid-step)
     stuck_at: tuple[float, float] = (0.0, 0.0)
     stuck_since: int = 0
     #: mode changes in this step (heard as {"from": "referee", "msg": mode})
@@ -91,6 +92,7 @@ class Referee:
         self.mode = mode
         self.kind, self.side = kind, _side = split_mode(mode)
         self.mode_since = cycle
+        self.kick_mark = len(self.world.kickers)
         self.calls.append(mode)
         if kind in KICK_RESTARTS or kind == "goal_kick":
             self.goal_kick_taken = False
@@ -110,6 +112,7 @@ class Referee:
     def begin_step(self) -> None:
         self.calls.clear()
         self.events.clear()
+        self.kick_mark = 0
 
     # ---- the per-cycle analysis ---------------------------------------------------------
     def analyse(self, cycle: int, prev_ball: tuple[float, float]) -> None:
@@ -263,18 +266,19 @@ class RestartTakenRule:
     def analyse(self, ref: Referee, w: World, cycle: int, prev_ball) -> None:
         kind, side = ref.kind, ref.side
         b = w.ball
+        kickers = w.kickers[ref.kick_mark:]  # not the kicks made before this mode began (a catch mid-step)
         if kind == "goal_kick":
-            if w.kickers:
+            if kickers:
                 ref.goal_kick_taken = True
             if ref.goal_kick_taken and not in_penalty_area(w.params, side, b.x, b.y):
                 self._taken(ref, w, cycle, None)
             return
         if kind not in KICK_RESTARTS:
             return
-        if w.kickers:
-            self._taken(ref, w, cycle, w.kickers[0])
+        if kickers:
+            self._taken(ref, w, cycle, kickers[0])
             if kind == "indirect_free_kick":
-                ref.indirect_by = w.kickers[0]
+                ref.indirect_by = kickers[0]
         elif b.holder is None and math.hypot(b.vx, b.vy) > w.params.stopped_ball_vel:
             self._taken(ref, w, cycle, None)
 

@@ -71,7 +71,7 @@ class SimServer:
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         #: wall time spent per phase of the loop, microseconds (reported in status as us_*)
         self.timing: dict[str, int] = {"us_publish": 0, "us_put": 0, "us_wait": 0, "us_step": 0}
-        self._key_ids: dict[str, str | None] = {}
+        self._key_ids: dict[str, str] = {}
         self._sense_pubs: dict[str, zenoh.Publisher] = {}
         self._error_pubs: dict[str, zenoh.Publisher] = {}
         self._monitor_on = False
@@ -141,9 +141,11 @@ class SimServer:
 
     def _on_player_cmd(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        pid = self._key_ids.get(key, "")
-        if pid == "":
-            pid = self._key_ids[key] = id_from_key(key)
+        pid = self._key_ids.get(key)
+        if pid is None:
+            pid = id_from_key(key)
+            if pid is not None:  # only the (at most 22) valid ids are cached
+                self._key_ids[key] = pid
         msg = decode(sample.payload.to_bytes(), PlayerCmd)
         self._store(pid, msg)
 

@@ -185,6 +185,14 @@ def test_goalie_catch_gives_a_free_kick_and_outside_the_area_a_catch_fault() -> 
     assert sim.referee.mode == "catch_fault_r"
 
 
+def test_a_shot_and_a_catch_in_the_same_cycle_leave_the_goalie_its_free_kick() -> None:
+    sim = game()
+    place(sim, "play_on", ball=(45.0, 0.0, 0, 0), **far_away(l1=(44.5, 0.0, 0.0), r1=(46.0, 0.0, 180.0)))
+    step(sim, l1={"body": ["kick", 100, 0]}, r1={"body": ["catch", 0]})
+    assert sim.referee.mode == "free_kick_r" and sim.world.ball.holder == "r1"
+    assert math.hypot(sim.world.ball.vx, sim.world.ball.vy) == 0.0
+
+
 def test_goalie_may_move_twice_with_the_ball_in_its_free_kick() -> None:
     sim = game()
     place(sim, "play_on", ball=(45.0, 0.0, 0, 0), **far_away(r1=(46.0, 0.0, 180.0)))
