@@ -256,7 +256,7 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
     if len(keep) < 2:
         return empty
-    s_all = np.einsum("ij,ij->i", P[keep], P[keep]) / G
+    s_all = np.einsum("ij,ij->i", P, P)[keep] / G
     # Rows sorted by r = sqrt(s) = |p| / sqrt(G): since sqrt(MSE_ij) >= |r_i - r_j| (triangle
     # inequality), a block of rows only needs the columns whose r lies within sqrt(eps) of its own.
     order = np.argsort(s_all, kind="stable")
