@@ -217,7 +217,8 @@ SRC=$(mktemp -d)
 # build the project's wheel from a clean copy (a stale build/ could smuggle deleted files into it)
 tar -C "$ROOT" --exclude=./.git --exclude=./build --exclude=./dist --exclude='*.egg-info' \
   --exclude='__pycache__' --exclude=./runs --exclude=./out -cf - . | tar -C "$SRC" -xf -
-timeout 300 python3 -m pip wheel -q --no-deps -w "$WHEELS" "$SRC" 2> >(quiet_pip >&2)
+# a fixed SOURCE_DATE_EPOCH makes the wheel byte-identical for identical sources: the image stays cached
+SOURCE_DATE_EPOCH=315532800 timeout 300 python3 -m pip wheel -q --no-deps -w "$WHEELS" "$SRC" 2> >(quiet_pip >&2)
 rm -rf "$SRC"
 mapfile -t DEPS < <(python3 -c 'import tomllib,sys; [print(d) for d in tomllib.load(open(sys.argv[1],"rb"))["project"]["dependencies"]]' "$ROOT/pyproject.toml")
 ARCH=$(uname -m)
