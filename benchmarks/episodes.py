@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
     p.add_argument("--fullstate", action="store_true")
-    p.add_argument("--lowlatency", action="store_true")
+    p.add_argument("--lowlatency", action=argparse.BooleanOptionalAction, default=None)
     p.add_argument("--lockstep-cycles", type=int, default=3000)
     ns = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:

@@ -66,7 +66,8 @@ class TrainingConfig:
     defender_strength: float = 1.0
     goalie_strength: float = 1.0
     fullstate: bool = False
-    lowlatency: bool = False              # zenoh lowlatency transport on every process (and router)
+    lowlatency: bool | None = None        # zenoh lowlatency transport on every process; None: on when
+    #                                       the run hosts its own bus, off with --connect (the router decides)
     frozen: bool = False                  # learners never update (untrained play, for calibration)
     start_episode: int | None = None
     fresh: bool = False
@@ -78,6 +79,9 @@ class TrainingConfig:
 
     def run(self) -> str:
         return self.run_id or f"e{self.experiment}t{self.trial}s{self.seed}"
+
+    def use_lowlatency(self) -> bool:
+        return self.connect is None if self.lowlatency is None else bool(self.lowlatency)
 
     def validate(self) -> None:
         try:
@@ -176,7 +180,7 @@ def _fresh(out: Path) -> None:
 def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None) -> dict[str, list[str]]:
     """The command line of every process of the run (without the interpreter)."""
     run, out = cfg.run(), Path(cfg.out)
-    ll = ["--lowlatency"] if cfg.lowlatency else []
+    ll = ["--lowlatency"] if cfg.use_lowlatency() else []
     trainer_bus = learner_bus = None
     if cfg.connect is not None or cfg.topology == "router":
         server_bus = ["--connect", endpoint]
@@ -244,7 +248,7 @@ def run_training(cfg: TrainingConfig) -> Path:
         endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
         if cfg.connect is None and cfg.topology == "router":
             router = sup.start("router", ["-m", "common.router", "--listen", endpoint,
-                                          *(["--lowlatency"] if cfg.lowlatency else [])], cfg.python,
+                                          *(["--lowlatency"] if cfg.use_lowlatency() else [])], cfg.python,
                                stdout=subprocess.PIPE)
             _wait_ready(router, 20.0)
         cmds = commands(cfg, endpoint)
@@ -296,7 +300,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--run-id", default=None, help="run id (default e<exp>t<trial>s<seed>)")
     p.add_argument("--fullstate", action="store_true", help="players get exact state (the server's fullstate)")
     p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
-    p.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport for every process")
+    p.add_argument("--lowlatency", action=argparse.BooleanOptionalAction, default=None,
+                   help="zenoh lowlatency transport for every process (default: on when the run hosts its bus, "
+                        "off with --connect, where it must match the router)")
     p.add_argument("--frozen", action="store_true", help="learners keep their initial weights (calibration)")
     p.add_argument("--connect", default=None, metavar="ENDPOINT", help="use this existing router instead")
     p.add_argument("--defender-strength", type=float, default=1.0)
