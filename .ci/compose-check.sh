@@ -22,7 +22,7 @@
 # Usage: bash .ci/compose-check.sh [auto|full|smoke]     (auto, the default: full once services/trainer.py
 #        exists, smoke before).  Safe to rerun; exits non-zero on any failure.
 # Environment: FK_EPISODES (20), FK_RUN (ci), FK_EXPERIMENT (1), FK_SEED (1), FK_TRIAL (0),
-#        FK_CI_CACHE (/var/cache/freekick-ci), FK_CI_PROJECT (freekick-ci), FK_CI_UP_TIMEOUT (900 s),
+#        FK_CI_CACHE (/var/cache/freekick-ci), FK_CI_PROJECT (freekick-ci), FK_CI_UP_TIMEOUT (300 s),
 #        FK_CI_KEEP=1 (leave the containers and volume for inspection), FK_CI_REBUILD_BASE=1,
 #        FK_CI_SHARED=1 (full mode: also two runs at once on one shared router, FK_CI_SHARED_EPISODES each).
 set -euo pipefail
@@ -33,7 +33,7 @@ CACHE=${FK_CI_CACHE:-/var/cache/freekick-ci}
 PROJECT=${FK_CI_PROJECT:-freekick-ci}
 BASE_IMAGE=${FK_CI_BASE_IMAGE:-localhost/freekick-base:latest}
 IMAGE=${FK_CI_IMAGE:-localhost/freekick:ci}
-UP_TIMEOUT=${FK_CI_UP_TIMEOUT:-900}
+UP_TIMEOUT=${FK_CI_UP_TIMEOUT:-300}
 PODMAN_COMPOSE_VERSION=1.6.0
 COMPOSE_FILE="$ROOT/docker-compose.yml"
 WHEELS="$ROOT/dist/wheels"
