@@ -192,9 +192,13 @@ def intercept_point(wm: WorldModel, horizon: int = 50, speed: float = 1.0, looka
 
 
 def intercept(wm: WorldModel, power: float = 100.0, **kw) -> list | None:
-    """Move to the earliest reachable point of the ball's path (see :func:`intercept_point`)."""
+    """Move to the earliest reachable point of the ball's path (see :func:`intercept_point`).
+
+    The point moves a little every cycle with the noisy velocity estimate, so the body is turned
+    only when it points more than 15 degrees off (a re-turn costs a cycle and the speed)."""
     _, ix, iy = intercept_point(wm, **kw)
-    return run_to(wm, ix, iy, tolerance=0.3, power=power)
+    d = math.hypot(ix - wm.x, iy - wm.y)
+    return run_to(wm, ix, iy, tolerance=0.3, power=power, angle_tol=max(15.0, math.degrees(math.atan2(1.0, d + 1e-9))))
 
 
 # ---------------------------------------------------------------------------- looking
