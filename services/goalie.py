@@ -9,8 +9,8 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
   penalty area: intercept it if it is a shot (its path crosses the goal line between the posts),
   a pass only when that point is inside the goal area (it does not leave its goal open);
 * otherwise: stand on the bisector of the angle the goal mouth makes at the ball, ``guard`` metres
-  out from the goal line, sideways to the ball so that it can dash either way across the shot at
-  once (forwards, backwards or to a side with the dash direction).
+  out from the goal line, half sideways to the ball (``STANCE`` degrees) so that it can dash
+  either way across the shot at once (a dash direction instead of a turn) and still catch.
 
 ``--strength`` in [0, 1] (default 1) scales:
 
@@ -39,6 +39,7 @@ from services.worldmodel import (
     norm_deg,
 )
 
+STANCE = 60.0   # degrees between the body and the direction to the ball while guarding
 GOAL_AREA_DEPTH = 5.5
 GOAL_AREA_HALF_WIDTH = 9.16
 MOVING = 0.25
@@ -152,10 +153,14 @@ class Goalie(Agent):
             return
         dist = wm.ball_dist()
         catchable = wm.params["catchable_area_l"] * p.reach
-        if (dist <= catchable and wm.mode == "play_on" and wm.cycle >= self.ban_until
+        rel = wm.rel_dir_to(wm.ball.x, wm.ball.y)
+        # the catch area is a 1.2 x 1.0 rectangle turned at most 90 degrees off the body: a ball
+        # further round is still inside when its offset from the rectangle's axis is small
+        in_reach = abs(rel) <= 90.0 or dist * math.sin(math.radians(abs(rel) - 90.0)) <= 0.45
+        if (dist <= catchable and in_reach and wm.mode == "play_on" and wm.cycle >= self.ban_until
                 and in_penalty_area(wm.ball.x, wm.ball.y, self.goal_x)):
             self.ban_until = wm.cycle + CATCH_BAN
-            cmd.body = ["catch", round(max(-90.0, min(90.0, wm.rel_dir_to(wm.ball.x, wm.ball.y))), 1)]
+            cmd.body = ["catch", round(max(-90.0, min(90.0, rel)), 1)]
             return
         if wm.kickable():
             side = 1.0 if wm.ball.y >= 0 else -1.0
@@ -186,11 +191,13 @@ class Goalie(Agent):
         gx, gy = self.guard_point()
         cmd.body = skills.move_to(wm, gx, gy, tolerance=0.6, power=p.power)
         if cmd.body is None:
-            # stand sideways to the ball: a shot to either side is then a straight dash, forwards or back
+            # stand half sideways (STANCE degrees off the ball): a shot to either side is a dash
+            # 30 degrees off the body axis (0.8 of the effect forwards, 0.6 backwards), and the ball
+            # stays inside the +-90 degrees a catch can reach
             ball_dir = wm.dir_to(wm.ball.x, wm.ball.y)
-            side = norm_deg(ball_dir + 90.0)
+            side = norm_deg(ball_dir + STANCE)
             if abs(norm_deg(wm.body - side)) > 90.0:
-                side = norm_deg(ball_dir - 90.0)
+                side = norm_deg(ball_dir - STANCE)
             turn = norm_deg(side - wm.body)
             if abs(turn) > 20.0:
                 cmd.body = ["turn", round(skills.turn_moment(wm, turn), 1)]
