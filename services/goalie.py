@@ -118,6 +118,19 @@ class Goalie(Agent):
             x, y, vx, vy = x + vx, y + vy, vx * decay, vy * decay
         return False
 
+    def wins_race(self, n: int) -> bool:
+        """No attacker reaches the ball's path within ``n + 1`` cycles (by a 1 m/cycle estimate)."""
+        wm = self.wm
+        path = wm.ball_path(n + 1)
+        reach = wm.params["player_size"] + wm.params["ball_size"] + wm.params["kickable_margin"]
+        for t in wm.opponents().values():
+            if wm.cycle - t.seen > 10:
+                continue
+            for k, (bx, by) in enumerate(path, start=1):
+                if math.hypot(bx - t.x, by - t.y) - reach <= k:
+                    return False
+        return True
+
     def crossing(self) -> tuple[float, float] | None:
         """Where the ball's predicted path crosses the line x = my x (None if it does not)."""
         wm = self.wm
@@ -172,10 +185,11 @@ class Goalie(Agent):
         if self.moving_for > p.delay and towards:
             n, ix, iy = skills.intercept_point(wm, lookahead=p.lookahead, radius=catchable * 0.9)
             reachable = n < p.lookahead and in_penalty_area(ix, iy, self.goal_x)
-            # a shot (its path crosses the goal line between the posts) is always met; a pass only
-            # inside the goal area, so the goalie does not leave its goal open to the receiver
+            # a shot (its path crosses the goal line between the posts) is always met; a pass inside
+            # the goal area, or in the penalty area when the goalie gets there before any attacker
+            # (it does not leave its goal open to a receiver who would win the race)
             shot = self.is_shot()
-            if reachable and not shot and in_goal_area(ix, iy, self.goal_x):
+            if reachable and not shot and (in_goal_area(ix, iy, self.goal_x) or self.wins_race(n)):
                 cmd.body = skills.move_to(wm, ix, iy, tolerance=0.3, power=p.power)
                 return
             if reachable and shot:
