@@ -85,13 +85,25 @@ class LearnerAgent(Agent):
         weights = None
         if init_weights is not None:
             weights = [w if w is not None else 0.0 for w in init_weights]
+        self.state_path = Path(state) if state else None
+        saved = self.read_state(self.state_path) if self.state_path is not None and self.state_path.exists() else None
+        if saved is not None:
+            if saved.get("role", self.role) != self.role or saved.get("experiment") != self.experiment.number:
+                raise ValueError(f"state file {self.state_path} belongs to the {saved.get('role')} of experiment "
+                                 f"{saved.get('experiment')}, not to this {self.role} of experiment "
+                                 f"{self.experiment.number}")
+            weights = [w if w is not None else 0.0 for w in saved["weights"]]
         init_seed = np.random.SeedSequence([self.seed, self.trial, ROLE_SEED[self.role]])
         self.learner = Learner(self.role, self.experiment, seed=init_seed.generate_state(1)[0],
                                teammate_id=self.teammate_id, weights=weights)
-        self.state_path = Path(state) if state else None
         self.last_episode = -1
-        if self.state_path is not None and self.state_path.exists():
-            self.load_state(self.state_path)
+        if saved is not None:
+            tm = saved.get("teammate")
+            if tm is not None:
+                self.learner.teammate.weights = tuple(None if w is None else float(w) for w in tm)
+                self.learner.teammate.known = bool(saved.get("teammate_known", False))
+            self.last_episode = int(saved.get("episode", -1))
+            self.learner.episodes = self.last_episode + 1
         self.say_queue: list[str] = []
         self.cell: int | None = None
         self.target: tuple[float, float] | None = None
@@ -135,18 +147,20 @@ class LearnerAgent(Agent):
         tmp.write_text(json.dumps(self.state()))
         os.replace(tmp, self.state_path)
 
-    def load_state(self, path: Path) -> None:
+    @staticmethod
+    def read_state(path: Path) -> dict:
+        """A state file's content; ValueError (one line) when it is unreadable or malformed."""
         try:
             st = json.loads(path.read_text())
             ws = st["weights"]
-            self.learner._w = np.array([float(ws[j - 1]) for j in self.learner.heuristics])
-            tm = st.get("teammate")
-            if tm is not None:
-                self.learner.teammate.weights = tuple(None if w is None else float(w) for w in tm)
-                self.learner.teammate.known = bool(st.get("teammate_known", False))
-            self.last_episode = int(st.get("episode", -1))
-            self.learner.episodes = self.last_episode + 1
-        except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+            if not isinstance(ws, list) or len(ws) != 5:
+                raise ValueError("weights must list w1..w5")
+            for w in ws:
+                if w is not None and not (isinstance(w, (int, float)) and np.isfinite(w)):
+                    raise ValueError(f"weight {w!r} is not a finite number")
+            int(st.get("episode", -1))
+            return st
+        except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"cannot read state file {path}: {exc}") from None
 
     # ---------------------------------------------------------------- situation and events

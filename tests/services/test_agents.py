@@ -48,6 +48,14 @@ def test_kicker_episode_flow_say_choice_kick_report_and_state(tmp_path):
     # a new process with the same state file continues with these weights
     k2 = Kicker("l", 1, experiment=2, seed=3, state=str(state))
     assert k2.learner.weights == k.learner.weights and k2.last_episode == 0
+    assert k2.learner.teammate.weights == k.learner.teammate.weights
+    # the state of another experiment is refused (one-line ValueError for the CLI)
+    try:
+        Kicker("l", 1, experiment=1, seed=3, state=str(state))
+    except ValueError as exc:
+        assert "experiment 2" in str(exc)
+    else:
+        raise AssertionError("a state file of experiment 2 was accepted by an experiment-1 kicker")
 
 
 def test_no_weight_say_between_the_ten_episode_marks():
