@@ -37,6 +37,7 @@ from pathlib import Path
 
 from common.bus import BusError, free_tcp_port, parse_endpoint
 from common.keys import check_run_id
+from common.runtime import die_with_parent
 from services.learning import get_experiment
 
 TOPOLOGIES = ("embedded", "router", "peer")
@@ -122,9 +123,11 @@ class Supervisor:
               stdout=None) -> subprocess.Popen:
         log = open(self.log_dir / f"{name}.log", "w")
         self._files.append(log)
+        # die_with_parent: a launcher killed hard (SIGKILL) leaves no orphans; run_training blocks
+        # until its children are gone, so the creating thread always outlives them
         proc = subprocess.Popen([python, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
                                 stdout=stdout if stdout is not None else log,
-                                stderr=None if inherit_stderr else log, text=True)
+                                stderr=None if inherit_stderr else log, text=True, preexec_fn=die_with_parent)
         self.children[name] = proc
         return proc
 

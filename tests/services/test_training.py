@@ -333,3 +333,23 @@ def test_trainer_gives_up_when_the_players_do_not_join(router, spawn, tmp_path):
     assert trainer.returncode == 1 and "did not join" in err and "Traceback" not in err
     assert time.monotonic() - t0 < 20
     assert rows(tmp_path) == []   # the log exists (header only) and no episode was played
+
+
+def test_a_launcher_killed_hard_leaves_no_orphans(spawn, tmp_path):
+    import signal
+    import subprocess
+    p = spawn("-m", "services.launcher", "--episodes", "2000", "--out", str(tmp_path / "k"), "--progress", "0",
+              "--run-id", "tkill9")
+    csv_path = tmp_path / "k" / "episodes.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv_path.exists() or len(csv_path.read_text().splitlines()) < 2):
+        time.sleep(0.1)
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
+        if "--run tkill9" not in ps:
+            break
+        time.sleep(0.2)
+    assert "--run tkill9" not in ps
