@@ -182,7 +182,6 @@ class Trainer:
         self.first_cycle: int | None = None
         self.last_cycle = 0
         self.placement = None
-        self.wait_since = time.monotonic()
         self.first_block: list[tuple[int, int]] = []
         for r in self.log.previous:   # resumed: count what is already done
             self._count(r.get("outcome", ""), int(r.get("pass") or 0), int(r.get("shot") or 0), resumed=True)
