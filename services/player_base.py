@@ -124,7 +124,10 @@ class PlayerLink:
                       session.declare_subscriber(keys.error(pid), self._on_error)]
 
     def report(self, msg: dict) -> None:
-        self._report.put(encode(msg))
+        try:
+            self._report.put(encode(msg))
+        except zenoh.ZError:
+            pass
 
     def _on_sense(self, sample: zenoh.Sample) -> None:
         sense = decode(sample.payload.to_bytes(), Sense)
@@ -141,7 +144,10 @@ class PlayerLink:
             if self.failures in (1, 10, 100) or self.failures % 1000 == 0:
                 log.exception("%s: agent failed on cycle %d (%d failures)", self.pid, sense.cycle, self.failures)
             cmd = PlayerCmd(sense.cycle)
-        self._cmd.put(encode(cmd))
+        try:
+            self._cmd.put(encode(cmd))
+        except zenoh.ZError:   # the session is closing under an in-flight callback: nothing to answer
+            return
         if getattr(self.agent, "done", False):
             self.stop.set()
 

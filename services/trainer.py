@@ -368,7 +368,10 @@ class TrainerLink:
             self.failures += 1
             log.exception("trainer failed on cycle %d", look.cycle)
             cmds = []
-        self._cmd.put(encode(TrainerCmd(look.cycle, cmds)))
+        try:
+            self._cmd.put(encode(TrainerCmd(look.cycle, cmds)))
+        except zenoh.ZError:   # the session is closing under an in-flight callback: nothing to answer
+            return
         if self.trainer.state == Trainer.DONE:
             self.stop.set()
 
