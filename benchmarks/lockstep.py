@@ -368,7 +368,12 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] == "_bare":
         mode, ep, run, *rest = argv[1:]
         return role_bare_server(mode, ep, run, "--lowlatency" in rest)
-    ap = argparse.ArgumentParser(prog="benchmarks/lockstep.py", description=__doc__.split("\n\n")[0])
+    class _Parser(argparse.ArgumentParser):
+        def error(self, message: str) -> None:  # one line, exit 2
+            print(f"lockstep: error: {message}", file=sys.stderr)
+            raise SystemExit(2)
+
+    ap = _Parser(prog="benchmarks/lockstep.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--topologies", default=",".join(TOPOLOGIES))
     ap.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport on every process")
@@ -379,7 +384,8 @@ def main(argv: list[str] | None = None) -> int:
     tops = [t.strip() for t in ns.topologies.split(",") if t.strip()]
     bad = [t for t in tops if t not in TOPOLOGIES]
     if bad or ns.cycles <= 0 or ns.repeat <= 0:
-        print(f"lockstep: error: bad topologies {bad} or cycles/repeat", file=sys.stderr)
+        print(f"lockstep: error: unknown topologies {bad} (use {', '.join(TOPOLOGIES)}); --cycles and --repeat "
+              "must be positive", file=sys.stderr)
         return 2
     print(f"{ns.cycles} cycles per run after {WARMUP} warm-up; server + trainer + 4 players as 6 processes"
           f"{' (lowlatency)' if ns.lowlatency else ''}; machine shared, numbers noisy", flush=True)

@@ -1,0 +1,17 @@
+"""benchmarks/lockstep.py runs end to end (six real processes) and returns a rate."""
+
+from __future__ import annotations
+
+import sys
+
+from tests.conftest import REPO
+
+
+def test_run_trivial_lockstep_returns_a_positive_rate() -> None:
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        import lockstep
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+    rate = lockstep.run_trivial_lockstep("hosted", 300)
+    assert rate > 20.0  # a loose floor on a shared machine; the benchmark itself reports the figure
