@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,6 +54,9 @@ class Trial:
 
 def _float(v: str) -> float:
     return float(v) if v not in ("", None) else math.nan
+
+
+warnings.filterwarnings("ignore", message="Precision loss occurred", category=RuntimeWarning)
 
 
 def load_episodes(path: Path) -> dict[int, list[Trial]]:
@@ -151,8 +155,8 @@ def final_weights(trials: list[Trial], role: str, which: str = "end") -> np.ndar
     rows = []
     for t in trials:
         w = window(t.n, which)
-        rows.append(np.nanmean(t.weights[role][w], axis=0) if np.isfinite(t.weights[role][w]).any()
-                    else np.full(5, np.nan))
+        block = t.weights[role][w]
+        rows.append(np.array([np.nanmean(c) if np.isfinite(c).any() else np.nan for c in block.T]))
     return np.vstack(rows)
 
 
@@ -208,11 +212,15 @@ def _level_claim(name: str, paper_value: float, samples: np.ndarray, tol: float,
         return Claim(name, f"{paper_value:g}", m, lo, hi, "no data", math.nan, "inconclusive")
     inside = lo - tol <= paper_value <= hi + tol
     p = float(stats.ttest_1samp(samples, paper_value).pvalue) if len(samples) > 1 and np.std(samples) > 0 else math.nan
-    verdict = "reproduced" if inside else "not reproduced"
-    if len(samples) < 3 and not inside:
-        verdict = "inconclusive"
+    if not inside:
+        verdict = "not reproduced"
+    elif (hi - lo) / 2 > tol:
+        verdict = "inconclusive"  # our interval is too wide to say anything
+    else:
+        verdict = "reproduced"
     return Claim(name, f"{paper_value:g}", m, lo, hi,
-                 f"{what}: paper value within our 95% CI +/- {tol:g} (t-test vs paper value for p)", p, verdict)
+                 f"{what}: paper value within our 95% CI +/- {tol:g}, CI half-width <= {tol:g} "
+                 "(t-test vs paper value for p)", p, verdict)
 
 
 def _direction_claim(name: str, paper: str, ours: np.ndarray, p: float, test: str) -> Claim:

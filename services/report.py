@@ -90,8 +90,7 @@ def _weights_table(data) -> list[str]:
     for exp, trials in sorted(data.items()):
         for role in ("kicker", "receiver"):
             w = final_weights(trials, role)
-            with np.errstate(all="ignore"):
-                m = np.nanmean(w, axis=0) if np.isfinite(w).any() else np.full(5, np.nan)
+            m = np.array([np.nanmean(col) if np.isfinite(col).any() else np.nan for col in w.T])
             rows.append(f"| {exp} | {role} | " + " | ".join("-" if not math.isfinite(v) else f"{v:.1f}" for v in m)
                         + " |")
     return rows
