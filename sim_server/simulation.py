@@ -92,22 +92,9 @@ class Simulation:
         for c in cmds:
             name = c[0]
             if name == "move":
-                target, x, y = c[1], c[2], c[3]
-                rest = list(c[4:]) + [None] * (3 - len(c[4:]))
-                body, vx, vy = rest[0], rest[1] or 0.0, rest[2] or 0.0
-                if x is None or y is None:
-                    problems.append("move needs x and y")
-                    continue
-                if target == "ball":
-                    physics.place_ball(w, x, y, vx, vy)
-                    self._prev_ball = (x, y)
-                elif target in w.players:
-                    pl = w.players[target]
-                    if w.ball.holder == target and target != "ball":
-                        w.ball.holder = None
-                    physics.place_player(w, pl, x, y, body, vx, vy)
-                else:
-                    problems.append(f"move: no player {target} has joined")
+                problem = self._trainer_move(*c[1:])
+                if problem:
+                    problems.append(problem)
             elif name == "change_mode":
                 self.referee.change_mode(c[1], t)
             elif name == "recover":
@@ -116,6 +103,24 @@ class Simulation:
             elif name == "say":
                 self._common.append({"from": "trainer", "cycle": t, "msg": c[1]})
         return problems
+
+    def _trainer_move(self, target: str, x: float | None, y: float | None, body: float | None = None,
+                      vx: float | None = None, vy: float | None = None) -> str | None:
+        """``["move", id|"ball", x, y, body?, vx?, vy?]``: anything, anywhere, at any time."""
+        w = self.world
+        if x is None or y is None:
+            return "move needs x and y"
+        if target == "ball":  # also takes the ball from a goalie holding it
+            physics.place_ball(w, x, y, vx or 0.0, vy or 0.0)
+            self._prev_ball = (x, y)  # a teleport is no goal and no out
+            return None
+        pl = w.players.get(target)
+        if pl is None:
+            return f"move: no player {target} has joined"
+        if w.ball.holder == target:  # a goalie moved by the trainer lets the ball go where it was
+            w.ball.holder = None
+        physics.place_player(w, pl, x, y, body, vx or 0.0, vy or 0.0)
+        return None
 
     def player_cmd(self, pid: str, cmd: PlayerCmd) -> list[dict[str, Any]]:
         """Apply one player's cmd for this cycle; returns ErrorMsg wire maps for refused parts."""
