@@ -126,6 +126,13 @@ class World:
         pl.capacity = p.stamina_capacity
 
 
+def _prand_factor(p: ServerParams, pl: Player) -> float:
+    """prand_factor_l/r, which rcssserver applies only with team_actuator_noise."""
+    if not p.team_actuator_noise:
+        return 1.0
+    return p.prand_factor_l if pl.side == "l" else p.prand_factor_r
+
+
 def _noise(rng: random.Random, amount: float) -> tuple[float, float]:
     """rcssserver's polar noise: length U(0, amount), direction U(-pi, pi)."""
     r = rng.uniform(0.0, amount)
@@ -160,7 +167,10 @@ def kick(w: World, pl: Player, power: float, direction: float) -> str | None:
     if p.kick_rand > 0.0 and power != 0.0:
         pos_rate = 0.5 + 0.25 * (dir_diff / math.pi + dist_ball / p.kickable_margin)
         speed_rate = 0.5 + 0.5 * math.hypot(b.vx, b.vy) / (p.ball_speed_max * p.ball_decay)
-        nx, ny = _noise(w.rng, p.kick_rand * abs(power) / p.maxpower * (pos_rate + speed_rate))
+        factor = 1.0
+        if p.team_actuator_noise:  # rcssserver's per-team factors, used only with this switch
+            factor = p.kick_rand_factor_l if pl.side == "l" else p.kick_rand_factor_r
+        nx, ny = _noise(w.rng, p.kick_rand * factor * abs(power) / p.maxpower * (pos_rate + speed_rate))
         ax += nx
         ay += ny
     if b.holder is not None:  # the goalie releases the ball it holds
@@ -178,7 +188,8 @@ def turn(w: World, pl: Player, moment: float) -> None:
     p = w.params
     moment = clamp(moment, p.minmoment, p.maxmoment)
     if p.player_rand > 0.0:
-        moment *= 1.0 + w.rng.uniform(-p.player_rand, p.player_rand)
+        rand = p.player_rand * _prand_factor(p, pl)
+        moment *= 1.0 + w.rng.uniform(-rand, rand)
     pl.body = norm_angle(pl.body + moment / (1.0 + p.inertia_moment * math.hypot(pl.vx, pl.vy)))
 
 
@@ -306,7 +317,7 @@ def step(w: World) -> None:
             if v > speed_max:
                 vx, vy, v = vx * speed_max / v, vy * speed_max / v, speed_max
             if prand > 0.0:
-                nx, ny = _noise(rng, prand * v)
+                nx, ny = _noise(rng, prand * _prand_factor(p, pl) * v)
                 vx += nx
                 vy += ny
             pl.x += vx
