@@ -41,7 +41,7 @@ class DefenderParams:
 
 class Defender(Agent):
     role = "defender"
-    narrow_within = 60.0   # keep the ball in the narrow, every-cycle view: the pass is what it plays
+    narrow_within = 30.0   # keep the ball in the narrow, every-cycle view: the pass is what it plays
     default_side = "r"
     default_unum = 2
 

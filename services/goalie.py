@@ -69,7 +69,7 @@ def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bo
 class Goalie(Agent):
     role = "goalie"
     goalie = True
-    narrow_within = 60.0   # the ball is always in front of it: keep it in the narrow, every-cycle view
+    narrow_within = 30.0   # the ball is always in front of it: keep it in the narrow, every-cycle view
     default_side = "r"
     default_unum = 1
 

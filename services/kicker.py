@@ -36,8 +36,14 @@ class Kicker(LearnerAgent):
 
     def play(self, cmd: PlayerCmd) -> None:
         wm = self.wm
+        if self.passed:
+            # nothing more to do this episode: the wide view is seen only every third cycle, which
+            # spares the server's perception work (and ours)
+            if wm.view != "wide":
+                cmd.view = "wide"
+            return
         self.look(cmd)
-        if self.passed or self.target is None or not wm.ball.known():
+        if self.target is None or not wm.ball.known():
             return
         if wm.kickable():
             end = None if self.target_is_goal() else PASS_END_SPEED
