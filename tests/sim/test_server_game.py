@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 import queue
+import threading
+import time
 
 import pytest
 
@@ -208,3 +210,21 @@ def test_senses_follow_the_view_width_schedule(game: Driver) -> None:
     assert seen == [True, False, False, True, False, False]
     game.step(cmds={"l1": {"view": "normal"}})
     assert game.senses["l1"].me.view == "normal"
+
+
+def test_a_flood_of_garbage_does_not_stall_the_lockstep(game: Driver) -> None:
+    setup(game)
+    before = game.client.status().counters["malformed"]
+    key = game.client.keys.cmd("l2")
+    flood = threading.Thread(target=lambda: [game.client.send_raw(key, b"\xc1" * (i % 50 + 1)) for i in range(300)])
+    t0, c0 = time.monotonic(), game.look.cycle
+    flood.start()
+    for _ in range(20):
+        game.step(cmds={"l1": {"body": ["dash", 50]}})
+    flood.join(10)
+    assert game.look.cycle == c0 + 20 and time.monotonic() - t0 < 10
+    deadline = time.monotonic() + 5
+    while (status := game.client.status()).counters["malformed"] - before < 300 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert status.counters["malformed"] - before == 300
+    assert status.counters["timeouts"] == 0
