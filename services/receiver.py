@@ -80,7 +80,7 @@ class Receiver(LearnerAgent):
             tx, ty = self.target
             if (math.hypot(ix - tx, iy - ty) <= RECEIVE_RADIUS or math.hypot(ix - wm.x, iy - wm.y) <= CLOSE_RADIUS
                     or wm.ball_dist() <= CLOSE_RADIUS):
-                cmd.body = skills.run_to(wm, ix, iy, tolerance=0.3)
+                cmd.body = skills.chase(wm, ix, iy)
                 return
         cmd.body = skills.run_to(wm, *self.target, tolerance=0.8)
 

@@ -197,6 +197,11 @@ def intercept(wm: WorldModel, power: float = 100.0, **kw) -> list | None:
     The point moves a little every cycle with the noisy velocity estimate, so the body is turned
     only when it points more than 15 degrees off (a re-turn costs a cycle and the speed)."""
     _, ix, iy = intercept_point(wm, **kw)
+    return chase(wm, ix, iy, power)
+
+
+def chase(wm: WorldModel, ix: float, iy: float, power: float = 100.0) -> list | None:
+    """Run to an interception point, re-turning only when more than 15 degrees off."""
     d = math.hypot(ix - wm.x, iy - wm.y)
     return run_to(wm, ix, iy, tolerance=0.3, power=power, angle_tol=max(15.0, math.degrees(math.atan2(1.0, d + 1e-9))))
 
