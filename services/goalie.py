@@ -9,7 +9,7 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
   penalty area: intercept it if it is a shot (its path crosses the goal line between the posts),
   a pass only when that point is inside the goal area (it does not leave its goal open);
 * otherwise: stand on the bisector of the angle the goal mouth makes at the ball, ``guard`` metres
-  out from the goal line, half sideways to the ball (``STANCE`` degrees) so that it can dash
+  (``GUARD_DEPTH``) out from the goal line, half sideways to the ball (``STANCE`` degrees) so that it can dash
   either way across the shot at once (a dash direction instead of a turn) and still catch.
 
 ``--strength`` in [0, 1] (default 1) scales:
@@ -17,8 +17,7 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
 * reaction delay ``round(3 * (1 - strength))`` cycles after the ball starts moving;
 * dash power ``40 + 60 * strength``;
 * interception look-ahead ``4 + 26 * strength`` cycles;
-* catch reach: it tries to catch within ``catchable_area_l * (0.6 + 0.4 * strength)``;
-* guard depth ``1.5 + 2 * strength`` metres out from the goal line (closing the angle).
+* catch reach: it tries to catch within ``catchable_area_l * (0.6 + 0.4 * strength)``.
 
     python -m services.goalie --run R --connect tcp/127.0.0.1:7447 --side r --unum 1 [--strength X]
 """
@@ -39,6 +38,7 @@ from services.worldmodel import (
     norm_deg,
 )
 
+GUARD_DEPTH = 2.0   # metres out from the goal line (2 m saved more shots than 3.5 or 5 in a sweep)
 STANCE = 60.0   # degrees between the body and the direction to the ball while guarding
 GOAL_AREA_DEPTH = 5.5
 GOAL_AREA_HALF_WIDTH = 9.16
@@ -53,7 +53,7 @@ class GoalieParams:
         self.power = 40.0 + 60.0 * strength
         self.lookahead = int(round(4 + 26 * strength))
         self.reach = 0.6 + 0.4 * strength
-        self.guard = 1.5 + 2.0 * strength   # metres out from the goal line
+        self.guard = GUARD_DEPTH
 
 
 def in_goal_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
