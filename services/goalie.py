@@ -6,10 +6,11 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
   area, in play_on, no catch ban: ``["catch", dir]`` towards the ball;
 * ball kickable but not catchable (outside the penalty area): clear it;
 * ball moving towards the goal and the earliest reachable point of its path lies inside the
-  penalty area: intercept it if it is a shot (its path crosses the goal line between the posts),
-  a pass only when that point is inside the goal area (it does not leave its goal open);
-* otherwise: stand on the bisector of the angle the goal mouth makes at the ball, ``guard`` metres
-  (``GUARD_DEPTH``) out from the goal line, half sideways to the ball (``STANCE`` degrees) so that it can dash
+  penalty area: meet it if it is a shot (its path crosses the goal line between the posts: where it
+  crosses the goalie's own line, else the earliest reachable point); a pass only inside the goal
+  area or where the goalie beats every attacker to it (it does not leave its goal open);
+* otherwise: stand on the bisector of the angle the goal mouth makes at the ball, ``GUARD_DEPTH``
+  metres out from the goal line, half sideways to the ball (``STANCE`` degrees) so that it can dash
   either way across the shot at once (a dash direction instead of a turn) and still catch.
 
 ``--strength`` in [0, 1] (default 1) scales:
@@ -89,7 +90,7 @@ class Goalie(Agent):
         return cls(ns.side, ns.unum, unit_strength(ns.strength))
 
     def guard_point(self) -> tuple[float, float]:
-        """On the bisector of the angle the goal mouth makes at the ball, ``p.guard`` metres out
+        """On the bisector of the angle the goal mouth makes at the ball, ``GUARD_DEPTH`` metres out
         from the goal line (less when the ball is closer), inside the posts."""
         wm = self.wm
         gx = self.goal_x
