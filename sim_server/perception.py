@@ -52,6 +52,14 @@ def fade_probability(d: float, far: float, too_far: float) -> float:
     return (d - far) / (too_far - far)
 
 
+def _shown(rng: random.Random, d: float, far: float, too_far: float) -> bool:
+    """Whether a detail that fades between ``far`` and ``too_far`` is shown at distance d (no
+    random draw where the answer is certain)."""
+    if d <= far:
+        return True
+    return rng.random() >= fade_probability(d, far, too_far)
+
+
 def sees_this_cycle(p: ServerParams, pl: Player, cycle: int) -> bool:
     return (cycle - pl.view_since) % p.see_interval_for(pl.view) == 0
 
@@ -107,8 +115,7 @@ class Perception:
         if d <= far_max and (in_cone or d <= close):
             qd = quantize_dist(d, qstep)
             ball = {"dist": qd, "dir": round(rel)}
-            if in_cone and d > 0.0 and rng.random() >= fade_probability(
-                    d, p.ball_vel_far_length, p.ball_vel_too_far_length):
+            if in_cone and d > 0.0 and _shown(rng, d, p.ball_vel_far_length, p.ball_vel_too_far_length):
                 rvx, rvy = b.vx - pl.vx, b.vy - pl.vy
                 ex, ey = dx / d, dy / d
                 ball["dist_chg"] = qd * quantize((rvx * ex + rvy * ey) / d, 0.02)
@@ -127,10 +134,10 @@ class Perception:
                 continue
             entry: dict[str, Any] = {"goalie": False, "dist": quantize_dist(d, qstep), "dir": round(rel)}
             if in_cone:
-                if rng.random() >= fade_probability(d, p.team_far_length, p.team_too_far_length):
+                if _shown(rng, d, p.team_far_length, p.team_too_far_length):
                     entry["side"] = o.side
                     entry["goalie"] = o.goalie
-                    if rng.random() >= fade_probability(d, p.unum_far_length, p.unum_too_far_length):
+                    if _shown(rng, d, p.unum_far_length, p.unum_too_far_length):
                         entry["unum"] = o.unum
                         entry["body"] = round(_rel_dir(o.body - head))
             seen.append(entry)

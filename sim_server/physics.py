@@ -135,8 +135,9 @@ def _prand_factor(p: ServerParams, pl: Player) -> float:
 
 def _noise(rng: random.Random, amount: float) -> tuple[float, float]:
     """rcssserver's polar noise: length U(0, amount), direction U(-pi, pi)."""
-    r = rng.uniform(0.0, amount)
-    t = rng.uniform(-math.pi, math.pi)
+    rand = rng.random  # (random.uniform is a Python-level call; this is the same draw, cheaper)
+    r = amount * rand()
+    t = (2.0 * rand() - 1.0) * math.pi
     return r * math.cos(t), r * math.sin(t)
 
 
@@ -229,7 +230,8 @@ def _apply_dash(p: ServerParams, pl: Player) -> None:
         power = available if power >= 0.0 else -available / 2.0
         need = available
     pl.stamina = max(0.0, pl.stamina - need)
-    accel = pl.effort * power * dash_dir_rate(p, pl.dash_dir) * p.dash_power_rate
+    rate = 1.0 if pl.dash_dir == 0.0 else dash_dir_rate(p, pl.dash_dir)
+    accel = pl.effort * power * rate * p.dash_power_rate
     if pl.y < 0.0:
         accel /= p.slowness_on_top_for_left_team if pl.side == "l" else p.slowness_on_top_for_right_team
     ang = (pl.body + pl.dash_dir) * _DEG
