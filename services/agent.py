@@ -17,7 +17,7 @@ from typing import Any
 
 from common.protocol import InitReply, PlayerCmd
 from services import skills
-from services.worldmodel import WorldModel, merged_params
+from services.worldmodel import WorldModel, merged_params, norm_deg
 
 IDLE, SETUP, PLAY = "idle", "setup", "play"
 NARROW_WITHIN = 20.0   # metres: track a target this close with the narrow view (seen every cycle)
@@ -115,12 +115,28 @@ class Agent:
         self.look(cmd)
 
     def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
-        """Between setup and go: a wide look along the body first, then a normal one.
+        """Between setup and go: a wide look towards the play first, then a normal one at the ball.
 
         The server shows a view-width change at once in the next sense, so alternating the width
-        gives a fresh sighting every setup cycle (wide 180 degrees, then normal 120 degrees)."""
-        cmd.neck = skills.neck_to(self.wm, 0.0)
+        gives a fresh sighting every setup cycle (wide 180 degrees, then normal 120 degrees).  The
+        first look faces the ball if it is in sight, else the direction the play comes from (-x for
+        side r, +x for side l): a stale turn of the last episode may have left the body anywhere.
+        A residual speed shortens the turn (moment / (1 + inertia * speed)); the neck makes up the rest."""
+        wm = self.wm
         cmd.view = self.setup_view(k)
+        fresh = wm.ball.known() and wm.ball_age() == 0
+        if k % 2 == 1:
+            cmd.neck = skills.look_at(wm, wm.ball.x, wm.ball.y) if wm.ball.known() else skills.neck_to(wm, 0.0)
+            return
+        want = wm.dir_to(wm.ball.x, wm.ball.y) if fresh else (180.0 if wm.side == "r" else 0.0)
+        turn = norm_deg(want - wm.body)
+        if abs(turn) <= 45.0:
+            cmd.neck = skills.neck_to(wm, turn)
+            return
+        speed = math.hypot(wm.vx, wm.vy)
+        turned = turn / (1.0 + wm.params["inertia_moment"] * speed)
+        cmd.body = ["turn", round(turn, 1)]
+        cmd.neck = skills.neck_to(wm, norm_deg(turn - turned))
 
     def setup_view(self, k: int) -> str:
         """A different width every setup cycle (a change shows at once in the next sense)."""

@@ -208,8 +208,9 @@ def chase(wm: WorldModel, ix: float, iy: float, power: float = 100.0) -> list | 
 
 # ---------------------------------------------------------------------------- looking
 
-#: neck angles (relative to the body) visited one a cycle by :func:`look_around`
-SCAN = (-90.0, 0.0, 90.0, 0.0)
+#: neck angles (relative to the body) visited one a cycle by :func:`look_around`; an odd count,
+#: so that sightings every other cycle (normal view) still visit every angle
+SCAN = (-90.0, 0.0, 90.0)
 
 
 def neck_to(wm: WorldModel, angle: float) -> float:

@@ -129,7 +129,7 @@ def test_intercept_point_is_earliest_reachable_on_the_path():
 def test_look_around_sets_neck_moment_within_limits():
     wm = model()
     wm.neck = 30.0
-    moments = [skills.look_around(wm, k)[0] for k in range(4)]
-    assert moments[0] == -120.0 and moments[2] == 60.0
+    moments = [skills.look_around(wm, k)[0] for k in range(3)]
+    assert moments == [-120.0, -30.0, 60.0]
     assert skills.look_around(wm, 0)[1] == "normal"
     assert skills.look_at(wm, 0.0, -10.0) == -120.0   # -90 is the neck limit
