@@ -60,10 +60,6 @@ def _shown(rng: random.Random, d: float, far: float, too_far: float) -> bool:
     return rng.random() >= fade_probability(d, far, too_far)
 
 
-def sees_this_cycle(p: ServerParams, pl: Player, cycle: int) -> bool:
-    return (cycle - pl.view_since) % p.see_interval_for(pl.view) == 0
-
-
 class Perception:
     """Builds senses and looks; holds the parameters and the (seeded) random generator."""
 

@@ -29,7 +29,7 @@ class GameRecorder:
 
     def __init__(self, path: str | Path, run: str, params: ServerParams) -> None:
         try:
-            self._f: BinaryIO | None = open(path, "wb")  # noqa: SIM115 - closed in close()
+            self._f: BinaryIO | None = open(path, "wb")
         except OSError as exc:
             raise ValueError(f"cannot write the game log {str(path)!r}: {exc.strerror or exc}") from None
         started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -59,7 +59,7 @@ def read_log(path: str | Path) -> tuple[dict[str, Any], Iterator[dict[str, Any]]
     truncated last record (a server killed mid-write) ends the iteration quietly.
     """
     try:
-        f = open(path, "rb")  # noqa: SIM115 - closed by the generator
+        f = open(path, "rb")
     except OSError as exc:
         raise ValueError(f"cannot read {str(path)!r}: {exc.strerror or exc}") from None
     unpacker = msgpack.Unpacker(f, raw=False, strict_map_key=True, max_buffer_size=64 * 2**20)

@@ -9,7 +9,7 @@ import pytest
 from common.protocol import Look, Sense, decode, encode
 from sim_server import physics
 from sim_server.params import ServerParams
-from sim_server.perception import Perception, fade_probability, quantize_dist, sees_this_cycle
+from sim_server.perception import Perception, fade_probability, quantize_dist
 from sim_server.physics import World
 from sim_server.simulation import Simulation
 
@@ -54,11 +54,11 @@ def test_view_cone_by_width_and_close_objects_without_identity() -> None:
 
 
 def test_see_schedule_counts_from_the_view_change() -> None:
-    p, w, _ = setup()
+    p, w, perc = setup()
     me = w.add_player("l1", "l", 1)
     for view, interval in (("narrow", 1), ("normal", 2), ("wide", 3)):
         me.view, me.view_since = view, 7
-        seen = [sees_this_cycle(p, me, c) for c in range(7, 13)]
+        seen = [perc.sees(me, c) for c in range(7, 13)]
         assert seen == [(c - 7) % interval == 0 for c in range(7, 13)]
 
 
