@@ -107,3 +107,15 @@ def test_own_velocity_from_global_speed_dir_and_forget():
     assert math.isclose(wm.vx, 0.5) and abs(wm.vy) < 1e-12
     wm.forget()
     assert not wm.ball.known() and not wm.players
+
+
+def test_far_teammate_seen_without_number_is_found_and_merged_when_identified():
+    wm = WorldModel("l", 1)
+    # far away: side only, no uniform number -> an anonymous track that find() still returns
+    wm.update(Sense(cycle=1, mode="play_on", me=me(), players=[SeenPlayer(False, 30.0, 0.0, side="l")]))
+    t = wm.find("l2")
+    assert t is not None and math.isclose(t.x, 30.0, abs_tol=1e-9)
+    assert wm.find("r2") is None
+    # seen again closer with its number: the anonymous track is absorbed, one track remains
+    wm.update(Sense(cycle=2, mode="play_on", me=me(), players=[SeenPlayer(False, 29.0, 0.0, side="l", unum=2)]))
+    assert list(wm.players) == ["l2"]
