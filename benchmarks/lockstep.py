@@ -352,9 +352,9 @@ def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlate
                 p.wait(timeout=5)
 
 
-def trivial_rate(cycles: int = 2000, topology: str = "peer") -> float:
+def trivial_rate(cycles: int = 2000, topology: str = "peer", lowlatency: bool = False) -> float:
     """``run_trivial_lockstep(topology, cycles)`` under the name benchmarks/episodes.py looks for."""
-    return run_trivial_lockstep(topology, cycles)
+    return run_trivial_lockstep(topology, cycles, lowlatency=lowlatency)
 
 
 def main(argv: list[str] | None = None) -> int:
