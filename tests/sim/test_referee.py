@@ -278,3 +278,41 @@ def test_join_rules() -> None:
         sim.join("l", 12)
     before = sim.world.players["l1"]
     assert sim.join("l", 1, "kicker") is before  # a rejoin continues
+
+
+def test_back_pass_caught_by_the_goalie_is_called_and_gives_an_indirect_free_kick() -> None:
+    sim = game(after_fault_wait=2)
+    place(sim, "play_on", ball=(44.5, 0.0, 0, 0), **far_away(r2=(44.0, 0.0, 0.0), r1=(47.0, 0.0, 180.0)))
+    step(sim, r2={"body": ["kick", 40, 0]})
+    for _ in range(3):
+        b, g = sim.world.ball, sim.world.players["r1"]
+        if math.hypot(b.x - g.x, b.y - g.y) < 1.2:
+            break
+        step(sim)
+    step(sim, r1={"body": ["catch", 0]})
+    assert sim.referee.mode == "back_pass_r"
+    for _ in range(3):
+        step(sim)
+    assert sim.referee.mode == "indirect_free_kick_l"
+    assert sim.world.ball.x <= 52.5 - 5.5  # out of the goal area
+
+
+def test_catch_ban_and_mode_refusals_are_errors() -> None:
+    sim = game()
+    place(sim, "play_on", ball=(30.0, 0.0, 0, 0), **far_away(r1=(46.0, 0.0, 180.0)))
+    assert step(sim, r1={"body": ["catch", 0]}) == []  # a miss is no error, but starts the ban
+    errs = step(sim, r1={"body": ["catch", 0]})
+    assert "catch ban" in errs[0]["reason"]
+    place(sim, "free_kick_l", **far_away())
+    errs = step(sim, r1={"body": ["catch", 0]})
+    assert "free_kick_l" in errs[0]["reason"]
+
+
+def test_trainer_recover_restores_stamina() -> None:
+    sim = game()
+    place(sim, "play_on", **far_away())
+    for _ in range(5):
+        step(sim, l1={"body": ["dash", 100]})
+    assert sim.world.players["l1"].stamina < 8000
+    step(sim, trainer=[["recover"]])
+    assert sim.world.players["l1"].stamina == 8000
