@@ -45,7 +45,8 @@ from sim_server.simulation import JoinRefused, Simulation
 log = logging.getLogger("sim_server")
 
 TRAINER = "trainer"
-COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins")
+COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins",
+            "monitor_sent")
 
 
 class SimServer:
@@ -257,6 +258,7 @@ class SimServer:
             if look is not None:
                 if self._monitor_on:
                     self._monitor_pub.put(look)
+                    self.counters["monitor_sent"] += 1
                 if self._recorder is not None:
                     self._recorder.write(look)
 

@@ -146,6 +146,8 @@ def test_monitor_stream_record_and_replay(spawn, router, tmp_path) -> None:
     log = tmp_path / "game.fkl"
     server = start_server(spawn, router, "rec", "--record", str(log))
     c = Client(router, "rec")
+    time.sleep(0.5)
+    assert c.status().counters["monitor_sent"] == 0  # nobody listens: nothing is sent
     mon: queue.Queue = queue.Queue()
     sub = c.session.declare_subscriber(c.keys.monitor, lambda s: mon.put(decode(s.payload.to_bytes(), Look)))
     try:
@@ -158,6 +160,7 @@ def test_monitor_stream_record_and_replay(spawn, router, tmp_path) -> None:
         while looks[-1].cycle < d.look.cycle:
             looks.append(mon.get(timeout=5))
         assert looks[-1].ball.x == 1.0 and looks[-1] == d.look  # the monitor carries the look
+        assert c.status().counters["monitor_sent"] >= 30
     finally:
         sub.undeclare()
         c.close()
