@@ -120,8 +120,7 @@ class Agent:
         The server shows a view-width change at once in the next sense, so alternating the width
         gives a fresh sighting every setup cycle (wide 180 degrees, then normal 120 degrees).  The
         first look faces the ball if it is in sight, else the direction the play comes from (-x for
-        side r, +x for side l): a stale turn of the last episode may have left the body anywhere.
-        A residual speed shortens the turn (moment / (1 + inertia * speed)); the neck makes up the rest."""
+        side r, +x for side l)."""
         wm = self.wm
         cmd.view = self.setup_view(k)
         fresh = wm.ball.known() and wm.ball_age() == 0
@@ -133,10 +132,9 @@ class Agent:
         if abs(turn) <= 45.0:
             cmd.neck = skills.neck_to(wm, turn)
             return
-        speed = math.hypot(wm.vx, wm.vy)
-        turned = turn / (1.0 + wm.params["inertia_moment"] * speed)
+        # the trainer places everybody again (at rest) in this very step, so the turn is the full moment
         cmd.body = ["turn", round(turn, 1)]
-        cmd.neck = skills.neck_to(wm, norm_deg(turn - turned))
+        cmd.neck = skills.neck_to(wm, 0.0)
 
     def setup_view(self, k: int) -> str:
         """A different width every setup cycle (a change shows at once in the next sense)."""

@@ -9,6 +9,9 @@ Episode n, cycle by cycle (the trainer answers every look with one trainer cmd):
 * look t: ``move`` ball and the four players (services.episode.sample_placement with a generator
   seeded by (seed, trial, n), so a resumed run places exactly the same), ``recover``,
   ``change_mode free_kick_l``, ``say {"ev": "setup", "ep": n, "exp": N, "trial": T}``;
+* look t + 1: the same moves again (the players' commands of the cycle the last episode ended
+  in were sent before they knew, and the server applies them after the trainer's: a stale dash or
+  turn would otherwise spoil the placement);
 * look t + setup_cycles: ``change_mode free_kick_l``, ``say {"ev": "go", "ep": n}``;
 * from the next look on, every look goes to services.episode.EpisodeJudge; on its verdict
   ``say {"ev": "end", "ep": n, "outcome", "pass", "shot", "reward"}`` and, in the same cmd, the
@@ -228,12 +231,15 @@ class Trainer:
             self.pending = still
 
     # ---------------------------------------------------------------- episodes
-    def _setup_cmds(self, cycle: int) -> list[list]:
+    def _moves(self) -> list[list]:
         if self.cfg.placements:
-            moves = fixed_moves(self.cfg.placements[self.episode % len(self.cfg.placements)])
-        else:
+            return fixed_moves(self.cfg.placements[self.episode % len(self.cfg.placements)])
+        return self.placement.moves()
+
+    def _setup_cmds(self, cycle: int) -> list[list]:
+        if not self.cfg.placements:
             self.placement = sample_placement(episode_rng(self.cfg.seed, self.cfg.trial, self.episode))
-            moves = self.placement.moves()
+        moves = self._moves()
         self.state, self.state_cycle = self.SETUP, cycle
         return [*moves, ["recover"], ["change_mode", "free_kick_l"],
                 ["say", {"ev": "setup", "ep": self.episode, "exp": self.exp, "trial": self.cfg.trial}]]
@@ -273,7 +279,9 @@ class Trainer:
             return self._setup_cmds(cycle)
         if self.state == self.SETUP:
             if cycle - self.state_cycle < self.cfg.setup_cycles:
-                return []
+                # the players' commands of the cycle the episode ended in (sent before they knew)
+                # acted after the placement: place everything again, exactly, once
+                return self._moves() if cycle - self.state_cycle == 1 else []
             self.state = self.PLAY
             self.judge = EpisodeJudge(KICKER, RECEIVER, max_cycles=self.cfg.max_cycles)
             return [["change_mode", "free_kick_l"], ["say", {"ev": "go", "ep": self.episode}]]
