@@ -30,7 +30,7 @@ from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
 
 DEFAULT_SEED = 2011
 #: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
-DEFAULT_STRENGTH = {"defender": 0.5, "goalie": 0.5}
+DEFAULT_STRENGTH = {"defender": 1.0, "goalie": 1.0}
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
 
 
@@ -130,7 +130,7 @@ class Study:
                "--episodes", str(spec.episodes), "--trial", str(spec.trial), "--seed", str(spec.seed),
                "--out", str(self.trial_dir(spec)), "--connect", endpoint, "--run-id", spec.run_id(self.study_id),
                "--defender-strength", str(spec.defender_strength),
-               "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh"]
+               "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh", "--lowlatency"]
         if spec.frozen:
             cmd.append("--frozen")
         if spec.fullstate:
@@ -289,7 +289,7 @@ def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True)
     cfg.out.mkdir(parents=True, exist_ok=True)
     _check_study_file(cfg)
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = start_router([endpoint])
+    router = start_router([endpoint], lowlatency=True)  # every run's processes use lowlatency too
     study = Study(cfg)
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
@@ -369,8 +369,8 @@ def calibrate_main(argv: list[str] | None = None) -> int:
                                              "grid of opponent strengths; the table shows pass and score rates "
                                              "against the paper's starting rates.")
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--strengths", type=float, nargs="+", default=[0.0, 0.25, 0.5, 0.75, 1.0],
-                    help="strengths tried for both opponents")
+    ap.add_argument("--defender-strengths", type=float, nargs="+", default=[0.5, 0.75, 1.0])
+    ap.add_argument("--goalie-strengths", type=float, nargs="+", default=[0.5, 0.75, 1.0])
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--jobs", type=int, default=2)
@@ -380,21 +380,22 @@ def calibrate_main(argv: list[str] | None = None) -> int:
     def run() -> int:
         setup_logging("calibrate")
         rows = []
-        for s in ns.strengths:
-            cfg = StudyConfig(out=ns.out / f"strength_{s:g}", experiments=[1, 3], trials=ns.trials,
-                              episodes=ns.episodes, jobs=ns.jobs, seed=ns.seed, defender_strength=s,
-                              goalie_strength=s, frozen=True)
-            rc = run_study(cfg, figures=False)
-            if rc not in (0, 1):
-                return rc
-            rows.extend(_calibration_rows(cfg, s))
+        for ds in ns.defender_strengths:
+            for gs in ns.goalie_strengths:
+                cfg = StudyConfig(out=ns.out / f"defender_{ds:g}_goalie_{gs:g}", experiments=[1, 3],
+                                  trials=ns.trials, episodes=ns.episodes, jobs=ns.jobs, seed=ns.seed,
+                                  defender_strength=ds, goalie_strength=gs, frozen=True)
+                rc = run_study(cfg, figures=False)
+                if rc not in (0, 1):
+                    return rc
+                rows.extend(_calibration_rows(cfg, ds, gs))
         _write_calibration(rows, ns.out)
         return 0
 
     return run_cli("freekick calibrate", run)
 
 
-def _calibration_rows(cfg: StudyConfig, strength: float) -> list[dict]:
+def _calibration_rows(cfg: StudyConfig, defender: float, goalie: float) -> list[dict]:
     from services.analysis import load_episodes
 
     path = cfg.out / "episodes.csv"
@@ -406,7 +407,7 @@ def _calibration_rows(cfg: StudyConfig, strength: float) -> list[dict]:
         passed = sum(float(t.passed.sum()) for t in trials) / max(1, sum(t.n for t in trials))
         scored = sum(float(t.scored.sum()) for t in trials) / max(1, sum(t.n for t in trials))
         tp, ts = CAL_TARGETS[exp]
-        rows.append({"strength": strength, "experiment": exp, "episodes": sum(t.n for t in trials),
+        rows.append({"defender": defender, "goalie": goalie, "experiment": exp, "episodes": sum(t.n for t in trials),
                      "pass_rate": round(passed, 3), "score_rate": round(scored, 3), "paper_pass": tp,
                      "paper_score": ts, "distance": round(abs(passed - tp) + abs(scored - ts), 3)})
     return rows
@@ -420,14 +421,18 @@ def _write_calibration(rows: list[dict], out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    by_s: dict[float, float] = {}
+    by_s: dict[tuple[float, float], float] = {}
     for r in rows:
-        by_s[r["strength"]] = by_s.get(r["strength"], 0.0) + r["distance"]
+        key = (r["defender"], r["goalie"])
+        by_s[key] = by_s.get(key, 0.0) + r["distance"]
     best = min(by_s, key=by_s.get)
-    lines = ["| strength | exp | episodes | pass | paper pass | score | paper score |", "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['strength']:g} | {r['experiment']} | {r['episodes']} | {r['pass_rate']:.3f} | {r['paper_pass']} "
-              f"| {r['score_rate']:.3f} | {r['paper_score']} |" for r in rows]
-    lines += ["", f"Closest to the paper's starting rates (sum of absolute gaps over Exp 1 and 3): strength {best:g}"]
+    lines = ["| defender | goalie | exp | episodes | pass | paper pass | score | paper score |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['defender']:g} | {r['goalie']:g} | {r['experiment']} | {r['episodes']} | {r['pass_rate']:.3f} "
+              f"| {r['paper_pass']} | {r['score_rate']:.3f} | {r['paper_score']} |" for r in rows]
+    lines += ["", "Untrained play: weights frozen at their random initial values (U[10, 30]). Closest to the paper's "
+              "starting rates (sum of absolute gaps in pass and score rate over Exp 1 and 3): "
+              f"defender {best[0]:g}, goalie {best[1]:g}"]
     (out / "calibration.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
