@@ -19,7 +19,6 @@ rcssserver does.  Structural problems are.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -97,47 +96,76 @@ def _req(d: dict, key: str, what: str) -> Any:
         raise _Invalid(f"{what}: missing field {key!r}") from None
 
 
-def _num_value(v: Any, what: str) -> float:
+def _num_value(v: Any, what: str, key: str = "") -> float:
+    # fast paths first: this runs for every number of every message
+    t = type(v)
+    if t is float:
+        if v - v == 0.0:  # finite (inf - inf and nan - nan are nan)
+            return v
+        raise _Invalid(f"{what}{'.' + key if key else ''} must be finite")
+    if t is int:
+        if -_MAX_INT <= v <= _MAX_INT:
+            return float(v)
+        raise _Invalid(f"{what}{'.' + key if key else ''} is out of range")
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _Invalid(f"{what} must be a number, got {type(v).__name__}")
-    if isinstance(v, int):
-        if abs(v) > _MAX_INT:
-            raise _Invalid(f"{what} is out of range")
-        return float(v)
-    if not math.isfinite(v):
-        raise _Invalid(f"{what} must be finite")
-    return v
+        raise _Invalid(f"{what}{'.' + key if key else ''} must be a number, got {type(v).__name__}")
+    return _num_value(float(v) if isinstance(v, float) else int(v), what, key)  # subclasses of int/float
+
+
+def _finite(values: tuple) -> bool:
+    """True when every value is a finite float or an int within range (the common, valid case)."""
+    for v in values:
+        t = type(v)
+        if t is float:
+            if v - v != 0.0:
+                return False
+        elif t is not int or not -_MAX_INT <= v <= _MAX_INT:
+            return False
+    return True
 
 
 def _num(d: dict, key: str, what: str) -> float:
-    return _num_value(_req(d, key, what), f"{what}.{key}")
+    try:
+        v = d[key]
+    except KeyError:
+        raise _Invalid(f"{what}: missing field {key!r}") from None
+    return _num_value(v, what, key)
 
 
 def _opt_num(d: dict, key: str, what: str) -> float | None:
     v = d.get(key)
-    return None if v is None else _num_value(v, f"{what}.{key}")
+    return None if v is None else _num_value(v, what, key)
 
 
-def _int_value(v: Any, what: str) -> int:
+def _int_value(v: Any, what: str, key: str = "") -> int:
+    if type(v) is int and -_MAX_INT <= v <= _MAX_INT:
+        return v
     if isinstance(v, bool) or not isinstance(v, int):
-        raise _Invalid(f"{what} must be an integer, got {type(v).__name__}")
+        raise _Invalid(f"{what}{'.' + key if key else ''} must be an integer, got {type(v).__name__}")
     if abs(v) > _MAX_INT:
-        raise _Invalid(f"{what} is out of range")
-    return v
+        raise _Invalid(f"{what}{'.' + key if key else ''} is out of range")
+    return int(v)
 
 
 def _int(d: dict, key: str, what: str) -> int:
-    return _int_value(_req(d, key, what), f"{what}.{key}")
+    try:
+        v = d[key]
+    except KeyError:
+        raise _Invalid(f"{what}: missing field {key!r}") from None
+    return _int_value(v, what, key)
 
 
 def _opt_int(d: dict, key: str, what: str) -> int | None:
     v = d.get(key)
-    return None if v is None else _int_value(v, f"{what}.{key}")
+    return None if v is None else _int_value(v, what, key)
 
 
 def _str(d: dict, key: str, what: str, allowed: frozenset[str] | None = None) -> str:
-    v = _req(d, key, what)
-    if not isinstance(v, str):
+    try:
+        v = d[key]
+    except KeyError:
+        raise _Invalid(f"{what}: missing field {key!r}") from None
+    if type(v) is not str:
         raise _Invalid(f"{what}.{key} must be a string, got {type(v).__name__}")
     if allowed is not None and v not in allowed:
         raise _Invalid(f"{what}.{key} has unknown value {v[:40]!r}")
@@ -152,6 +180,8 @@ def _opt_str(d: dict, key: str, what: str, allowed: frozenset[str] | None = None
 
 def _bool(d: dict, key: str, what: str, default: bool | None = None) -> bool:
     v = d.get(key, default)
+    if v is True or v is False:
+        return v
     if not isinstance(v, bool):
         raise _Invalid(f"{what}.{key} must be a boolean")
     return v
@@ -246,7 +276,7 @@ class StatusReply:
         counters = _map(d.get("counters", {}), "status.counters")
         return cls(run=_str(d, "run", w), cycle=_int(d, "cycle", w), mode=_str(d, "mode", w),
                    synch=_bool(d, "synch", w, True), participants=parts,
-                   counters={str(k): _int_value(v, f"status.counters.{k}") for k, v in counters.items()})
+                   counters={str(k): _int_value(v, "status.counters", str(k)) for k, v in counters.items()})
 
 
 # --------------------------------------------------------------------------------------
@@ -274,6 +304,13 @@ class SelfState:
     def from_wire(cls, d: dict) -> SelfState:
         w = "sense.self"
         _map(d, w)
+        try:  # fast path: a well-formed message (the slow path below names the first problem)
+            nums = (d["x"], d["y"], d["body"], d["neck"], d["stamina"], d["effort"], d["speed"], d["speed_dir"])
+            view = d["view"]
+            if _finite(nums) and type(view) is str and view in VIEW_WIDTHS:
+                return cls(*(float(v) for v in nums), view)
+        except KeyError:
+            pass
         return cls(x=_num(d, "x", w), y=_num(d, "y", w), body=_num(d, "body", w), neck=_num(d, "neck", w),
                    stamina=_num(d, "stamina", w), effort=_num(d, "effort", w), speed=_num(d, "speed", w),
                    speed_dir=_num(d, "speed_dir", w), view=_str(d, "view", w, VIEW_WIDTHS))
@@ -300,6 +337,10 @@ class SeenBall:
     def from_wire(cls, d: dict) -> SeenBall:
         w = "sense.ball"
         _map(d, w)
+        dist, dr, dc, dd = d.get("dist"), d.get("dir"), d.get("dist_chg"), d.get("dir_chg")
+        if dist is not None and dr is not None and _finite((dist, dr)) and (dc is None or _finite((dc,))) \
+                and (dd is None or _finite((dd,))):
+            return cls(float(dist), float(dr), None if dc is None else float(dc), None if dd is None else float(dd))
         return cls(dist=_num(d, "dist", w), dir=_num(d, "dir", w),
                    dist_chg=_opt_num(d, "dist_chg", w), dir_chg=_opt_num(d, "dir_chg", w))
 
@@ -329,6 +370,13 @@ class SeenPlayer:
     def from_wire(cls, d: dict) -> SeenPlayer:
         w = "sense.players[]"
         _map(d, w)
+        g, dist, dr = d.get("goalie", False), d.get("dist"), d.get("dir")
+        side, unum, body = d.get("side"), d.get("unum"), d.get("body")
+        if (g is True or g is False) and dist is not None and dr is not None and _finite((dist, dr)) \
+                and (side is None or (type(side) is str and side in SIDES)) \
+                and (unum is None or (type(unum) is int and abs(unum) <= _MAX_INT)) \
+                and (body is None or _finite((body,))):
+            return cls(g, float(dist), float(dr), side, unum, None if body is None else float(body))
         return cls(goalie=_bool(d, "goalie", w, False), dist=_num(d, "dist", w), dir=_num(d, "dir", w),
                    side=_opt_str(d, "side", w, SIDES), unum=_opt_int(d, "unum", w), body=_opt_num(d, "body", w))
 
@@ -370,6 +418,12 @@ class BallState:
     @classmethod
     def from_wire(cls, d: dict, w: str = "ball") -> BallState:
         _map(d, w)
+        try:
+            nums = (d["x"], d["y"], d["vx"], d["vy"])
+            if _finite(nums):
+                return cls(*(float(v) for v in nums))
+        except KeyError:
+            pass
         return cls(x=_num(d, "x", w), y=_num(d, "y", w), vx=_num(d, "vx", w), vy=_num(d, "vy", w))
 
 
@@ -398,6 +452,14 @@ class PlayerState:
     @classmethod
     def from_wire(cls, d: dict, w: str = "players[]") -> PlayerState:
         _map(d, w)
+        try:
+            pid, side, unum, role, g = d["id"], d["side"], d["unum"], d["role"], d.get("goalie", False)
+            nums = (d["x"], d["y"], d["vx"], d["vy"], d["body"], d["neck"], d["stamina"])
+            if type(pid) is str and type(side) is str and side in SIDES and type(unum) is int \
+                    and abs(unum) <= _MAX_INT and type(role) is str and (g is True or g is False) and _finite(nums):
+                return cls(pid, side, unum, role, g, *(float(v) for v in nums))
+        except KeyError:
+            pass
         return cls(id=_str(d, "id", w), side=_str(d, "side", w, SIDES), unum=_int(d, "unum", w),
                    role=_str(d, "role", w), goalie=_bool(d, "goalie", w, False), x=_num(d, "x", w),
                    y=_num(d, "y", w), vx=_num(d, "vx", w), vy=_num(d, "vy", w), body=_num(d, "body", w),
@@ -469,7 +531,7 @@ def _body_command(v: Any) -> list:
     args = v[1:]
     if not lo <= len(args) <= hi:
         raise _Invalid(f"cmd.body: {name} takes {lo}..{hi} arguments, got {len(args)}")
-    return [name, *(_num_value(a, f"cmd.body.{name}") for a in args)]
+    return [name, *(_num_value(a, "cmd.body", name) for a in args)]
 
 
 @dataclass(slots=True)

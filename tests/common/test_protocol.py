@@ -93,6 +93,27 @@ def test_specific_garbage_gives_a_precise_error(payload, kind, fragment):
     assert fragment in err.reason
 
 
+def _sense_wire(**player):
+    wire = EXAMPLES[5].to_wire()
+    wire["players"][0].update(player)
+    return msgpack.packb(wire)
+
+
+@pytest.mark.parametrize("player,fragment", [
+    ({"dist": float("nan")}, "finite"), ({"dir": float("inf")}, "finite"), ({"unum": True}, "integer"),
+    ({"side": "x"}, "unknown value"), ({"goalie": 1}, "boolean"), ({"body": "north"}, "number"),
+    ({"dist": 2**60}, "out of range"),
+])
+def test_fast_path_rejects_what_the_validator_rejects(player, fragment):
+    err = decode(_sense_wire(**player), Sense)
+    assert isinstance(err, DecodeError) and fragment in err.reason
+
+
+def test_int_numbers_become_floats():
+    out = decode(_sense_wire(dist=20, dir=-3), Sense)
+    assert out.players[0].dist == 20.0 and type(out.players[0].dist) is float
+
+
 def test_deep_nesting_is_an_error_not_a_crash():
     payload = b"\x91" * 5000 + b"\x00"  # 5000 nested one-element arrays
     assert isinstance(decode(payload, PlayerCmd), DecodeError)
