@@ -27,22 +27,26 @@ pieces of numerical work dominate, and both live here:
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 
 import numpy as np
+import scipy.sparse as sp
 from scipy import fft as sp_fft
 
 __all__ = [
     "bandwidth_factor",
     "kde_bandwidths",
     "binned_kde",
+    "grid_kde",
     "pairwise_mse",
     "similar_pairs",
     "pair_mse",
 ]
 
 _SQRT_2PI = np.sqrt(2.0 * np.pi)
+_BATCH_VALUES = 2**17  # values per KDE batch (see grid_kde)
 
 
 def bandwidth_factor(rule: str, n_samples: int) -> float:
@@ -88,26 +92,195 @@ def kde_bandwidths(X: np.ndarray, bandwidth="scott") -> np.ndarray:
     return np.sqrt(var) * factor
 
 
-def _linear_bin(X01: np.ndarray, grid_size: int) -> np.ndarray:
-    """Linear binning of each column of ``X01`` (values in [0, 1]) onto the grid.
+def _scaled(X: np.ndarray, lo: np.ndarray, span: np.ndarray, grid_size: int) -> np.ndarray:
+    """Grid positions ``(X - lo) / span * (G - 1)`` in float64, sample-major like ``X``.
 
-    Returns counts of shape (n, grid_size); every row sums to N.
+    Computed in float64 and later rounded once to float32, so that an affine copy of a feature
+    gets the same positions (and the same PDF) but for a rare last-bit tie.
     """
-    n_samples, n_features = X01.shape
-    pos = np.array(X01.T, dtype=np.float64, order="C")  # feature-major copy: contiguous per feature
-    np.clip(pos, 0.0, 1.0, out=pos)
-    pos *= grid_size - 1
-    idx = pos.astype(np.intp)  # floor for non-negative values
-    np.minimum(idx, grid_size - 2, out=idx)
-    pos -= idx  # fractional part: the weight of the upper neighbour
-    idx += (np.arange(n_features, dtype=np.intp) * grid_size)[:, None]
+    out = np.subtract(X, lo)
+    out *= (grid_size - 1) / span
+    return out
+
+
+def _positions(scaled: np.ndarray, grid_size: int) -> np.ndarray:
+    """Feature-major float32 copy of (a column slice of) :func:`_scaled`, clipped to [0, G - 1]."""
+    pos = np.empty((scaled.shape[1], scaled.shape[0]), dtype=np.float32)
+    np.copyto(pos, scaled.T, casting="unsafe")
+    return np.clip(pos, 0.0, grid_size - 1, out=pos)
+
+
+def _rule_sigma(pos: np.ndarray, rule: str) -> np.ndarray:
+    """Bandwidth rule on grid positions: kernel std in grid units, float64 (0 for constant rows).
+
+    Pairwise float32 sums along each row (numpy sums a contiguous axis pairwise, relative error
+    ~log2(N) u): first the mean, then the squared deviations from it -- all terms positive, so no
+    cancellation whatever the offset of the data.  Relative error about 1e-6 at any N.
+    """
+    n_samples = pos.shape[1]
+    if n_samples < 2:
+        return np.zeros(len(pos))
+    mean = pos.sum(axis=1) / np.float32(n_samples)
+    dev = pos - mean[:, None]
+    np.square(dev, out=dev)
+    var = dev.sum(axis=1).astype(np.float64) / (n_samples - 1)
+    return np.sqrt(var) * bandwidth_factor(rule, n_samples)
+
+
+def _bin_counts(pos: np.ndarray, grid_size: int, length: int) -> np.ndarray:
+    """Linear binning of each row of ``pos`` (grid positions in [0, G - 1], float32).
+
+    Each value splits its unit weight between the grid points floor(pos) and floor(pos) + 1
+    in proportion to closeness.  Returns float32 counts of shape (n, length) with the bins at
+    0..G-1 and zeros after them (the zero padding of the FFT that follows).  The two scatters
+    are sums of duplicate entries of a one-row sparse matrix (scipy's csr -> dense conversion
+    adds up duplicates): about twice as fast as np.bincount, which makes a pass over the indices
+    for their range and always returns float64.  Clobbers ``pos``.
+    """
+    n, n_samples = pos.shape
+    floor = np.floor(pos)
+    frac = np.subtract(pos, floor, out=pos)  # weight of the upper neighbour
+    idx = floor.astype(np.int32)
+    del floor
+    idx += (np.arange(n, dtype=np.int32) * np.int32(length))[:, None]
     flat = idx.ravel()
-    total = n_features * grid_size
-    upper = np.bincount(flat, weights=pos.ravel(), minlength=total).reshape(n_features, grid_size)
-    counts = np.bincount(flat, minlength=total).reshape(n_features, grid_size).astype(np.float64)
-    counts -= upper
-    counts[:, 1:] += upper[:, :-1]
+    indptr = np.array([0, flat.size], dtype=np.int32 if flat.size < 2**31 else np.int64)
+    shape = (1, n * length)
+    upper = sp.csr_array((frac.ravel(), flat, indptr), shape=shape).toarray().reshape(n, length)
+    lower = np.subtract(1.0, frac, out=frac)
+    counts = sp.csr_array((lower.ravel(), flat, indptr), shape=shape).toarray().reshape(n, length)
+    # the upper share of a value in bin g goes to g + 1 (a value at the last grid point G - 1
+    # has an upper share of 0, which is dropped)
+    counts[:, 1:grid_size] += upper[:, :grid_size - 1]
     return counts
+
+
+def _kernel_spectrum(sigma: np.ndarray, n_samples: int, grid_size: int, length: int) -> np.ndarray:
+    """Real DFT (length ``length``) of the sampled Gaussian kernels, float32, shape (n, n_freq).
+
+    The kernel of row i is ``phi(l / sigma_i) / (sigma_i N delta)`` at integer lags l (grid
+    units; ``delta = 1 / (G - 1)``), so that the convolution with the bin counts is the KDE at
+    the grid points.  For ``3 <= sigma <= (length - G + 1) / 8`` the DFT of the lags
+    ``|l| <= G - 1`` equals, to below 1e-14 of its peak, the closed form of the DFT of the whole
+    sampled Gaussian (Poisson summation), ``(G - 1) / N * exp(-2 pi^2 sigma^2 nu^2)`` with
+    ``nu = k / length``: the aliased terms are below exp(-44) there, the lags beyond G - 1 below
+    exp(-32).  Other rows (very narrow or very wide kernels) get the DFT of the sampled kernel.
+    Only the first ``n_freq <= length // 2 + 1`` frequencies are returned: those where some row's
+    spectrum is above exp(-80) ~ 2e-35 of its peak (the rest is zero to float32 precision).
+    """
+    odd = (sigma < 3.0) | (sigma > (length - grid_size + 1) / 8.0)
+    n_freq = length // 2 + 1
+    if not odd.all():
+        # exp(-2 pi^2 sigma^2 nu^2) < exp(-80) for nu > sqrt(80 / (2 pi^2)) / sigma
+        n_freq = min(n_freq, int(math.ceil(2.02 * length / float(np.min(sigma[~odd])))) + 1)
+        if odd.any():
+            n_freq = length // 2 + 1
+    nu2 = (np.arange(n_freq, dtype=np.float32) / np.float32(length)) ** 2
+    coef = (2.0 * np.pi**2 * sigma * sigma).astype(np.float32)[:, None]
+    arg = coef * nu2
+    np.minimum(arg, 80.0, out=arg)  # exp(-80) ~ 2e-35: no denormals (slow, and meaningless)
+    spec = np.exp(-arg, out=arg)
+    spec *= np.float32((grid_size - 1) / n_samples)
+    odd = np.flatnonzero(odd)
+    if len(odd):
+        lags = np.zeros(length)
+        lags[:grid_size] = np.arange(grid_size)
+        lags[length - grid_size + 1:] = -np.arange(grid_size - 1, 0, -1)
+        s = sigma[odd, None]
+        kern = np.exp(-0.5 * (lags[None, :] / s) ** 2) * ((grid_size - 1) / (_SQRT_2PI * n_samples) / s)
+        kern[:, grid_size:length - grid_size + 1] = 0.0
+        spec[odd] = sp_fft.rfft(kern, axis=1).real  # symmetric kernel: real spectrum
+    return spec
+
+
+def _kde_rows(pos: np.ndarray, sigma: np.ndarray, grid_size: int) -> np.ndarray:
+    """KDE of each row of grid positions with kernel std ``sigma`` (grid units): float32 (n, G).
+
+    Linear binning, then a circular FFT convolution of length L >= 2G - 1 (no wrap-around on
+    the outputs 0..G-1), in float32 (relative error ~3e-7 of the peak, far below the binning
+    error ~1e-4).  Clobbers ``pos``.
+    """
+    n_samples = pos.shape[1]
+    length = sp_fft.next_fast_len(2 * grid_size - 1, real=True)
+    counts = _bin_counts(pos, grid_size, length)
+    spec = sp_fft.rfft(counts, axis=1, overwrite_x=True)
+    kern = _kernel_spectrum(sigma, n_samples, grid_size, length)
+    spec = spec[:, :kern.shape[1]]
+    spec *= kern
+    out = sp_fft.irfft(spec, n=length, axis=1)[:, :grid_size]  # zero-pads the cut frequencies
+    return np.maximum(out, 0.0, out=out)  # FFT round-off can leave tiny negatives
+
+
+def grid_kde(X: np.ndarray, lo: np.ndarray, span: np.ndarray, bandwidth="scott", grid_size: int = 256, *,
+             fallback: np.ndarray | None = None, batch_size: int = 2048):
+    """Gaussian KDE of every min-max scaled column of ``X`` on ``linspace(0, 1, grid_size)``.
+
+    Parameters
+    ----------
+    X : ndarray of shape (N, n)
+        Raw data; column k is scaled as ``(X[:, k] - lo[k]) / span[k]`` (values outside [0, 1]
+        after scaling are clipped onto the grid ends).
+    lo, span : ndarray of shape (n,)
+        The min-max scaling (``span > 0``).
+    bandwidth : {'scott', 'silverman'}, float or ndarray of shape (n,)
+        A rule applied to each scaled column (scipy.stats.gaussian_kde's rules, std with ddof=1),
+        or kernel standard deviations in scaled units.
+    grid_size : int, default=256
+        Number of grid points G.
+    fallback : ndarray of shape (n,), optional
+        Bandwidths (scaled units) for the columns whose rule gives 0 (fewer than 2 rows, or
+        constant on these rows).
+    batch_size : int, default=2048
+        Columns processed at once (bounds the working memory).
+
+    Returns
+    -------
+    grid : ndarray of shape (G,)
+    pdfs : ndarray of shape (n, G), float64
+        The KDE at the grid points (values are float32 numbers).
+    h : ndarray of shape (n,), float64
+        The kernel standard deviations used (scaled units).
+    """
+    X = np.asarray(X)
+    lo = np.asarray(lo, dtype=np.float64)
+    span = np.asarray(span, dtype=np.float64)
+    n_samples, n_features = X.shape
+    if grid_size < 2:
+        raise ValueError(f"grid_size must be at least 2, got {grid_size}")
+    rule = isinstance(bandwidth, str)
+    if not rule:
+        h_all = np.broadcast_to(np.asarray(bandwidth, dtype=np.float64), (n_features,))
+        if np.any(~(h_all > 0)):
+            raise ValueError("bandwidths must be positive, one per feature")
+    pdfs = np.empty((n_features, grid_size))
+    h = np.empty(n_features)
+    # ~2^17 values per batch: the temporaries (about 512 KiB each) stay in cache and are reused
+    # by the allocator instead of being fresh pages (page faults cost as much as the arithmetic)
+    length = sp_fft.next_fast_len(2 * grid_size - 1, real=True)
+    batch = int(min(batch_size, max(32, _BATCH_VALUES // max(n_samples, length)), 2**30 // max(1, n_samples)))
+    batch = max(1, batch)
+    # the float64 scaling is done on slabs of about 2^20 values (a strided column slice of X per
+    # small batch is much slower), the float32 transposing copy per small batch
+    slab_cols = max(batch, (2**20 // max(1, n_samples)) // batch * batch)
+    scaled = None
+    for a in range(0, n_features, batch):
+        b = min(a + batch, n_features)
+        if a % slab_cols == 0:
+            s0 = a
+            s1 = min(a + slab_cols, n_features)
+            scaled = _scaled(X[:, s0:s1], lo[s0:s1], span[s0:s1], grid_size)
+        pos = _positions(scaled[:, a - s0:b - s0], grid_size)
+        if rule:
+            sigma = _rule_sigma(pos, bandwidth)
+            if fallback is not None:
+                sigma = np.where(sigma > 0, sigma, np.asarray(fallback[a:b], dtype=np.float64) * (grid_size - 1))
+            if np.any(~(sigma > 0)):
+                raise ValueError("bandwidths must be positive, one per feature (constant column?)")
+        else:
+            sigma = h_all[a:b] * (grid_size - 1)
+        h[a:b] = sigma / (grid_size - 1)
+        pdfs[a:b] = _kde_rows(pos, sigma, grid_size)
+    return np.linspace(0.0, 1.0, grid_size), pdfs, h
 
 
 def binned_kde(X01: np.ndarray, h: np.ndarray, grid_size: int = 256, batch_size: int = 2048):
@@ -143,32 +316,11 @@ def binned_kde(X01: np.ndarray, h: np.ndarray, grid_size: int = 256, batch_size:
     """
     X01 = np.asarray(X01, dtype=np.float64)
     h = np.asarray(h, dtype=np.float64)
-    n_samples, n_features = X01.shape
-    if grid_size < 2:
-        raise ValueError(f"grid_size must be at least 2, got {grid_size}")
+    n_features = X01.shape[1]
     if h.shape != (n_features,) or np.any(~(h > 0)):
         raise ValueError("bandwidths must be positive, one per feature")
-    grid = np.linspace(0.0, 1.0, grid_size)
-    delta = 1.0 / (grid_size - 1)
-    # circular convolution of length L >= 2G-1 has no wrap-around on outputs 0..G-1
-    L = sp_fft.next_fast_len(2 * grid_size - 1, real=True)
-    lags = np.zeros(L, dtype=np.float32)
-    lags[:grid_size] = np.arange(grid_size) * delta
-    lags[L - grid_size + 1:] = -np.arange(grid_size - 1, 0, -1) * delta
-    pdfs = np.empty((n_features, grid_size))
-    # The convolution runs in float32 (relative error ~3e-7 of the peak, far below the binning
-    # error ~1e-4): about 40 % faster than float64.
-    for a in range(0, n_features, batch_size):
-        b = min(a + batch_size, n_features)
-        counts = _linear_bin(X01[:, a:b], grid_size).astype(np.float32)
-        hb = h[a:b, None].astype(np.float32)
-        kern = np.exp(-0.5 * (lags[None, :] / hb) ** 2)
-        kern /= hb * np.float32(_SQRT_2PI * n_samples)
-        kern[:, grid_size:L - grid_size + 1] = 0.0
-        spec = sp_fft.rfft(counts, n=L, axis=1)
-        spec *= sp_fft.rfft(kern, axis=1)
-        pdfs[a:b] = sp_fft.irfft(spec, n=L, axis=1)[:, :grid_size]
-    np.maximum(pdfs, 0.0, out=pdfs)  # FFT round-off can leave tiny negatives
+    grid, pdfs, _ = grid_kde(X01, np.zeros(n_features), np.ones(n_features), h, grid_size,
+                             batch_size=batch_size)
     return grid, pdfs
 
 
@@ -196,52 +348,87 @@ def pair_mse(P: np.ndarray, i: np.ndarray, j: np.ndarray, chunk: int = 256) -> n
     return out
 
 
-def _screen_coefficients(Pk: np.ndarray, eps: float):
-    """Low-frequency orthonormal DCT coefficients used for the pair screen.
+@functools.lru_cache(maxsize=16)
+def _dct_basis(m: int, k: int, dtype) -> np.ndarray:
+    """The first ``k`` orthonormal DCT-II basis vectors of length ``m``, over ``sqrt(m)``: (m, k).
 
-    With the orthonormal DCT-II ``c = D p`` (Parseval: ``|p_i - p_j| = |c_i - c_j|``), the
-    MSE over the first ``k`` coefficients is a lower bound of the full MSE, so screening on it
-    misses no similar pair; the exact check that follows removes the false candidates.  KDE
-    curves are smooth, so a few dozen coefficients usually hold nearly all the energy: ``k`` is
-    the smallest multiple of 8 whose left-out energy is at most ``eps / 100`` (in MSE units) for
-    every row, so false candidates have MSE below about 1.44 eps.
-
-    Returns ``(Q, s_k, k)`` with ``Q = c[:, :k] / sqrt(G)`` and ``s_k = |Q|^2`` per row.
+    ``p @ W`` are the first k coefficients of ``p / sqrt(m)`` in an orthonormal basis, so
+    ``|(p_i - p_j) @ W|^2 <= mean((p_i - p_j)^2)`` (Bessel).  Cached, read-only.
     """
-    G = Pk.shape[1]
-    if not math.isfinite(eps) or G <= 16:
-        Q = Pk / np.sqrt(G)
-        return Q, np.einsum("ij,ij->i", Q, Q), G
-    C = sp_fft.dct(Pk, type=2, norm="ortho", axis=1)
-    C /= np.sqrt(G)
-    energy = C * C
-    # tail[:, t] = energy left out when keeping the first t coefficients
-    tail_max = np.max(np.cumsum(energy[:, ::-1], axis=1)[:, ::-1], axis=0)
-    k = G
-    for t in range(8, G, 8):
-        if tail_max[t] <= eps / 100.0:
-            k = t
+    g = np.arange(m, dtype=np.float64)[:, None]
+    j = np.arange(k, dtype=np.float64)[None, :]
+    W = np.cos(np.pi * j * (2.0 * g + 1.0) / (2.0 * m)) * (math.sqrt(2.0) / m)
+    W[:, 0] = 1.0 / m
+    W = W.astype(dtype)
+    W.flags.writeable = False
+    return W
+
+
+def _screen_coefficients(Pd: np.ndarray, s: np.ndarray, eps: float):
+    """Low-frequency DCT coefficients of the rows for the pair screen, by one matrix product.
+
+    With the orthonormal DCT-II ``c = D p / sqrt(m)`` (Parseval: ``mean((p_i - p_j)^2) =
+    |c_i - c_j|^2``), the squared distance over the first ``k`` coefficients is a lower bound of
+    the MSE, so screening on it misses no similar pair; the exact check that follows removes the
+    false candidates.  KDE curves are smooth, so a few dozen coefficients usually hold nearly all
+    the energy: ``k`` is the smallest multiple of 8 whose left-out energy ``s - |c[:k]|^2`` is at
+    most ``eps / 100`` for every row (false candidates then have MSE below about 1.44 eps), but
+    not below the resolution of the screen (16 u max(s)).  Only ``K = 64`` coefficients are
+    computed first, more (x4) if that is not enough.
+
+    Returns ``(Q, K)``: the coefficients (rows of ``Pd @ W``, first k columns) in the dtype of
+    ``Pd`` and the number K of coefficients that were computed (for the rounding bound).
+    """
+    m_cols = Pd.shape[1]
+    u = float(np.finfo(Pd.dtype).eps) / 2.0
+    target = max(eps / 100.0, 16.0 * u * float(s.max()))
+    K = min(m_cols, 64)
+    while True:
+        Q = Pd @ _dct_basis(m_cols, K, Pd.dtype)
+        if K == m_cols:
             break
-    Q = np.ascontiguousarray(C[:, :k])
-    return Q, energy[:, :k].sum(axis=1), k
+        # energy kept by the first 8, 16, ... coefficients (float32 group sums: only picks k)
+        sq = np.square(Q[:, :K // 8 * 8]).reshape(len(Q), K // 8, 8).sum(axis=2, dtype=np.float64)
+        tail_max = np.max(s[:, None] - np.cumsum(sq, axis=1), axis=0)
+        ok = np.flatnonzero(tail_max <= target)
+        if len(ok):
+            return np.ascontiguousarray(Q[:, :8 * (int(ok[0]) + 1)]), K
+        K = min(m_cols, 4 * K)
+    # all coefficients: the smallest multiple of 8 (or all) whose tail is small enough
+    energy = np.cumsum(np.square(Q, dtype=np.float64), axis=1)
+    tail_max = np.max(s[:, None] - energy, axis=0)
+    for t in range(8, m_cols, 8):
+        if tail_max[t - 1] <= target:
+            return np.ascontiguousarray(Q[:, :t]), K
+    return Q, K
+
+
+def _window_area(key: np.ndarray, reach: float, block: int) -> int:
+    """Number of slab entries the blockwise screen computes with rows sorted by ``key``."""
+    starts = np.arange(0, len(key), block)
+    ends = np.minimum(starts + block, len(key))
+    his = np.searchsorted(key, key[ends - 1] + reach, side="right")
+    return int(np.sum((ends - starts) * (his - starts)))
 
 
 def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: int = 64 << 20,
-                  exclude: np.ndarray | None = None):
+                  exclude: np.ndarray | None = None, block_rows: int = 256):
     """All pairs i < j with ``mean_g (P[i, g] - P[j, g])^2 <= eps``, blockwise.
 
     Parameters
     ----------
     P : ndarray of shape (n, G)
-        Non-negative rows (PDFs on a grid, or stacked weighted per-class PDFs).
+        The rows (PDFs on a grid, or stacked weighted per-class PDFs).
     eps : float
         Threshold (inclusive).
     dtype : numpy float dtype, default=float32
-        Precision of the screening matrix product.
+        Precision of the screening matrix products.
     block_bytes : int, default=64 MiB
         Size budget of the one ``block x n`` slab held at a time.
     exclude : ndarray of bool of shape (n,) or None
         Rows to leave out entirely (e.g. constant features).
+    block_rows : int, default=256
+        At most this many rows per block (a 256 x n float32 slab stays in cache for n ~ 2,000).
 
     Returns
     -------
@@ -249,66 +436,105 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
         The similar pairs, ``i < j``, sorted by (i, j).
     mse : ndarray of float64, shape (m,)
         Their exact MSE.
+
+    Notes
+    -----
+    Screen: the first k DCT coefficients ``Q = fl(P_d @ W)`` of every row (:func:`_dct_basis`)
+    in ``dtype``, and one matrix product per block of rows giving ``|Q_i - Q_j|^2`` lowered by
+    a bound of its own rounding.  The rounding of ``Q`` itself (P and W rounded to dtype, a
+    length-G dot product) is at most ``e r_i`` with ``r_i = |p_i| / sqrt(G)`` and
+    ``e = u (1 + sqrt(K)) + sqrt(K) gamma_G`` (norm-wise, any summation order), so a similar pair
+    has a screen value of at most ``(sqrt(eps) + e (r_i + r_j))^2``: that is the screen
+    threshold, and no similar pair is missed.  Rows are sorted by a 1-Lipschitz key, so that a
+    block of rows meets only the window of columns whose key is within reach: either ``r``
+    (``|r_i - r_j| <= sqrt(MSE_ij)``) or the coefficient ``t = Q[:, c]`` with the largest
+    variance (``|t_i - t_j| <= |Q_i - Q_j|``), whichever leaves the smaller windows (the norms of
+    nearly uniform PDFs are all alike; their low-frequency coefficients are not).  Every candidate is
+    then recomputed exactly in float64 from the differences of the rows.
     """
     P = np.asarray(P, dtype=np.float64)
     n, G = P.shape
+    dtype = np.dtype(dtype).type
     keep = np.arange(n) if exclude is None else np.flatnonzero(~np.asarray(exclude, dtype=bool))
     empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0))
-    if len(keep) < 2:
-        return empty
-    s_all = np.einsum("ij,ij->i", P, P)[keep] / G
-    # Rows sorted by r = sqrt(s) = |p| / sqrt(G): since sqrt(MSE_ij) >= |r_i - r_j| (triangle
-    # inequality), a block of rows only needs the columns whose r lies within sqrt(eps) of its own.
-    order = np.argsort(s_all, kind="stable")
-    keep = keep[order]
-    s = s_all[order]
-    r = np.sqrt(s)
-    Pk = P[keep]
     m = len(keep)
-    Q, s_k, k = _screen_coefficients(Pk, eps)
+    if m < 2:
+        return empty
+    Pk = P if m == n else P[keep]
+    s = np.einsum("ij,ij->i", Pk, Pk) / G
+    if not math.isfinite(eps):  # every pair (the n_keep search on few features)
+        ci, cj = np.triu_indices(m, 1)
+        return _exact_sorted(P, keep, ci, cj, eps, n)
+    Q, K = _screen_coefficients(Pk.astype(dtype), s, eps)
+    del Pk
+    k = Q.shape[1]
+    r = np.sqrt(s)
+    r_max = float(r.max())
     u = float(np.finfo(dtype).eps) / 2.0
+    gamma = G * u / (1.0 - G * u) if G * u < 0.5 else np.inf
+    e_rel = (u * (1.0 + math.sqrt(K)) + math.sqrt(K) * gamma) * (1.0 + 1e-6)
+    root = math.sqrt(eps)
+    block = int(max(1, min(m, block_rows, block_bytes // (np.dtype(dtype).itemsize * m))))
+    # sort key: r, or the first principal projection of Q (reach widened by the rounding of Q);
+    # slack for the float64 rounding of the keys, so the window never cuts a pair
+    key, reach = np.sort(r), root * (1.0 + 1e-9) + 1e-12 * r_max
+    order = np.argsort(r, kind="stable")
+    if m >= 4 * block:
+        # the coefficient with the largest spread (nearly as good as the first principal axis)
+        t = Q[:, int(np.argmax(Q.var(axis=0)))].astype(np.float64)
+        t_order = np.argsort(t, kind="stable")
+        t_key = t[t_order]
+        t_reach = (root + 2.0 * e_rel * r_max) * (1.0 + 1e-9) + 1e-12 * r_max
+        if _window_area(t_key, t_reach, block) < _window_area(key, reach, block):
+            key, reach, order = t_key, t_reach, t_order
+    keep = keep[order]
+    Q = Q[order]
+    r = r[order]
     # One product gives the whole screening value: [-2q_i, s_i', 1] . [q_j, 1, s_j'] =
-    # s_i' + s_j' - 2<q_i, q_j>.  Its float rounding (any summation order, k + 2 terms, inputs
-    # rounded to dtype, the float64 DCT far smaller) is at most 2 (k + 10) u (s_i + s_j); using
-    # s' = (1 - tol) s lowers the value by more than that, so no similar pair is missed.
+    # s_i' + s_j' - 2<q_i, q_j> with s' = (1 - tol) |q|^2.  Its float rounding (any summation
+    # order, k + 2 terms, s' rounded to dtype) is at most 2 (k + 10) u (|q_i|^2 + |q_j|^2); using
+    # s' = (1 - tol) |q|^2 lowers the value by more than that, so it never exceeds |q_i - q_j|^2.
     tol = 2.0 * (k + 10) * u
-    s_low = (1.0 - tol) * s_k
+    s_low = (1.0 - tol) * np.einsum("ij,ij->i", Q, Q, dtype=np.float64)
     A = np.empty((m, k + 2), dtype=dtype)
-    B = np.empty((m, k + 2), dtype=dtype)
-    A[:, :k] = -2.0 * Q
+    BT = np.empty((k + 2, m), dtype=dtype)
+    np.multiply(Q, -2.0, out=A[:, :k])
     A[:, k] = s_low
     A[:, k + 1] = 1.0
-    B[:, :k] = Q
-    B[:, k] = 1.0
-    B[:, k + 1] = s_low
+    BT[:k] = Q.T
+    BT[k] = 1.0
+    BT[k + 1] = s_low
     del Q
-    eps_c = dtype(eps)
-    if eps_c < eps:  # never round the threshold down
-        eps_c = np.nextafter(eps_c, dtype(np.inf))
-    # slack for the float64 rounding of r (relative ~1e-16), so the window never cuts a pair
-    reach = math.sqrt(eps) * (1.0 + 1e-9) + 1e-12 * float(r[-1]) if math.isfinite(eps) else np.inf
-    # at most 512 rows per block: the lower-left part of each diagonal square is wasted work
-    block = int(max(1, min(m, 512, block_bytes // (np.dtype(dtype).itemsize * m))))
+    buf = np.empty(block * m, dtype=dtype)
+    hit_buf = np.empty(block * m, dtype=bool)
     out_i, out_j = [], []
     for a in range(0, m, block):
         b = min(a + block, m)
-        hi = m if not np.isfinite(reach) else int(np.searchsorted(r, r[b - 1] + reach, side="right"))
-        slab = A[a:b] @ B[a:hi].T  # (b-a) x (hi-a): only the upper part of the matrix
-        hit = slab <= eps_c
-        del slab
-        hit[:, :b - a] &= ~np.tri(b - a, dtype=bool)  # j > i inside the diagonal square
-        ii, jj = np.nonzero(hit)
-        del hit
-        if len(ii):
-            out_i.append(ii + a)
-            out_j.append(jj + a)
+        hi = int(np.searchsorted(key, key[b - 1] + reach, side="right"))
+        rows, cols = b - a, hi - a
+        slab = np.matmul(A[a:b], BT[:, a:hi], out=buf[:rows * cols].reshape(rows, cols))
+        bound = (root + e_rel * 2.0 * float(r[a:hi].max())) ** 2 * (1.0 + 1e-12)
+        thr = dtype(bound)
+        while float(thr) < bound:  # never round the threshold down
+            thr = np.nextafter(thr, dtype(np.inf))
+        hit = np.less_equal(slab, thr, out=hit_buf[:rows * cols].reshape(rows, cols))
+        f = np.flatnonzero(hit)
+        if len(f):
+            ii, jj = np.divmod(f, cols)
+            up = jj > ii  # j > i (the block's diagonal square holds both orders)
+            out_i.append(ii[up] + a)
+            out_j.append(jj[up] + a)
     if not out_i:
         return empty
-    ci = np.concatenate(out_i)
-    cj = np.concatenate(out_j)
-    exact = pair_mse(Pk, ci, cj)
+    return _exact_sorted(P, keep, np.concatenate(out_i), np.concatenate(out_j), eps, n)
+
+
+def _exact_sorted(P, keep, ci, cj, eps, n):
+    """Exact float64 recheck of the candidates (positions in ``keep``); pairs sorted by (i, j)."""
+    gi, gj = keep[ci], keep[cj]
+    exact = pair_mse(P, gi, gj)
     ok = exact <= eps
-    gi, gj, mse = keep[ci[ok]], keep[cj[ok]], exact[ok]
+    gi, gj, mse = gi[ok], gj[ok], exact[ok]
     lo_, hi_ = np.minimum(gi, gj), np.maximum(gi, gj)
-    srt = np.argsort(lo_ * np.int64(n) + hi_, kind="stable")
-    return lo_[srt], hi_[srt], mse[srt]
+    srt = np.argsort(lo_ * np.int64(n) + hi_)  # distinct keys: no need for a stable sort
+    return lo_[srt].astype(np.int64), hi_[srt].astype(np.int64), mse[srt]

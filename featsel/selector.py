@@ -30,7 +30,7 @@ from featsel.errors import (
     check_threshold,
     resolve_n_keep,
 )
-from featsel.kde import binned_kde, kde_bandwidths, pair_mse, similar_pairs
+from featsel.kde import grid_kde, kde_bandwidths, pair_mse, similar_pairs
 
 __all__ = ["DistributionSelector", "ClassConditionalDistributionSelector", "removal_order"]
 
@@ -63,6 +63,41 @@ def _static_order(candidates: np.ndarray, counters: np.ndarray, msesum: np.ndarr
         mean = msesum[candidates] / np.maximum(c, 1)
         keys = (-candidates, mean, -c)
     return candidates[np.lexsort(keys)]
+
+
+def _recount_order(counters, alive, indptr, dst, i, j, *, last: bool):
+    """The ``'recount'`` removal order with tie-break ``'last'`` (or ``'first'``), by rounds.
+
+    Same result as "repeatedly remove the last (first) feature with the most kept partners":
+    counters only go down, so while the maximum is T the features removed are those that had
+    T kept partners when the round began, visited from the last (first) one and skipped if a
+    removal in this round has lowered their count.  When T = 1 every kept feature has at most one
+    kept partner (a matching): the round removes the later (earlier) member of every kept pair,
+    all at once.
+    """
+    live = np.where(alive, counters, -1)
+    removed: list[np.ndarray] = []
+    while True:
+        top = int(live.max())
+        if top <= 0:
+            break
+        if top == 1:
+            both = (live[i] == 1) & (live[j] == 1)
+            a, b = i[both], j[both]
+            # each kept feature is in at most one such pair: remove one member of each
+            f = np.maximum(a, b) if last else np.minimum(a, b)
+            removed.append(np.sort(f)[::-1] if last else np.sort(f))
+            break
+        cand = np.flatnonzero(live == top)
+        done = []
+        for f in (cand[::-1] if last else cand).tolist():
+            if live[f] != top:
+                continue
+            done.append(f)
+            live[dst[indptr[f]:indptr[f + 1]]] -= 1
+            live[f] = -1
+        removed.append(np.asarray(done, dtype=np.int64))
+    return np.concatenate(removed).astype(np.int64) if removed else np.empty(0, dtype=np.int64)
 
 
 def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_break: str = "last",
@@ -137,6 +172,9 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
     counters = np.diff(indptr)
     msesum = np.bincount(np.concatenate([i, j]), weights=np.concatenate([mse, mse]), minlength=n_features)
     removed: list[int] = []
+
+    if rule == "recount" and tie_break != "closest":
+        return _recount_order(counters, alive, indptr, dst, i, j, last=tie_break == "last")
 
     if rule == "recount":
         # live[f] = number of kept similar partners of a kept f, negative once f is removed
@@ -313,16 +351,15 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         X = validate_data(self, X, dtype=[np.float64, np.float32], ensure_min_samples=2)
         return np.asarray(X, dtype=np.float64), None
 
-    def _signatures(self, X01, y, constant, bandwidth, grid_size):
+    def _signatures(self, X, y, lo, span, constant, bandwidth, grid_size):
         """PDF estimates and the rows whose mean squared differences are the MSEs."""
-        h = kde_bandwidths(X01, bandwidth)
-        h[constant] = 0.0
         live = ~constant
         if live.all():
-            grid, pdfs = binned_kde(X01, h, grid_size)
+            grid, pdfs, h = grid_kde(X, lo, span, bandwidth, grid_size)
         else:
-            pdfs = np.zeros((X01.shape[1], grid_size))
-            grid, pdfs[live] = binned_kde(X01[:, live], h[live], grid_size)
+            pdfs = np.zeros((X.shape[1], grid_size))
+            h = np.zeros(X.shape[1])
+            grid, pdfs[live], h[live] = grid_kde(X[:, live], lo[live], span[live], bandwidth, grid_size)
         return grid, pdfs, h, pdfs
 
     # -- fitting
@@ -356,13 +393,11 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         constant = ~(span > 0)
         if constant.all():
             raise FeatselInputError(f"all {n_features} features are constant; nothing to select")
-        X01 = X - lo
-        X01 /= np.where(constant, 1.0, span)  # constant columns are all 0 already
         self.data_min_ = lo
         self.data_range_ = span
         self.constant_ = constant
 
-        grid, pdfs, h, sig = self._signatures(X01, y, constant, bandwidth, grid_size)
+        grid, pdfs, h, sig = self._signatures(X, y, lo, span, constant, bandwidth, grid_size)
         self.grid_ = grid
         self.pdfs_ = pdfs
         self.bandwidths_ = h
@@ -501,7 +536,7 @@ class ClassConditionalDistributionSelector(DistributionSelector):
         X, y = validate_data(self, X, y, dtype=[np.float64, np.float32], ensure_min_samples=2)
         return np.asarray(X, dtype=np.float64), np.asarray(y)
 
-    def _signatures(self, X01, y, constant, bandwidth, grid_size):
+    def _signatures(self, X, y, lo, span, constant, bandwidth, grid_size):
         classes, y_idx, sizes = np.unique(y, return_inverse=True, return_counts=True)
         n_classes = len(classes)
         if self.class_weight == "prior":
@@ -510,19 +545,19 @@ class ClassConditionalDistributionSelector(DistributionSelector):
             weights = np.full(n_classes, 1.0 / n_classes)
         self.classes_ = classes
         self.class_weights_ = weights
-        n_features = X01.shape[1]
+        n_features = X.shape[1]
         live = ~constant
-        h_all = kde_bandwidths(X01, bandwidth)
+        Xl, lo_l, span_l = X[:, live], lo[live], span[live]
+        if isinstance(bandwidth, str):  # the rule on all rows: fallback for classes without a spread
+            h_all = kde_bandwidths((Xl - lo_l) / span_l, bandwidth)
+        else:
+            h_all = np.full(len(lo_l), float(bandwidth))
         pdfs = np.zeros((n_classes, n_features, grid_size))
         hs = np.zeros((n_classes, n_features))
         grid = np.linspace(0.0, 1.0, grid_size)
         for c in range(n_classes):
-            Xc = X01[y_idx == c]
-            h = kde_bandwidths(Xc, bandwidth)
-            h = np.where(h > 0, h, h_all)
-            h[constant] = 0.0
-            hs[c] = h
-            grid, pdfs[c][live] = binned_kde(Xc[:, live], h[live], grid_size)
+            grid, pdfs[c][live], hs[c][live] = grid_kde(Xl[y_idx == c], lo_l, span_l, bandwidth, grid_size,
+                                                        fallback=h_all)
         # mean over the C*G stacked columns of sqrt(C w_c) * pdf_c equals sum_c w_c MSE^(c)
         scale = np.sqrt(n_classes * weights)[:, None, None]
         sig = np.transpose(pdfs * scale, (1, 0, 2)).reshape(n_features, n_classes * grid_size)
