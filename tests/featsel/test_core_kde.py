@@ -118,3 +118,81 @@ def test_near_duplicates_at_tiny_epsilon_are_found():
     for eps in np.quantile(D[iu], [0.05, 0.5]):
         i, j, _ = similar_pairs(P, float(eps))
         assert len(i) == int((D[iu] <= eps).sum()) > 0
+
+
+# ----------------------------------------------------------------- the pieces of the fast KDE
+
+
+def test_linear_binning_equals_a_plain_scatter():
+    from featsel.kde import _bin_counts
+
+    rng = np.random.default_rng(3)
+    G, L = 33, 80
+    pos = rng.random((7, 200)) * (G - 1)
+    pos[:, :5] = [0.0, G - 1, 1.0, 16.0, G - 1.5]  # both ends and exact grid points
+    pos = pos.astype(np.float32)
+    want = np.zeros((7, L))
+    for f in range(7):
+        lo = np.minimum(np.floor(pos[f]).astype(int), G - 1)
+        w = pos[f].astype(np.float64) - lo
+        np.add.at(want[f], lo, 1.0 - w)
+        np.add.at(want[f], np.minimum(lo + 1, G - 1), np.where(lo + 1 <= G - 1, w, 0.0))
+    got = _bin_counts(pos.copy(), G, L)
+    assert got.dtype == np.float32 and got.shape == (7, L)
+    np.testing.assert_allclose(got, want, atol=2e-5)
+    assert np.all(got[:, G:] == 0)
+    np.testing.assert_allclose(got.sum(axis=1), 200, rtol=1e-6)
+
+
+@pytest.mark.parametrize("sigma", [3.0, 4.7, 12.0, 31.9])
+def test_closed_form_kernel_spectrum_equals_the_sampled_kernel(sigma):
+    from scipy import fft as sp_fft
+
+    from featsel.kde import _kernel_spectrum
+
+    G, L, N = 256, 512, 100
+    lags = np.r_[np.arange(G), np.zeros(L - 2 * G + 1), -np.arange(G - 1, 0, -1)]
+    kern = np.exp(-0.5 * (lags / sigma) ** 2) * (G - 1) / (np.sqrt(2 * np.pi) * N * sigma)
+    kern[G:L - G + 1] = 0.0
+    want = sp_fft.rfft(kern).real
+    got = _kernel_spectrum(np.array([sigma]), N, G, L)[0]
+    assert len(got) <= L // 2 + 1
+    np.testing.assert_allclose(got, want[:len(got)], rtol=0, atol=1e-6 * want[0])
+    assert np.all(np.abs(want[len(got):]) <= 1e-6 * want[0])
+    # narrow and wide kernels take the sampled-kernel path: the same spectrum
+    both = _kernel_spectrum(np.array([sigma, 1.5, 40.0]), N, G, L)
+    np.testing.assert_allclose(both[0, :len(got)], got, rtol=1e-6, atol=1e-9 * want[0])
+
+
+def test_grid_kde_scales_like_binned_kde_and_affine_copies_share_their_pdf():
+    from featsel.kde import grid_kde
+
+    X, _, _ = load_dataset("sonar")
+    X = np.column_stack([X, 3.0 * X[:, 0] - 2.0, 1e6 + X[:, 1]])  # affine copies of f1, f2
+    lo, span = X.min(0), X.max(0) - X.min(0)
+    grid, P, h = grid_kde(X, lo, span, "scott", 256, batch_size=7)  # many batches
+    X01 = (X - lo) / span
+    np.testing.assert_allclose(h, kde_bandwidths(X01, "scott"), rtol=1e-5)
+    _, ref = binned_kde(X01, kde_bandwidths(X01, "scott"), 256)
+    assert np.max(np.abs(P - ref)) <= 1e-4 * ref.max()
+    assert np.max(np.abs(P[-2] - P[0])) <= 1e-6 * P[0].max()
+    assert np.max(np.abs(P[-1] - P[1])) <= 1e-6 * P[1].max()
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), q=st.floats(0.0, 0.2), block=st.sampled_from([8, 16, 32]))
+def test_similar_pairs_sorted_by_a_coefficient_equal_dense(seed, q, block):
+    # rows of equal norm: the norm window prunes nothing, so the screen sorts by the coefficient
+    # with the largest spread instead (used when there are at least 4 blocks of rows)
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0, 1, 48)
+    P = np.exp(-0.5 * ((x[None, :] - rng.normal(0.5, 0.05, (150, 1))) / 0.2) ** 2)
+    P /= np.linalg.norm(P, axis=1, keepdims=True) / 7.0
+    P[rng.random(150) < 0.05] = P[3]
+    D = pairwise_mse(P)
+    iu = np.triu_indices(150, 1)
+    eps = float(np.quantile(D[iu], q))
+    i, j, m = similar_pairs(P, eps, block_rows=block)
+    want = [(a, b) for a, b in zip(*iu, strict=True) if D[a, b] <= eps]
+    assert list(zip(i.tolist(), j.tolist(), strict=True)) == want
+    np.testing.assert_array_equal(m, D[i, j])

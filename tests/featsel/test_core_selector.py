@@ -293,3 +293,34 @@ def test_n_keep_search_for_many_features_brackets_epsilon(monkeypatch):
         assert sel.support_.sum() == k
         assert np.all(sel.pair_mse_ <= sel.threshold_)
         assert DistributionSelector(threshold=sel.threshold_).fit(X).support_.sum() <= k
+
+
+def _recount_reference(n, i, j, tie_break):
+    """'recount' as written in docs/featsel.md: one argmax over all features per removal."""
+    live = np.bincount(np.r_[i, j], minlength=n).astype(int)
+    nbrs = [[] for _ in range(n)]
+    for a, b in zip(i, j, strict=True):
+        nbrs[a].append(b)
+        nbrs[b].append(a)
+    out = []
+    while live.max() > 0:
+        top = np.flatnonzero(live == live.max())
+        f = int(top[-1] if tie_break == "last" else top[0])
+        out.append(f)
+        live[f] = -1
+        for g in nbrs[f]:
+            if live[g] > 0:
+                live[g] -= 1
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 40), density=st.floats(0.0, 1.0),
+       tie_break=st.sampled_from(["last", "first"]))
+def test_recount_by_rounds_equals_the_one_at_a_time_rule(seed, n, density, tie_break):
+    rng = np.random.default_rng(seed)
+    iu = np.array(np.triu_indices(n, 1))
+    pick = rng.random(iu.shape[1]) < density
+    i, j = iu[0][pick], iu[1][pick]
+    got = removal_order(n, i, j, rng.random(len(i)), tie_break=tie_break)
+    assert got.tolist() == _recount_reference(n, i, j, tie_break)
