@@ -278,3 +278,16 @@ def close_quietly(session: zenoh.Session | None) -> None:
             session.close()
         except Exception:
             pass
+
+
+def undeclare_all(entities) -> None:
+    """Undeclare zenoh entities (subscribers, queryables, tokens, publishers), swallowing errors.
+
+    Callback subscribers and queryables keep a non-daemon thread alive until undeclared
+    (REFERENCE-zenoh.md pitfall 1), so every process undeclares what it declared before exiting.
+    """
+    for e in entities:
+        try:
+            e.undeclare()
+        except Exception:
+            pass

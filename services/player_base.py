@@ -38,6 +38,7 @@ from common.bus import (
     close_quietly,
     declare_token,
     open_session,
+    undeclare_all,
 )
 from common.keys import Keys, player_id
 from common.protocol import (
@@ -164,15 +165,7 @@ class PlayerLink:
             handler(err)
 
     def close(self) -> None:
-        for s in self._subs:
-            try:
-                s.undeclare()
-            except Exception:
-                pass
-        try:
-            self._token.undeclare()
-        except Exception:
-            pass
+        undeclare_all([*self._subs, self._token])
 
 
 def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: str) -> int:

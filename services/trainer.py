@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from common.bus import bus_config_from_args, close_quietly, declare_token, open_session
+from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
 from common.keys import id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
 from common.runtime import UsageError, run_cli, setup_logging, stop_event
@@ -384,15 +384,7 @@ class TrainerLink:
             self.stop.set()
 
     def close(self) -> None:
-        for s in self._subs:
-            try:
-                s.undeclare()
-            except Exception:
-                pass
-        try:
-            self._token.undeclare()
-        except Exception:
-            pass
+        undeclare_all([*self._subs, self._token])
 
 
 def _int(name: str, text: str, lo: int = 0) -> int:
