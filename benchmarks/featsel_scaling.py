@@ -13,11 +13,14 @@ by ``fit`` (a second, traced run) and the process's ru_maxrss (which includes th
 of the input matrix and the interpreter).
 
 Part 2 (versus CFS): 500 x 2,000 uniform random data with a random binary class (seed 0).  Times
-our selector (two thresholds: few and many similar pairs), featsel.rivals.cfs (featsel-eval's
-re-implementation of Weka's CfsSubsetEval + BestFirst) if present, and Weka's own CfsSubsetEval
-(``java -cp /usr/share/java/weka.jar weka.attributeSelection.CfsSubsetEval -i F.arff -s
-"weka.attributeSelection.BestFirst -D 1 -N 5"``, wall time of the whole java process, JVM start
-included, plus the JVM start alone) if Weka is installed.  Ratios are from the same run.
+our selector (two thresholds: few and many similar pairs; median of 15 fits, one BLAS thread),
+featsel.rivals.cfs (featsel-eval's re-implementation of Weka's CfsSubsetEval + BestFirst) if
+present, and Weka's own CfsSubsetEval + BestFirst -D 1 -N 5 if Weka is installed, three ways:
+the whole ``java ... weka.attributeSelection.CfsSubsetEval -i F.arff -s "weka.attributeSelection.
+BestFirst -D 1 -N 5"`` process (wall, and CPU of all its threads), the same minus a JVM start
+alone (``java -cp weka.jar weka.core.Version``), and ``AttributeSelection.SelectAttributes`` timed
+inside the JVM on the already loaded data by a small Java program (first call cold, later calls
+JIT-warm; wall and thread CPU).  Every ratio printed is from the same run.
 
 The machine may be shared: numbers are noisy; run it on an idle machine for real figures.
 """
@@ -42,7 +45,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from featsel.kde import binned_kde, kde_bandwidths, similar_pairs  # noqa: E402
+from featsel.kde import grid_kde, similar_pairs  # noqa: E402
 from featsel.selector import DistributionSelector, removal_order  # noqa: E402
 
 WEKA_JAR = Path(os.environ.get("WEKA_JAR", "/usr/share/java/weka.jar"))
@@ -60,7 +63,14 @@ def _maxrss_mb() -> float:
 
 
 def child(n_samples: int, n_features: int, eps: float) -> dict:
-    """One scaling measurement (run in a fresh process)."""
+    """One scaling measurement (run in a fresh process, one BLAS thread)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return _child(n_samples, n_features, eps)
+
+
+def _child(n_samples: int, n_features: int, eps: float) -> dict:
     DistributionSelector(threshold=eps).fit(beta_data(50, 20, seed=1))  # warm up imports / BLAS
     X = beta_data(n_samples, n_features)
     rss_data = _maxrss_mb()
@@ -69,11 +79,9 @@ def child(n_samples: int, n_features: int, eps: float) -> dict:
     t_fit = time.perf_counter() - t0
     rss_fit = _maxrss_mb()
     # stages, with the library functions the selector uses
-    X01 = (X - sel.data_min_) / np.where(sel.constant_, 1.0, sel.data_range_)
     t0 = time.perf_counter()
-    _, P = binned_kde(X01, kde_bandwidths(X01, "scott"), 256)
+    _, P, _ = grid_kde(X, sel.data_min_, sel.data_range_, "scott", 256)  # no constant columns here
     t_kde = time.perf_counter() - t0
-    del X01
     t0 = time.perf_counter()
     i, j, m = similar_pairs(P, eps)
     t_pairs = time.perf_counter() - t0
@@ -103,7 +111,8 @@ def run_child(n_samples: int, n_features: int, eps: float, timeout: float = 300.
 
 
 def scaling(sizes, n_samples, eps_list):
-    print(f"== scaling: {n_samples} instances, Beta features, default parameters (scott, G=256, recount)")
+    print(f"== scaling: {n_samples} instances, Beta features, default parameters (scott, G=256, recount), "
+          "1 BLAS thread")
     print(f"{'features':>9} {'eps':>7} {'fit s':>7} {'kde s':>7} {'pairs s':>8} {'remove s':>9} "
           f"{'pairs':>9} {'kept':>6} {'traced MB':>10} {'maxRSS MB':>10} {'input MB':>9}")
     rows = []
@@ -117,16 +126,17 @@ def scaling(sizes, n_samples, eps_list):
     return rows
 
 
-def _best_of(fn, repeats):
-    """Best wall time and best CPU time (this process, all threads) of ``repeats`` calls."""
-    best = best_cpu = np.inf
+def _timed(fn, repeats):
+    """Median and minimum wall and CPU time (this process, all threads) of ``repeats`` calls."""
+    wall, cpu = [], []
     out = None
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
-        best_cpu = min(best_cpu, time.process_time() - c0)
-    return best, best_cpu, out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return {"wall": float(np.median(wall)), "wall_min": float(min(wall)),
+            "cpu": float(np.median(cpu)), "cpu_min": float(min(cpu))}, out
 
 
 def _children_cpu() -> float:
@@ -134,65 +144,144 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True):
+def _run_process(cmd, repeats, timeout=600):
+    """Median wall and CPU time (user + system of the child, all its threads) of a command."""
+    wall, cpu, proc = [], [], None
+    for _ in range(repeats):
+        t0, c0 = time.perf_counter(), _children_cpu()
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(_children_cpu() - c0)
+        if proc.returncode != 0:
+            break
+    return {"wall": float(np.median(wall)), "cpu": float(np.median(cpu)), "runs": len(wall)}, proc
+
+
+# Times Weka's attribute selection inside the JVM (Weka prints no timing of its own): the ARFF
+# loading once, then AttributeSelection.SelectAttributes (CfsSubsetEval + BestFirst -D 1 -N 5,
+# the same as the command line) several times on the loaded Instances.  The first call is "cold"
+# (classes loaded, code interpreted, then JIT-compiled on the way), the later ones "warm".
+# Run with the source-file launcher (java File.java, Java 11+): nothing to build.
+_WEKA_TIMER = """
+import java.lang.management.ManagementFactory;
+import java.lang.management.ThreadMXBean;
+import weka.attributeSelection.AttributeSelection;
+import weka.attributeSelection.BestFirst;
+import weka.attributeSelection.CfsSubsetEval;
+import weka.core.Instances;
+import weka.core.converters.ConverterUtils.DataSource;
+
+public class WekaCfsTimer {
+    public static void main(String[] args) throws Exception {
+        ThreadMXBean mx = ManagementFactory.getThreadMXBean();
+        long w0 = System.nanoTime(), c0 = mx.getCurrentThreadCpuTime();
+        Instances data = new DataSource(args[0]).getDataSet();
+        data.setClassIndex(data.numAttributes() - 1);
+        System.out.println("load " + (System.nanoTime() - w0) / 1e9 + " " + (mx.getCurrentThreadCpuTime() - c0) / 1e9);
+        for (int r = 0; r < Integer.parseInt(args[1]); r++) {
+            AttributeSelection sel = new AttributeSelection();
+            BestFirst search = new BestFirst();
+            search.setOptions(new String[] {"-D", "1", "-N", "5"});
+            sel.setEvaluator(new CfsSubsetEval());
+            sel.setSearch(search);
+            long w = System.nanoTime(), c = mx.getCurrentThreadCpuTime();
+            sel.SelectAttributes(data);
+            System.out.println("select " + (System.nanoTime() - w) / 1e9 + " " + (mx.getCurrentThreadCpuTime() - c) / 1e9
+                               + " " + sel.numberAttributesSelected());
+        }
+    }
+}
+"""
+
+
+def _weka_in_jvm(arff: Path, tmp: Path, repeats: int):
+    src = tmp / "WekaCfsTimer.java"
+    src.write_text(_WEKA_TIMER)
+    proc = subprocess.run(["java", "-Xmx1g", "-cp", str(WEKA_JAR), str(src), str(arff), str(repeats)],
+                          capture_output=True, text=True, timeout=900)
+    rows = [ln.split() for ln in proc.stdout.splitlines() if ln.startswith(("load ", "select "))]
+    sel = [(float(r[1]), float(r[2]), int(r[3])) for r in rows if r[0] == "select"]
+    if proc.returncode != 0 or not sel:
+        return None, (proc.stderr.strip().splitlines() or ["?"])[-1][:200]
+    load = next(r for r in rows if r[0] == "load")
+    warm = sel[1:] or sel
+    return {"load_wall": float(load[1]), "load_cpu": float(load[2]),
+            "cold_wall": sel[0][0], "cold_cpu": sel[0][1],
+            "warm_wall": float(np.median([w for w, _, _ in warm])), "warm_cpu": float(np.median([c for _, c, _ in warm])),
+            "n_warm": len(warm), "n_selected": sel[0][2]}, None
+
+
+def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True, repeats=15, weka_repeats=3):
     print(f"\n== versus CFS: {n_samples} x {n_features} uniform random, random binary class (seed 0)")
+    from threadpoolctl import threadpool_limits
+
     rng = np.random.default_rng(0)
     X = rng.random((n_samples, n_features))
     y = rng.integers(0, 2, n_samples)
-    DistributionSelector().fit(X[:50, :20])  # warm up
-    ours, ours_cpu = {}, {}
-    for eps in eps_list:
-        t, c, sel = _best_of(lambda e=eps: DistributionSelector(threshold=e).fit(X), 5)
-        ours[eps], ours_cpu[eps] = t, c
-        print(f"DistributionSelector eps={eps:g}: wall {t:.3f} s, cpu {c:.3f} s (best of 5), "
-              f"{len(sel.similar_pairs_)} similar pairs, kept {int(sel.support_.sum())}")
-    t_ours = min(ours.values())
-    t_ours_max = max(ours.values())
-    c_ours, c_ours_max = min(ours_cpu.values()), max(ours_cpu.values())
-    results = {"ours": ours, "ours_cpu": ours_cpu}
+    ours = {}
+    with threadpool_limits(1):  # single thread: our fit on one core, like Weka's search
+        DistributionSelector().fit(X[:50, :20])  # warm up
+        DistributionSelector(threshold=eps_list[0]).fit(X)
+        for eps in eps_list:
+            ours[eps], sel = _timed(lambda e=eps: DistributionSelector(threshold=e).fit(X), repeats)
+            o = ours[eps]
+            print(f"DistributionSelector eps={eps:g} (1 BLAS thread), {repeats} fits: wall median {o['wall'] * 1e3:.1f} ms "
+                  f"(min {o['wall_min'] * 1e3:.1f}), cpu median {o['cpu'] * 1e3:.1f} ms; "
+                  f"{len(sel.similar_pairs_)} similar pairs, kept {int(sel.support_.sum())}")
+    results = {"ours": ours}
+
+    def ratios(label, wall, cpu):
+        parts = [f"eps={eps:g}: wall {wall / o['wall']:.0f}x, cpu {cpu / o['cpu']:.0f}x" for eps, o in ours.items()]
+        print(f"  ratio {label} / ours: " + "; ".join(parts))
+
     if use_cfs:
         try:
             from featsel.rivals.cfs import cfs_select
         except Exception as err:  # not written yet / broken
             print(f"featsel.rivals.cfs: unavailable ({type(err).__name__}: {err})")
         else:
-            t, c, subset = _best_of(lambda: cfs_select(X, y), 1)
+            t, subset = _timed(lambda: cfs_select(X, y), 1)
             results["cfs"] = t
-            print(f"featsel.rivals.cfs (Python CFS + BestFirst): wall {t:.3f} s, cpu {c:.3f} s, {len(subset)} "
-                  f"selected; ratio to ours: wall {t / t_ours_max:.0f}x .. {t / t_ours:.0f}x, "
-                  f"cpu {c / c_ours_max:.0f}x .. {c / c_ours:.0f}x")
+            print(f"featsel.rivals.cfs (Python CFS + BestFirst): wall {t['wall']:.3f} s, cpu {t['cpu']:.3f} s, "
+                  f"{len(subset)} selected")
+            ratios("Python CFS", t["wall"], t["cpu"])
     if use_weka:
         if not (WEKA_JAR.is_file() and shutil.which("java")):
             print(f"Weka: not installed ({WEKA_JAR} or java missing); apt-get install -y weka")
-        else:
-            with tempfile.TemporaryDirectory() as tmp:
-                arff = Path(tmp) / "random.arff"
-                lines = ["@relation random", ""]
-                lines += [f"@attribute f{k + 1} numeric" for k in range(n_features)]
-                lines += ["@attribute class {a,b}", "", "@data"]
-                lines += [",".join(f"{v:.17g}" for v in row) + ("," + "ab"[c]) for row, c in zip(X, y, strict=True)]
-                arff.write_text("\n".join(lines) + "\n")
-                cmd = ["java", "-Xmx1g", "-cp", str(WEKA_JAR), "weka.attributeSelection.CfsSubsetEval",
-                       "-i", str(arff), "-s", "weka.attributeSelection.BestFirst -D 1 -N 5"]
-                t0, c0 = time.perf_counter(), _children_cpu()
-                proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-                t_weka, c_weka = time.perf_counter() - t0, _children_cpu() - c0
-                t0 = time.perf_counter()
-                subprocess.run(["java", "-cp", str(WEKA_JAR), "weka.core.Version"], capture_output=True, timeout=60)
-                t_jvm = time.perf_counter() - t0
+            return results
+        with tempfile.TemporaryDirectory() as tmp:
+            arff = Path(tmp) / "random.arff"
+            lines = ["@relation random", ""]
+            lines += [f"@attribute f{k + 1} numeric" for k in range(n_features)]
+            lines += ["@attribute class {a,b}", "", "@data"]
+            lines += [",".join(f"{v:.17g}" for v in row) + ("," + "ab"[c]) for row, c in zip(X, y, strict=True)]
+            arff.write_text("\n".join(lines) + "\n")
+            cli = ["java", "-Xmx1g", "-cp", str(WEKA_JAR), "weka.attributeSelection.CfsSubsetEval",
+                   "-i", str(arff), "-s", "weka.attributeSelection.BestFirst -D 1 -N 5"]
+            w_cli, proc = _run_process(cli, weka_repeats)
             if proc.returncode != 0:
                 print(f"Weka failed: {proc.stderr.strip()[:200]}")
-            else:
-                sel_line = next((ln for ln in proc.stdout.splitlines() if "Selected attributes" in ln), "?")
-                results["weka"] = t_weka
-                results["weka_cpu"] = c_weka
-                print(f"Weka 3.6 CfsSubsetEval + BestFirst (java process, ARFF parsing and JVM start included): "
-                      f"wall {t_weka:.3f} s, cpu {c_weka:.3f} s (JVM start alone: wall {t_jvm:.3f} s); "
-                      f"{sel_line.strip()}")
-                print(f"ratio Weka / ours: wall {t_weka / t_ours_max:.0f}x (eps={max(ours, key=ours.get):g}) .. "
-                      f"{t_weka / t_ours:.0f}x (eps={min(ours, key=ours.get):g}); "
-                      f"cpu {c_weka / c_ours_max:.0f}x .. {c_weka / c_ours:.0f}x; "
-                      f"wall without JVM start {(t_weka - t_jvm) / t_ours_max:.0f}x .. {(t_weka - t_jvm) / t_ours:.0f}x")
+                return results
+            w_jvm, _ = _run_process(["java", "-cp", str(WEKA_JAR), "weka.core.Version"], weka_repeats)
+            inside, err = _weka_in_jvm(arff, Path(tmp), 1 + weka_repeats)
+        sel_line = next((ln for ln in proc.stdout.splitlines() if "Selected attributes" in ln), "?")
+        results.update(weka_cli=w_cli, weka_jvm_start=w_jvm, weka_in_jvm=inside)
+        print(f"Weka 3.6 CfsSubsetEval + BestFirst -D 1 -N 5 ({sel_line.strip()}):")
+        print(f"  whole java process (JVM start, ARFF parsing, search, output), median of {w_cli['runs']}: "
+              f"wall {w_cli['wall']:.3f} s, cpu {w_cli['cpu']:.3f} s (all JVM threads: JIT, GC)")
+        print(f"  JVM start alone (java -cp weka.jar weka.core.Version), median of {w_jvm['runs']}: "
+              f"wall {w_jvm['wall']:.3f} s, cpu {w_jvm['cpu']:.3f} s")
+        ratios("whole process", w_cli["wall"], w_cli["cpu"])
+        ratios("process - JVM start", w_cli["wall"] - w_jvm["wall"], w_cli["cpu"] - w_jvm["cpu"])
+        if inside is None:
+            print(f"  in-JVM timing unavailable ({err})")
+        else:
+            print(f"  inside the JVM: ARFF loading wall {inside['load_wall']:.3f} s; SelectAttributes on the loaded "
+                  f"data: first call (cold) wall {inside['cold_wall']:.3f} s, thread cpu {inside['cold_cpu']:.3f} s; "
+                  f"later calls (JIT-warm, median of {inside['n_warm']}) wall {inside['warm_wall']:.3f} s, "
+                  f"thread cpu {inside['warm_cpu']:.3f} s; {inside['n_selected']} selected")
+            ratios("in-JVM search, cold", inside["cold_wall"], inside["cold_cpu"])
+            ratios("in-JVM search, warm", inside["warm_wall"], inside["warm_cpu"])
     return results
 
 

@@ -46,6 +46,10 @@ __all__ = [
 ]
 
 _SQRT_2PI = np.sqrt(2.0 * np.pi)
+try:  # the kernel behind csr_array(...).toarray(), without its per-call checks (~30 us)
+    from scipy.sparse._sparsetools import csr_todense as _csr_todense
+except ImportError:  # pragma: no cover - private scipy API moved: the public path below
+    _csr_todense = None
 _BATCH_VALUES = 2**17  # values per KDE batch (see grid_kde)
 
 
@@ -124,6 +128,11 @@ def _rule_sigma(pos: np.ndarray, rule: str) -> np.ndarray:
     dev = pos - mean[:, None]
     np.square(dev, out=dev)
     var = dev.sum(axis=1).astype(np.float64) / (n_samples - 1)
+    # a constant row can leave a rounding residue (its float32 mean need not be its value):
+    # rows with a tiny variance are checked for being exactly constant
+    tiny = np.flatnonzero(var < 1e-6)
+    if len(tiny):
+        var[tiny[np.all(pos[tiny] == pos[tiny, :1], axis=1)]] = 0.0
     return np.sqrt(var) * bandwidth_factor(rule, n_samples)
 
 
@@ -135,7 +144,8 @@ def _bin_counts(pos: np.ndarray, grid_size: int, length: int) -> np.ndarray:
     0..G-1 and zeros after them (the zero padding of the FFT that follows).  The two scatters
     are sums of duplicate entries of a one-row sparse matrix (scipy's csr -> dense conversion
     adds up duplicates): about twice as fast as np.bincount, which makes a pass over the indices
-    for their range and always returns float64.  Clobbers ``pos``.
+    for their range and always returns float64.  Clobbers ``pos``.  The indices are in range by
+    construction (0 <= floor(pos) <= G - 1).
     """
     n, n_samples = pos.shape
     floor = np.floor(pos)
@@ -145,12 +155,17 @@ def _bin_counts(pos: np.ndarray, grid_size: int, length: int) -> np.ndarray:
     idx += (np.arange(n, dtype=np.int32) * np.int32(length))[:, None]
     flat = idx.ravel()
     indptr = np.array([0, flat.size], dtype=np.int32 if flat.size < 2**31 else np.int64)
-    shape = (1, n * length)
-    upper = sp.csr_array((frac.ravel(), flat, indptr), shape=shape).toarray().reshape(n, length)
+    size = n * length
+    if _csr_todense is not None:
+        # scipy's C++ kernel adds into the buffer: the upper shares go to a view shifted by one
+        # bin (a value at the last grid point G - 1 has an upper share of 0, in the padding)
+        out = np.zeros(size + 1, dtype=np.float32)
+        _csr_todense(1, size, indptr, flat, frac.ravel(), out[1:])
+        _csr_todense(1, size, indptr, flat, np.subtract(1.0, frac, out=frac).ravel(), out[:-1])
+        return out[:-1].reshape(n, length)
+    upper = sp.csr_array((frac.ravel(), flat, indptr), shape=(1, size)).toarray().reshape(n, length)
     lower = np.subtract(1.0, frac, out=frac)
-    counts = sp.csr_array((lower.ravel(), flat, indptr), shape=shape).toarray().reshape(n, length)
-    # the upper share of a value in bin g goes to g + 1 (a value at the last grid point G - 1
-    # has an upper share of 0, which is dropped)
+    counts = sp.csr_array((lower.ravel(), flat, indptr), shape=(1, size)).toarray().reshape(n, length)
     counts[:, 1:grid_size] += upper[:, :grid_size - 1]
     return counts
 
