@@ -4,17 +4,20 @@ Zenoh entities (keys of PROTOCOL.md, common.keys):
 
 * queryables ``server/init`` (join) and ``server/status`` (StatusReply);
 * a liveliness subscriber on ``alive/*`` (history on): who is present;
-* callback subscribers on ``player/*/cmd`` and ``trainer/cmd``: decode, check the cycle, store, and
-  set :attr:`SimServer.ready` once every expected participant has answered this cycle;
+* callback subscribers on ``player/*/cmd`` and ``trainer/cmd``: decode (sim_server.wire's fast path),
+  check the cycle, store; the callback that stores the last expected cmd of the cycle steps the
+  simulation and publishes the next cycle itself, on its own thread (no hand-over to the loop);
 * declared publishers: one ``sense`` and one ``error`` per joined player, ``trainer/look`` (all
   lockstep keys with congestion control BLOCK), and ``monitor`` (DROP; published only while its
   matching listener says somebody subscribes).
 
 A participant is a client that joined and whose liveliness token lives.  In synch mode the loop
 steps as soon as every participant expected for the cycle (those present when the cycle was
-published) has answered, or after ``synch_timeout_ms``; with no participant it idles at
-``simulator_step`` pace.  In real-time mode it steps every ``simulator_step`` ms.  Nothing a client
-does stops the loop; only the stop event (SIGINT/SIGTERM) does.
+published) has answered, or after ``synch_timeout_ms`` (the loop's thread sleeps until that deadline
+and steps a cycle that reached it); with no participant it idles at ``simulator_step`` pace.  In
+real-time mode the loop steps every ``simulator_step`` ms.  Whoever steps first claims the cycle
+(``_phase`` WAITING -> STEPPING under the lock), so each cycle is stepped exactly once.  Nothing a
+client does stops the loop; only the stop event (SIGINT/SIGTERM) does.
 """
 
 from __future__ import annotations
@@ -27,26 +30,21 @@ from typing import Any
 import zenoh
 
 from common.keys import Keys, id_from_key, player_id
-from common.protocol import (
-    PROTOCOL_VERSION,
-    DecodeError,
-    InitReply,
-    InitRequest,
-    PlayerCmd,
-    StatusReply,
-    TrainerCmd,
-    decode,
-    encode,
-)
+from common.protocol import PROTOCOL_VERSION, DecodeError, InitReply, InitRequest, StatusReply, decode, encode
 from sim_server.params import ServerParams
 from sim_server.record import GameRecorder
 from sim_server.simulation import JoinRefused, Simulation
+from sim_server.wire import decode_player_cmd, decode_trainer_cmd, packer
 
 log = logging.getLogger("sim_server")
 
 TRAINER = "trainer"
 COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins",
             "monitor_sent")
+#: the loop's states of the current cycle: published and waiting for cmds, published with nobody to
+#: wait for (or real time), claimed by the one thread that steps it, not running
+WAITING, IDLE, STEPPING, STOPPED = "waiting", "idle", "stepping", "stopped"
+_POLL_S = 0.05  # the loop's longest sleep (a stop or the end of max_cycles is seen within this)
 
 
 class SimServer:
@@ -61,11 +59,17 @@ class SimServer:
         self.sim = Simulation(params, seed)
         self.lock = threading.Lock()  # pending, expect, cycle, joined, alive, counters (short sections)
         self.sim_lock = threading.Lock()  # the Simulation (taken before self.lock, never after)
-        self.ready = threading.Event()
         self.cycle = 0
         self.pending: dict[str, Any] = {}  # id -> PlayerCmd / TrainerCmd for self.cycle
         self.expect: frozenset[str] = frozenset()  # who must answer self.cycle
-        self.waiting = False
+        self._phase = STOPPED
+        self._seq = 0  # cycles published
+        self._published_at = 0.0  # perf_counter when the current cycle was published
+        self._put_done = time.perf_counter()  # ... and when its puts were done
+        self._running = False
+        self._max_cycles: int | None = None
+        self._done = 0  # steps made by run()
+        self._pack = packer().pack  # used under sim_lock only
         self.joined: list[str] = []  # ids in join order ("trainer" too)
         self.alive: set[str] = set()
         self.bound: set[str] = set()  # joined ids whose token has lived since their join
@@ -96,6 +100,8 @@ class SimServer:
         ]
 
     def close(self) -> None:
+        with self.sim_lock:  # a callback in the middle of a step finishes it; none starts another
+            self._running = False
         for e in self._entities:
             try:
                 e.undeclare()
@@ -122,17 +128,15 @@ class SimServer:
         with self.lock:
             if sample.kind == zenoh.SampleKind.PUT:
                 self.alive.add(pid)
-            else:
-                self.alive.discard(pid)
-                self.bound.discard(pid)
-                if pid in self.expect:
-                    self.expect = self.expect - {pid}
-                    self._check_ready()
-
-    def _check_ready(self) -> None:
-        # caller holds the lock
-        if self.waiting and len(self.pending) >= len(self.expect) and self.expect.issubset(self.pending):
-            self.ready.set()
+                return
+            self.alive.discard(pid)
+            self.bound.discard(pid)
+            if pid not in self.expect:
+                return
+            self.expect = self.expect - {pid}
+            claim = self._check_ready()
+        if claim:  # the last one we waited for is gone
+            self._advance()
 
     def _count(self, name: str, detail: str = "") -> None:
         # caller holds the lock
@@ -147,13 +151,13 @@ class SimServer:
             pid = id_from_key(key)
             if pid is not None:  # only the (at most 22) valid ids are cached
                 self._key_ids[key] = pid
-        msg = decode(sample.payload.to_bytes(), PlayerCmd)
-        self._store(pid, msg)
+        self._store(pid, decode_player_cmd(sample.payload.to_bytes()))
 
     def _on_trainer_cmd(self, sample: zenoh.Sample) -> None:
-        self._store(TRAINER, decode(sample.payload.to_bytes(), TrainerCmd))
+        self._store(TRAINER, decode_trainer_cmd(sample.payload.to_bytes()))
 
     def _store(self, pid: str | None, msg: Any) -> None:
+        claim = False
         with self.lock:
             if isinstance(msg, DecodeError):
                 self._count("malformed", f"{pid}: {msg.reason}")
@@ -165,7 +169,9 @@ class SimServer:
                 self._count("duplicate", f"{pid} cycle {msg.cycle}")
             else:
                 self.pending[pid] = msg
-                self._check_ready()
+                claim = self._check_ready()
+        if claim:  # this was the last cmd of the cycle: step and publish the next one here
+            self._advance()
 
     def _on_init(self, query: zenoh.Query) -> None:
         payload = query.payload
@@ -232,89 +238,157 @@ class SimServer:
             log.warning("status reply failed: %s", exc)
 
     # ---- the loop ------------------------------------------------------------------------------
-    def _publish(self) -> None:
-        """Open the wait for the cmds of the current cycle and publish its messages (each sense is
-        put as soon as it is built, so the first players start thinking while the rest is built)."""
-        sim = self.sim
+    def _check_ready(self) -> bool:
+        """Claim the current cycle's step when every expected participant has answered (caller holds
+        the lock; the claimer calls :meth:`_advance` once it has released it)."""
+        if self._phase == WAITING and len(self.pending) >= len(self.expect) and self.expect.issubset(self.pending):
+            self._phase = STEPPING
+            return True
+        return False
+
+    def _advance(self) -> None:
+        """Step the claimed cycle and publish the next one (again while the next is already complete).
+
+        Called by whoever claimed the step: in synch mode the callback that stored the last expected
+        cmd (or saw the last expected token vanish), so the step and the next senses go out on that
+        thread with no hand-over to another; the loop on a timeout, an idle tick or a real-time tick.
+        """
+        clock = time.perf_counter
+        timing = self.timing
         with self.sim_lock:
-            with self.lock:
-                players = [p for p in self.joined if p != TRAINER]
-                trainer = TRAINER in self.joined
-                self.expect = frozenset(p for p in self.joined if p in self.alive)
-                self.ready.clear()
-                self.waiting = True
-                self._check_ready()
-            pubs = self._sense_pubs
-            out = [(pubs[pid], encode(sim.sense(pid))) for pid in players]
-            look = None
-            if trainer or self._monitor_on or self._recorder is not None:
-                look = encode(sim.look())
-                if trainer:
-                    out.append((self._look_pub, look))
-            t_put = time.perf_counter()
-            for pub, data in out:  # back to back: zenoh batches them into fewer writes
-                pub.put(data)
-            self.timing["us_put"] += int((time.perf_counter() - t_put) * 1e6)
-            if look is not None:
-                if self._monitor_on:
-                    self._monitor_pub.put(look)
-                    self.counters["monitor_sent"] += 1
-                if self._recorder is not None:
-                    self._recorder.write(look)
+            while True:
+                if not self._running:
+                    return
+                t2 = clock()
+                timing["us_wait"] += int((t2 - self._put_done) * 1e6)
+                self._step()
+                self._done += 1
+                t3 = clock()
+                timing["us_step"] += int((t3 - t2) * 1e6)
+                if self._max_cycles is not None and self._done >= self._max_cycles:
+                    self._running = False
+                    with self.lock:
+                        self._phase = STOPPED
+                    return
+                again = self._publish()
+                timing["us_publish"] += int((self._put_done - t3) * 1e6)
+                if not again:
+                    return
+
+    def _publish(self) -> bool:
+        """Open the wait for the cmds of the current cycle and publish its messages (caller holds
+        sim_lock).  Returns True when the cycle is already complete (the caller steps it)."""
+        sim = self.sim
+        with self.lock:
+            joined = self.joined
+            players = [p for p in joined if p != TRAINER]
+            trainer = len(players) != len(joined)
+            alive = self.alive
+            self.expect = frozenset(p for p in joined if p in alive)
+            self._seq += 1
+            self._published_at = time.perf_counter()
+            if self.synch and self.expect:
+                self._phase = WAITING
+                claim = self._check_ready()
+            else:
+                self._phase = IDLE
+                claim = False
+        pack = self._pack
+        pubs = self._sense_pubs
+        sense = sim.sense
+        out = [(pubs[pid], pack(sense(pid))) for pid in players]
+        look = None
+        if trainer or self._monitor_on or self._recorder is not None:
+            look = pack(sim.look())
+            if trainer:
+                out.append((self._look_pub, look))
+        t_put = time.perf_counter()
+        for pub, data in out:  # back to back: zenoh batches them into fewer writes
+            pub.put(data)
+        self._put_done = t = time.perf_counter()
+        self.timing["us_put"] += int((t - t_put) * 1e6)
+        if look is not None:
+            if self._monitor_on:
+                self._monitor_pub.put(look)
+                self.counters["monitor_sent"] += 1
+            if self._recorder is not None:
+                self._recorder.write(look)
+        return claim
 
     def _step(self) -> None:
-        """Apply the stored cmds of the current cycle (trainer first) and step to the next."""
+        """Apply the stored cmds of the current cycle (trainer first) and step to the next (caller
+        holds sim_lock)."""
         sim = self.sim
+        with self.lock:
+            pending, self.pending = self.pending, {}
+            joined = list(self.joined)
+            self.cycle = sim.cycle + 1  # from now on a cmd of this cycle is late
+        sim.begin_step()
+        tcmd = pending.pop(TRAINER, None)
+        if tcmd is not None and tcmd.cmds:
+            for problem in sim.trainer_cmds(tcmd.cmds):
+                with self.lock:
+                    self._count("refused", f"trainer: {problem}")
         errors: list[tuple[str, dict]] = []
-        with self.sim_lock:
-            with self.lock:
-                self.waiting = False
-                pending, self.pending = self.pending, {}
-                joined = list(self.joined)
-                self.cycle = sim.cycle + 1  # from now on a cmd of this cycle is late
-            sim.begin_step()
-            tcmd = pending.pop(TRAINER, None)
-            if tcmd is not None:
-                for problem in sim.trainer_cmds(tcmd.cmds):
-                    with self.lock:
-                        self._count("refused", f"trainer: {problem}")
+        if pending:
+            player_cmd = sim.player_cmd
             for pid in joined:
                 cmd = pending.get(pid)
                 if cmd is not None:
-                    for err in sim.player_cmd(pid, cmd):
+                    for err in player_cmd(pid, cmd):
                         errors.append((pid, err))
-            sim.end_step()
+        sim.end_step()
         for pid, err in errors:
-            self._error_pubs[pid].put(encode(err))
+            self._error_pubs[pid].put(self._pack(err))
 
     def run(self, stop: threading.Event, max_cycles: int | None = None) -> None:
-        """Run until ``stop`` is set (or ``max_cycles`` steps were made)."""
+        """Run until ``stop`` is set (or ``max_cycles`` steps were made).
+
+        In synch mode the steps are made by the cmd callbacks (:meth:`_advance`); this loop only
+        sleeps until the current cycle's deadline (``synch_timeout_ms`` after it was published) and
+        steps a cycle that reached it, steps at ``simulator_step`` pace while nobody is expected,
+        and in real-time mode steps every ``simulator_step``.
+        """
         step_s = self.params.simulator_step / 1000.0
         timeout_s = self.params.synch_timeout_ms / 1000.0
         clock = time.perf_counter
-        timing = self.timing
+        with self.sim_lock:
+            self._max_cycles, self._done = max_cycles, 0
+            self._running = max_cycles is None or max_cycles > 0
+            claim = self._publish() if self._running else False
+        if claim:
+            self._advance()
         next_tick = time.monotonic() + step_s
-        done = 0
-        while not stop.is_set() and (max_cycles is None or done < max_cycles):
-            t0 = clock()
-            self._publish()
-            t1 = clock()
-            if self.synch:
-                if not self.expect:
-                    stop.wait(step_s)
-                elif not self.ready.wait(timeout_s):
-                    with self.lock:
-                        self._count("timeouts", f"cycle {self.cycle}: no cmd from "
-                                    f"{sorted(self.expect - set(self.pending))}")
-            else:
-                delay = next_tick - time.monotonic()
+        try:
+            while self._running and not stop.is_set():
+                with self.lock:
+                    seq, phase, t_pub = self._seq, self._phase, self._published_at
+                if phase == STEPPING:  # somebody is stepping: wait until it is done
+                    with self.sim_lock:
+                        pass
+                    continue
+                if phase == WAITING:
+                    delay = t_pub + timeout_s - clock()
+                elif self.synch:  # nobody expected: idle at simulator_step pace
+                    delay = t_pub + step_s - clock()
+                else:
+                    delay = next_tick - time.monotonic()
                 if delay > 0:
-                    stop.wait(delay)
-                next_tick = max(next_tick + step_s, time.monotonic())
-            t2 = clock()
-            self._step()
-            t3 = clock()
-            timing["us_publish"] += int((t1 - t0) * 1e6)
-            timing["us_wait"] += int((t2 - t1) * 1e6)
-            timing["us_step"] += int((t3 - t2) * 1e6)
-            done += 1
+                    stop.wait(min(delay, _POLL_S))
+                    continue
+                with self.lock:
+                    claim = self._seq == seq and self._phase == phase
+                    if claim:
+                        self._phase = STEPPING
+                        if phase == WAITING:
+                            self._count("timeouts", f"cycle {self.cycle}: no cmd from "
+                                        f"{sorted(self.expect - set(self.pending))}")
+                if claim:
+                    self._advance()
+                    if not self.synch:
+                        next_tick = max(next_tick + step_s, time.monotonic())
+        finally:
+            with self.sim_lock:
+                self._running = False
+                with self.lock:
+                    self._phase = STOPPED
