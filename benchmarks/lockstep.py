@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import select
+import statistics
 import subprocess
 import sys
 import threading
@@ -127,10 +128,9 @@ def role_trainer(mode: str, endpoint: str, run: str, cycles: int, lowlatency: bo
                     st = msgpack.unpackb(reply.ok.payload.to_bytes())
                     counters, n = st.get("counters", {}), max(1, st.get("cycle", 1))
                     status = f" timeouts={counters.get('timeouts')} late={counters.get('late')}"
-                    if "us_publish" in counters:
-                        status += "".join(f" {k[3:]}={counters[k] / n:.0f}us" for k in ("us_publish", "us_put",
-                                                                                         "us_wait", "us_step")
-                                          if k in counters)
+                    status += "".join(f" {k[3:]}={counters[k] / n:.0f}us" for k in ("us_publish", "us_put",
+                                                                                     "us_wait", "us_step")
+                                      if k in counters)
         except Exception:
             pass
     close_quietly(session)
@@ -396,11 +396,13 @@ def main(argv: list[str] | None = None) -> int:
             floors.append(run_trivial_lockstep(top, ns.cycles, bare=True, lowlatency=ns.lowlatency, verbose=True))
             sims.append(run_trivial_lockstep(top, ns.cycles, lowlatency=ns.lowlatency, verbose=True,
                                              profile=ns.profile if top == tops[-1] else None))
-        floor, sim = max(floors), max(sims)
-        rows.append((top, floor, sim))
-    print(f"{'topology':8s} {'floor c/s':>10s} {'sim c/s':>9s} {'sim/floor':>9s}")
-    for top, floor, sim in rows:
-        print(f"{top:8s} {floor:10.0f} {sim:9.0f} {sim / floor if floor else 0:9.0%}")
+        ratios = [s / f if f else 0.0 for f, s in zip(floors, sims, strict=True)]
+        rows.append((top, statistics.median(floors), statistics.median(sims), statistics.median(ratios),
+                     min(ratios), max(ratios)))
+    print(f"medians of {ns.repeat} alternating bare/sim pairs; sim/floor is the median of the pairs' ratios")
+    print(f"{'topology':8s} {'floor c/s':>10s} {'sim c/s':>9s} {'sim/floor':>9s} {'range':>11s}")
+    for top, floor, sim, ratio, lo, hi in rows:
+        print(f"{top:8s} {floor:10.0f} {sim:9.0f} {ratio:9.0%} {lo:5.0%}-{hi:.0%}")
     return 0
 
 

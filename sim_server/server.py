@@ -67,6 +67,7 @@ class SimServer:
         self._published_at = 0.0  # perf_counter when the current cycle was published
         self._put_done = time.perf_counter()  # ... and when its puts were done
         self._running = False
+        self._failure: BaseException | None = None  # what stopped a step made in a callback
         self._max_cycles: int | None = None
         self._done = 0  # steps made by run()
         self._pack = packer().pack  # used under sim_lock only
@@ -253,27 +254,36 @@ class SimServer:
         cmd (or saw the last expected token vanish), so the step and the next senses go out on that
         thread with no hand-over to another; the loop on a timeout, an idle tick or a real-time tick.
         """
+        with self.sim_lock:
+            try:
+                self._advance_locked()
+            except BaseException as exc:  # a bug: stop as the loop would have (run() raises it)
+                self._failure = exc
+                self._running = False
+                raise
+
+    def _advance_locked(self) -> None:
+        # caller holds sim_lock
         clock = time.perf_counter
         timing = self.timing
-        with self.sim_lock:
-            while True:
-                if not self._running:
-                    return
-                t2 = clock()
-                timing["us_wait"] += int((t2 - self._put_done) * 1e6)
-                self._step()
-                self._done += 1
-                t3 = clock()
-                timing["us_step"] += int((t3 - t2) * 1e6)
-                if self._max_cycles is not None and self._done >= self._max_cycles:
-                    self._running = False
-                    with self.lock:
-                        self._phase = STOPPED
-                    return
-                again = self._publish()
-                timing["us_publish"] += int((self._put_done - t3) * 1e6)
-                if not again:
-                    return
+        while True:
+            if not self._running:
+                return
+            t2 = clock()
+            timing["us_wait"] += int((t2 - self._put_done) * 1e6)
+            self._step()
+            self._done += 1
+            t3 = clock()
+            timing["us_step"] += int((t3 - t2) * 1e6)
+            if self._max_cycles is not None and self._done >= self._max_cycles:
+                self._running = False
+                with self.lock:
+                    self._phase = STOPPED
+                return
+            again = self._publish()
+            timing["us_publish"] += int((self._put_done - t3) * 1e6)
+            if not again:
+                return
 
     def _publish(self) -> bool:
         """Open the wait for the cmds of the current cycle and publish its messages (caller holds
@@ -295,8 +305,7 @@ class SimServer:
                 claim = False
         pack = self._pack
         pubs = self._sense_pubs
-        sense = sim.sense
-        out = [(pubs[pid], pack(sense(pid))) for pid in players]
+        out = [(pubs[pid], pack(msg)) for pid, msg in zip(players, sim.senses(players), strict=True)]
         look = None
         if trainer or self._monitor_on or self._recorder is not None:
             look = pack(sim.look())
@@ -392,3 +401,5 @@ class SimServer:
                 self._running = False
                 with self.lock:
                     self._phase = STOPPED
+        if self._failure is not None:
+            raise self._failure

@@ -230,6 +230,33 @@ class Simulation:
             msg["full"] = {"ball": perception.ball_state(w), "players": self.players_wire()}
         return msg
 
+    def senses(self, pids: list[str]) -> list[dict[str, Any]]:
+        """``[self.sense(pid) for pid in pids]``, built in one go (the server's per-cycle call)."""
+        w = self.world
+        players, cycle, mode = w.players, self.cycle, self.referee.mode
+        perception = self.perception
+        self_wire, see_wire, interval = perception.self_wire, perception.see_wire, perception._interval
+        hear = self._hear
+        full = None
+        if self.params.fullstate:
+            full = {"ball": perception.ball_state(w), "players": self.players_wire()}
+        out = []
+        for pid in pids:
+            pl = players[pid]
+            msg: dict[str, Any] = {"cycle": cycle, "mode": mode, "self": self_wire(pl)}
+            if (cycle - pl.view_since) % interval[pl.view] == 0:  # Perception.sees
+                ball, seen = see_wire(pl, w)
+                msg["players"] = seen
+                if ball is not None:
+                    msg["ball"] = ball
+            else:
+                msg["players"] = []
+            msg["hear"] = hear.get(pid, [])
+            if full is not None:
+                msg["full"] = full
+            out.append(msg)
+        return out
+
     def players_wire(self) -> list[dict]:
         if self._players_wire is None:
             self._players_wire = self.perception.player_states(self.world)

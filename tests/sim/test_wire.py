@@ -95,3 +95,18 @@ def test_the_packer_gives_the_codecs_bytes() -> None:
             assert pack(msg) == encode(msg)
         look = sim.look()
         assert pack(look) == encode(look)
+
+
+def test_senses_in_one_go_equal_one_sense_per_player() -> None:
+    for fullstate in (False, True):
+        sims = [Simulation(ServerParams({"fullstate": fullstate}), seed=5) for _ in range(2)]
+        for sim in sims:
+            for side, unum in itertools.product("lr", (1, 2, 3)):
+                sim.join(side, unum)
+            sim.trainer_cmds([["move", "l1", 0.0, 0.0, 0.0], ["move", "r1", 8.0, 2.0, 180.0],
+                              ["move", "l2", 30.0, 1.0, 0.0], ["move", "ball", 1.0, 0.0]])
+        pids = list(sims[0].world.players)
+        for _ in range(4):
+            for sim in sims:
+                sim.step()
+            assert sims[0].senses(pids) == [sims[1].sense(pid) for pid in pids]
