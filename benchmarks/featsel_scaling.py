@@ -74,9 +74,9 @@ def _child(n_samples: int, n_features: int, eps: float) -> dict:
     DistributionSelector(threshold=eps).fit(beta_data(50, 20, seed=1))  # warm up imports / BLAS
     X = beta_data(n_samples, n_features)
     rss_data = _maxrss_mb()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sel = DistributionSelector(threshold=eps).fit(X)
-    t_fit = time.perf_counter() - t0
+    t_fit, c_fit = time.perf_counter() - t0, time.process_time() - c0
     rss_fit = _maxrss_mb()
     # stages, with the library functions the selector uses
     t0 = time.perf_counter()
@@ -95,7 +95,7 @@ def _child(n_samples: int, n_features: int, eps: float) -> dict:
     tracemalloc.stop()
     return {
         "n_samples": n_samples, "n_features": n_features, "eps": eps,
-        "fit_s": t_fit, "kde_s": t_kde, "pairs_s": t_pairs, "removal_s": t_removal,
+        "fit_s": t_fit, "fit_cpu_s": c_fit, "kde_s": t_kde, "pairs_s": t_pairs, "removal_s": t_removal,
         "n_pairs": int(len(sel.similar_pairs_)), "kept": int(sel.support_.sum()),
         "tracemalloc_peak_mb": traced_peak / 2**20, "maxrss_mb": rss_fit,
         "maxrss_data_mb": rss_data, "input_mb": X.nbytes / 2**20,
@@ -113,14 +113,14 @@ def run_child(n_samples: int, n_features: int, eps: float, timeout: float = 300.
 def scaling(sizes, n_samples, eps_list):
     print(f"== scaling: {n_samples} instances, Beta features, default parameters (scott, G=256, recount), "
           "1 BLAS thread")
-    print(f"{'features':>9} {'eps':>7} {'fit s':>7} {'kde s':>7} {'pairs s':>8} {'remove s':>9} "
+    print(f"{'features':>9} {'eps':>7} {'fit s':>7} {'fit cpu':>8} {'kde s':>7} {'pairs s':>8} {'remove s':>9} "
           f"{'pairs':>9} {'kept':>6} {'traced MB':>10} {'maxRSS MB':>10} {'input MB':>9}")
     rows = []
     for eps in eps_list:
         for n in sizes:
             r = run_child(n_samples, n, eps)
             rows.append(r)
-            print(f"{n:>9} {eps:>7g} {r['fit_s']:>7.3f} {r['kde_s']:>7.3f} {r['pairs_s']:>8.3f} "
+            print(f"{n:>9} {eps:>7g} {r['fit_s']:>7.3f} {r['fit_cpu_s']:>8.3f} {r['kde_s']:>7.3f} {r['pairs_s']:>8.3f} "
                   f"{r['removal_s']:>9.3f} {r['n_pairs']:>9} {r['kept']:>6} {r['tracemalloc_peak_mb']:>10.1f} "
                   f"{r['maxrss_mb']:>10.1f} {r['input_mb']:>9.1f}", flush=True)
     return rows

@@ -3,26 +3,30 @@
 The selector compares the estimated PDFs of all features with each other.  Two
 pieces of numerical work dominate, and both live here:
 
-1. :func:`binned_kde` -- one Gaussian KDE per feature, evaluated on a common
-   regular grid over [0, 1] (the features are min-max scaled first).  The data
-   are *linearly binned* onto the grid (each value splits its unit weight
-   between the two neighbouring grid points in proportion to closeness) and the
-   bin counts are convolved with the sampled Gaussian kernel by FFT, all
-   features of a batch at once.  Cost O(N n + n G log G) instead of O(N n G).
-   The result approximates ``scipy.stats.gaussian_kde(x)(grid)`` (same
-   bandwidth rules) with an error of order (grid spacing / bandwidth)^2.
+1. :func:`grid_kde` (and :func:`binned_kde` for data already in [0, 1]) -- one
+   Gaussian KDE per feature, evaluated on a common regular grid over [0, 1].
+   The data are min-max scaled to grid positions in float64 and rounded once to
+   float32, feature-major; *linearly binned* onto the grid (each value splits its
+   unit weight between the two neighbouring grid points in proportion to
+   closeness; two float32 scatter-adds); and the bin counts are convolved with
+   the sampled Gaussian kernel by a float32 FFT whose kernel spectrum is the
+   closed form of the sampled Gaussian's DFT.  Features go in batches of about
+   2^17 values, so the temporaries stay in cache and are reused instead of
+   being fresh pages.  Cost O(N n + n G log G) instead of O(N n G).  The result
+   approximates ``scipy.stats.gaussian_kde(x)(grid)`` (same bandwidth rules)
+   with an error of order (grid spacing / bandwidth)^2.
 
 2. :func:`similar_pairs` -- all pairs (i, j), i < j, whose mean squared
    difference ``MSE_ij = mean_g (p_i[g] - p_j[g])^2`` is at most ``eps``.  It
-   uses ``MSE_ij = s_i + s_j - 2 <q_i, q_j>`` on the first k orthonormal DCT
-   coefficients ``q`` of the rows (a lower bound of the MSE by Parseval, so no
-   pair is missed), rows sorted by norm so that a block of rows meets only the
-   window of columns whose norm is within ``sqrt(eps)`` (triangle inequality),
-   and one float32 matrix product per block of rows with a rigorous rounding
-   margin.  At most one ``block x n`` slab of the n x n matrix exists at a
-   time.  Every candidate is then recomputed exactly in float64 from the PDF
-   differences, so the pairs and their MSE values are those of the dense
-   float64 matrix and do not depend on float32 rounding or BLAS.
+   uses ``MSE_ij >= |c_i - c_j|^2`` on the first k orthonormal DCT coefficients
+   ``c`` of the rows (Bessel; computed by one float32 matrix product, whose
+   rounding is bounded and added to the threshold), rows sorted by a 1-Lipschitz
+   key so that a block of rows meets only a window of columns, and one float32
+   matrix product per block of rows with a rigorous rounding margin.  At most
+   one ``block x n`` slab of the n x n matrix exists at a time.  Every candidate
+   is then recomputed exactly in float64 from the PDF differences, so the pairs
+   and their MSE values are those of the dense float64 matrix and do not depend
+   on float32 rounding or BLAS.
 """
 
 from __future__ import annotations
