@@ -117,13 +117,20 @@ class Study:
         self.lock = threading.Lock()
         self.running: dict[str, subprocess.Popen] = {}
         self.failed: list[str] = []
+        self.finished: set[str] = set()  # names of complete trials (checked once each, not every second)
         self.stopping = threading.Event()
 
     def trial_dir(self, spec: TrialSpec) -> Path:
         return self.runs_dir / spec.name
 
     def pending(self) -> list[TrialSpec]:
-        return [s for s in self.cfg.specs if not trial_complete(self.trial_dir(s), s.episodes)]
+        todo = []
+        for s in self.cfg.specs:
+            if trial_complete(self.trial_dir(s), s.episodes):
+                self.finished.add(s.name)
+            else:
+                todo.append(s)
+        return todo
 
     def _command(self, spec: TrialSpec, endpoint: str) -> list[str]:
         cmd = [sys.executable, "-m", "services.cli", "train", "--experiment", str(spec.experiment),
@@ -165,8 +172,11 @@ class Study:
             finally:
                 with self.lock:
                     self.running.pop(spec.name, None)
-        if not self.stopping.is_set() and (rc != 0 or not trial_complete(self.trial_dir(spec), spec.episodes)):
-            with self.lock:
+        complete = trial_complete(self.trial_dir(spec), spec.episodes)
+        with self.lock:
+            if complete:
+                self.finished.add(spec.name)
+            elif not self.stopping.is_set():
                 self.failed.append(f"{spec.name} (exit {rc}; see {log_path})")
 
     def run(self, endpoint: str, progress: bool = True) -> None:
@@ -194,8 +204,12 @@ class Study:
             self._progress(todo, total_eps, done_before, t0, final=True)
 
     def _progress(self, todo: list[TrialSpec], total: int, before: int, t0: float, final: bool = False) -> None:
-        now_done = before + sum(min(s.episodes, _count_rows(self.trial_dir(s) / "episodes.csv")) for s in todo)
-        complete = sum(1 for s in self.cfg.specs if trial_complete(self.trial_dir(s), s.episodes))
+        with self.lock:
+            finished, running_names = set(self.finished), set(self.running)
+        now_done = before + sum(s.episodes if s.name in finished else
+                                min(s.episodes, _count_rows(self.trial_dir(s) / "episodes.csv"))
+                                for s in todo if s.name in finished or s.name in running_names)
+        complete = len(finished)
         elapsed = time.monotonic() - t0
         rate = (now_done - before) / elapsed if elapsed > 0 else 0.0
         eta = (total - now_done) / rate if rate > 0 else float("nan")
