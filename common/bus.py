@@ -111,6 +111,9 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
     put("listen/endpoints", cfg.listen)
     put("scouting/multicast/enabled", cfg.multicast)
     put("connect/retry", FAST_RETRY)
+    # a reconnect to a vanished container address otherwise waits out the 10 s default, and closing
+    # the session waits for it (a compose stop then overruns its grace period)
+    put("transport/unicast/open_timeout", 1000)
     if cfg.mode == "peer":
         # a star: connecting peers must not mesh with each other through gossip
         put("scouting/gossip/enabled", False)
