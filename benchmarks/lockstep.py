@@ -127,7 +127,8 @@ def role_trainer(mode: str, endpoint: str, run: str, cycles: int, lowlatency: bo
                 if reply.ok is not None:
                     st = msgpack.unpackb(reply.ok.payload.to_bytes())
                     counters, n = st.get("counters", {}), max(1, st.get("cycle", 1))
-                    status = f" timeouts={counters.get('timeouts')} late={counters.get('late')}"
+                    status = (f" timeouts={counters.get('timeouts')} late={counters.get('late')}"
+                              f" monitor_sent={counters.get('monitor_sent')}")
                     status += "".join(f" {k[3:]}={counters[k] / n:.0f}us" for k in ("us_publish", "us_put",
                                                                                      "us_wait", "us_step")
                                       if k in counters)
