@@ -205,8 +205,15 @@ def _one_sided_welch(a: np.ndarray, b: np.ndarray) -> float:
     return float(stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue)
 
 
-def _level_claim(name: str, paper_value: float, samples: np.ndarray, tol: float, what: str) -> Claim:
+def level_tolerance(paper_value: float) -> float:
+    """How far outside our CI a paper's rate may lie and still count as reproduced: a quarter of the
+    paper's value, at least 3 and at most 10 percentage points (8% -> 3 points, 42% -> 10 points)."""
+    return min(0.10, max(0.03, 0.25 * abs(paper_value)))
+
+
+def _level_claim(name: str, paper_value: float, samples: np.ndarray, tol: float | None, what: str) -> Claim:
     """A level claim ("starts near 42%"): reproduced when the paper's value is within our CI widened by ``tol``."""
+    tol = level_tolerance(paper_value) if tol is None else tol
     m, lo, hi = mean_ci(samples)
     if not math.isfinite(m):
         return Claim(name, f"{paper_value:g}", m, lo, hi, "no data", math.nan, "inconclusive")
@@ -253,8 +260,10 @@ def _ratio_claim(name: str, paper_ratio: float, num: np.ndarray, den: np.ndarray
     lo, hi = (np.percentile(finite, [2.5, 97.5]) if len(finite) > 10 else (math.nan, math.nan))
     p = _one_sided_paired(num, den) if paired else _one_sided_welch(num, den)
     verdict = _interval_verdict(lo, hi, paper_ratio, p)
-    return Claim(name, f"x{paper_ratio:g}", ratio, float(lo), float(hi), test + " (ratio of means, bootstrap 95% CI "
-                 "over trials; p: one-sided t-test that the numerator is larger)", p, verdict)
+    test += " (ratio of means, bootstrap 95% CI over trials; p: one-sided t-test that the numerator is larger)"
+    if not np.nanmean(den) > 0:
+        test += "; the ratio is undefined: the denominator's mean is not positive"
+    return Claim(name, f"x{paper_ratio:g}", ratio, float(lo), float(hi), test, p, verdict)
 
 
 def _interval_verdict(lo: float, hi: float, paper_value: float, p_direction: float) -> str:
@@ -273,7 +282,7 @@ def _normalised(w: np.ndarray, cols: list[int]) -> np.ndarray:
     return sub / np.where(s == 0, 1, s)
 
 
-def evaluate_claims(data: dict[int, list[Trial]], tol: float = 0.10) -> list[Claim]:
+def evaluate_claims(data: dict[int, list[Trial]], tol: float | None = None) -> list[Claim]:
     """Every claim of the PAPER file's "Reported results" as a row with a stated test and verdict."""
     claims: list[Claim] = []
     e = {k: v for k, v in data.items() if v}

@@ -55,7 +55,8 @@ def write_outputs(cfg, wall_s: float) -> Path:
                      f"{re_[0]:.1f} [{re_[1]:.1f}, {re_[2]:.1f}] |")
     lines += ["", "## Claims", "",
               "Verdict rules: a level claim is *reproduced* when the paper's value lies within our 95% CI widened by "
-              "10 points; a difference or ratio claim when our CI holds the paper's value and the one-sided test of "
+              "a tolerance (a quarter of the paper's value, 3 to 10 points) and our CI is no wider than that "
+              "tolerance on each side (*inconclusive* when it is wider); a difference or ratio claim when our CI holds the paper's value and the one-sided test of "
               "its direction gives p < 0.05 (*inconclusive* when the CI holds it but the test does not, *not "
               "reproduced* when the CI excludes it); a direction claim when its one-sided test gives p < 0.05, *not "
               "reproduced* when p > 0.95. The same rows are in `claims.csv`.", "",

@@ -280,6 +280,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--fullstate", action="store_true", help="agents perceive exact state (default: noisy sense)")
     ap.add_argument("--listen", default=None, help="router endpoint (default: a free loopback port)")
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
+    ap.add_argument("--report-only", action="store_true",
+                    help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
     ap.add_argument("--log-level", default=None)
     return ap
 
@@ -290,10 +292,23 @@ def main(argv: list[str] | None = None) -> int:
     def run() -> int:
         setup_logging("reproduce", ns.log_level)
         preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": 2}
+        if ns.report_only:  # describe the study that wrote DIR, not the defaults
+            saved = _saved_study(ns.out)
+            ns.trials, ns.episodes = ns.trials or saved.get("trials"), ns.episodes or saved.get("episodes")
+            ns.experiments = saved.get("experiments", ns.experiments)
+            ns.defender_strength = saved.get("defender_strength", ns.defender_strength)
+            ns.goalie_strength = saved.get("goalie_strength", ns.goalie_strength)
         cfg = StudyConfig(out=ns.out, experiments=sorted(set(ns.experiments)),
                           trials=ns.trials or preset["trials"], episodes=ns.episodes or preset["episodes"],
                           jobs=ns.jobs or preset["jobs"], seed=ns.seed, defender_strength=ns.defender_strength,
                           goalie_strength=ns.goalie_strength, fullstate=ns.fullstate)
+        if ns.report_only:
+            if not (cfg.out / "episodes.csv").is_file():
+                raise UsageError(f"{cfg.out / 'episodes.csv'} does not exist: nothing to report")
+            from services.report import write_outputs
+
+            print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
+            return 0
         return run_study(cfg, listen=ns.listen, figures=not ns.no_figures)
 
     return run_cli("freekick reproduce", run)
@@ -335,6 +350,13 @@ def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True)
         write_outputs(cfg, wall)
     print(f"[reproduce] {n} episodes in {cfg.out / 'episodes.csv'}; wall time {wall:.0f} s", file=sys.stderr)
     return 1 if study.failed else 0
+
+
+def _saved_study(out: Path) -> dict:
+    try:
+        return json.loads((out / "study.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return {}
 
 
 def _check_study_file(cfg: StudyConfig) -> None:
