@@ -84,11 +84,17 @@ class Client:
     def send_raw(self, key: str, data: bytes) -> None:
         self.session.put(key, data)
 
-    def status(self) -> StatusReply:
-        for r in self.session.get(self.keys.status, timeout=3.0):
-            if r.ok is not None:
-                return decode(r.ok.payload.to_bytes(), StatusReply)
-        raise AssertionError("no status reply")
+    def status(self, wait: float = 10.0) -> StatusReply:
+        """The server's status; retried (bounded) because a query sent before this client's session
+        has learnt the server's queryable gets no reply at all."""
+        deadline = time.monotonic() + wait
+        while True:
+            for r in self.session.get(self.keys.status, timeout=3.0):
+                if r.ok is not None:
+                    return decode(r.ok.payload.to_bytes(), StatusReply)
+            if time.monotonic() >= deadline:
+                raise AssertionError(f"no status reply within {wait} s")
+            time.sleep(0.05)
 
     def close(self) -> None:
         for e in self._entities:
