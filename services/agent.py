@@ -159,6 +159,20 @@ class Agent:
             self.scan += 1
 
 
+class StrengthParams:
+    """What the one ``--strength`` knob in [0, 1] of a non-learning opponent sets.
+
+    reaction delay ``round(3 * (1 - strength))`` cycles after the ball starts moving; dash power
+    ``40 + 60 * strength``; interception look-ahead ``4 + (max_lookahead - 4) * strength`` cycles.
+    """
+
+    def __init__(self, strength: float = 1.0, max_lookahead: int = 30):
+        self.strength = strength
+        self.delay = int(round(3 * (1.0 - strength)))
+        self.power = 40.0 + 60.0 * strength
+        self.lookahead = int(round(4 + (max_lookahead - 4) * strength))
+
+
 def unit_strength(text: str) -> float:
     """Parse a --strength value in [0, 1]; ValueError with a one-line message otherwise."""
     try:

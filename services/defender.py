@@ -25,18 +25,15 @@ import math
 
 from common.protocol import PlayerCmd
 from services import skills
-from services.agent import Agent, unit_strength
+from services.agent import Agent, StrengthParams, unit_strength
 from services.player_base import main_for
 
 MARK_DIST = 2.0
 
 
-class DefenderParams:
+class DefenderParams(StrengthParams):
     def __init__(self, strength: float = 1.0):
-        self.strength = strength
-        self.delay = int(round(3 * (1.0 - strength)))
-        self.power = 40.0 + 60.0 * strength
-        self.lookahead = int(round(4 + 46 * strength))
+        super().__init__(strength, max_lookahead=50)
 
 
 class Defender(Agent):

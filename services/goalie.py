@@ -29,7 +29,7 @@ import math
 
 from common.protocol import PlayerCmd
 from services import skills
-from services.agent import Agent, unit_strength
+from services.agent import Agent, StrengthParams, unit_strength
 from services.player_base import main_for
 from services.worldmodel import (
     GOAL_HALF_WIDTH,
@@ -47,12 +47,9 @@ MOVING = 0.25
 CATCH_BAN = 5
 
 
-class GoalieParams:
+class GoalieParams(StrengthParams):
     def __init__(self, strength: float = 1.0):
-        self.strength = strength
-        self.delay = int(round(3 * (1.0 - strength)))
-        self.power = 40.0 + 60.0 * strength
-        self.lookahead = int(round(4 + 26 * strength))
+        super().__init__(strength, max_lookahead=30)
         self.reach = 0.6 + 0.4 * strength
         self.guard = GUARD_DEPTH
 

@@ -21,6 +21,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from common.geometry import norm_deg  # noqa: F401  (re-exported: the players import it from here)
+
 #: rcssserver defaults the world model and the skills need; the init reply's server_params override them.
 DEFAULT_PARAMS: dict[str, float] = {
     "ball_decay": 0.94,
@@ -49,15 +51,6 @@ GOAL_HALF_WIDTH = 7.01
 PENALTY_DEPTH = 16.5
 PENALTY_HALF_WIDTH = 20.16
 
-
-def norm_deg(a: float) -> float:
-    """Angle folded into (-180, 180]."""
-    a = math.fmod(a, 360.0)
-    if a > 180.0:
-        a -= 360.0
-    elif a <= -180.0:
-        a += 360.0
-    return a
 
 
 def merged_params(server_params: dict | None) -> dict[str, float]:

@@ -21,6 +21,7 @@ import math
 import random
 from dataclasses import dataclass, field
 
+from common.geometry import norm_deg
 from sim_server.params import ServerParams
 
 _DEG = math.pi / 180.0
@@ -28,16 +29,7 @@ _RAD = 180.0 / math.pi
 _EPS = 1e-6
 
 
-def norm_angle(a: float) -> float:
-    """Normalise degrees to (-180, 180]."""
-    if -180.0 < a <= 180.0:
-        return a
-    a = math.fmod(a, 360.0)
-    if a > 180.0:
-        a -= 360.0
-    elif a <= -180.0:
-        a += 360.0
-    return a
+norm_angle = norm_deg  # degrees to (-180, 180]
 
 
 def clamp(v: float, lo: float, hi: float) -> float:
