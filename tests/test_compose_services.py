@@ -150,8 +150,7 @@ def _env_for_commands(tmp_path: Path, port: int) -> dict[str, str]:
 @pytest.mark.parametrize("name", sorted(n for n in CONTRACT if n != "router"))
 def test_service_command_parses_and_reaches_the_bus(compose: dict, name: str, tmp_path: Path) -> None:
     module = CONTRACT[name][0]
-    if not _runnable(module):
-        pytest.skip(f"python -m {module} is not written yet")
+    assert _runnable(module), f"python -m {module} is not runnable"
     from common.bus import free_tcp_port
 
     env = _env_for_commands(tmp_path, free_tcp_port())

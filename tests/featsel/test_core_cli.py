@@ -216,6 +216,5 @@ def test_select_works_when_featsel_evaluate_is_missing(monkeypatch, capsys, tmp_
 
 
 def test_evaluate_is_registered_when_present():
-    pytest.importorskip("featsel.evaluate")
     proc = run("--help")
     assert proc.returncode == 0 and "select" in proc.stdout and "evaluate" in proc.stdout

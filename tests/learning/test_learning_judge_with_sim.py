@@ -3,10 +3,9 @@
 import math
 
 import numpy as np
-import pytest
 
-sim_mod = pytest.importorskip("sim_server.simulation")
-params_mod = pytest.importorskip("sim_server.params")
+import sim_server.params as params_mod
+import sim_server.simulation as sim_mod
 from common.protocol import Look, PlayerCmd  # noqa: E402
 from services.episode import GOAL, OUT_OF_BOUNDS, EpisodeJudge, sample_placement  # noqa: E402
 
