@@ -182,3 +182,16 @@ def unit_strength(text: str) -> float:
     if not 0.0 <= v <= 1.0:
         raise ValueError(f"--strength must be in [0, 1], got {text}")
     return v
+
+
+class OpponentAgent(Agent):
+    """A non-learning opponent with one ``--strength`` knob in [0, 1] (the defender, the goalie)."""
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        parser.add_argument("--strength", default="1.0", help="playing strength in [0, 1] (default 1)")
+
+    @classmethod
+    def from_args(cls, ns):
+        return cls(ns.side, ns.unum, unit_strength(ns.strength))
+

@@ -282,6 +282,18 @@ def _normalised(w: np.ndarray, cols: list[int]) -> np.ndarray:
     return sub / np.where(s == 0, 1, s)
 
 
+def _rise_claims(exp: int, t: list[Trial], passing: tuple[float, float], scoring: tuple[float, float],
+                 gain: float, tol: float | None) -> list[Claim]:
+    """The paper's "pass rises from a to b, score from c to d (x gain)" claims of one experiment."""
+    out = []
+    for metric, label, (start, end) in (("passed", "pass", passing), ("scored", "score", scoring)):
+        out.append(_level_claim(f"exp{exp}_{label}_start", start, per_trial(t, metric, "start"), tol, "first block"))
+        out.append(_level_claim(f"exp{exp}_{label}_end", end, per_trial(t, metric, "end"), tol, "last 250 episodes"))
+    out.append(_ratio_claim(f"exp{exp}_score_gain", gain, per_trial(t, "scored", "end"),
+                            per_trial(t, "scored", "start"), f"Exp{exp} end/start scoring rate", paired=True))
+    return out
+
+
 def evaluate_claims(data: dict[int, list[Trial]], tol: float | None = None) -> list[Claim]:
     """Every claim of the PAPER file's "Reported results" as a row with a stated test and verdict."""
     claims: list[Claim] = []
@@ -292,12 +304,7 @@ def evaluate_claims(data: dict[int, list[Trial]], tol: float | None = None) -> l
 
     if have(1):
         t = e[1]
-        claims.append(_level_claim("exp1_pass_start", 0.42, per_trial(t, "passed", "start"), tol, "first block"))
-        claims.append(_level_claim("exp1_pass_end", 0.78, per_trial(t, "passed", "end"), tol, "last 250 episodes"))
-        claims.append(_level_claim("exp1_score_start", 0.08, per_trial(t, "scored", "start"), tol, "first block"))
-        claims.append(_level_claim("exp1_score_end", 0.32, per_trial(t, "scored", "end"), tol, "last 250 episodes"))
-        claims.append(_ratio_claim("exp1_score_gain", 4.0, per_trial(t, "scored", "end"),
-                                   per_trial(t, "scored", "start"), "Exp1 end/start scoring rate", paired=True))
+        claims += _rise_claims(1, t, (0.42, 0.78), (0.08, 0.32), 4.0, tol)
         # weight ratios approach each other: L1 distance of normalised U1..U4 weight vectors, start vs end
         ks, ke = final_weights(t, "kicker", "start"), final_weights(t, "kicker", "end")
         rs, re_ = final_weights(t, "receiver", "start"), final_weights(t, "receiver", "end")
@@ -320,12 +327,7 @@ def evaluate_claims(data: dict[int, list[Trial]], tol: float | None = None) -> l
                                        "scoring rate over the last 500 episodes, Exp2 - Exp1; Welch t-test"))
     if have(3):
         t = e[3]
-        claims.append(_level_claim("exp3_pass_start", 0.30, per_trial(t, "passed", "start"), tol, "first block"))
-        claims.append(_level_claim("exp3_pass_end", 0.70, per_trial(t, "passed", "end"), tol, "last 250 episodes"))
-        claims.append(_level_claim("exp3_score_start", 0.05, per_trial(t, "scored", "start"), tol, "first block"))
-        claims.append(_level_claim("exp3_score_end", 0.15, per_trial(t, "scored", "end"), tol, "last 250 episodes"))
-        claims.append(_ratio_claim("exp3_score_gain", 3.0, per_trial(t, "scored", "end"),
-                                   per_trial(t, "scored", "start"), "Exp3 end/start scoring rate", paired=True))
+        claims += _rise_claims(3, t, (0.30, 0.70), (0.05, 0.15), 3.0, tol)
     if have(3, 4):
         p4, p3 = per_trial(e[4], "passed", "comp"), per_trial(e[3], "passed", "comp")
         m4, lo4, hi4 = mean_ci(p4)

@@ -25,7 +25,7 @@ import math
 
 from common.protocol import PlayerCmd
 from services import skills
-from services.agent import Agent, StrengthParams, unit_strength
+from services.agent import OpponentAgent, StrengthParams
 from services.player_base import main_for
 
 MARK_DIST = 2.0
@@ -36,7 +36,7 @@ class DefenderParams(StrengthParams):
         super().__init__(strength, max_lookahead=50)
 
 
-class Defender(Agent):
+class Defender(OpponentAgent):
     role = "defender"
     narrow_within = 30.0   # keep the ball in the narrow, every-cycle view: the pass is what it plays
     default_side = "r"
@@ -46,14 +46,6 @@ class Defender(Agent):
         super().__init__(side, unum)
         self.p = DefenderParams(strength)
         self.moving_for = 0
-
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--strength", default="1.0", help="playing strength in [0, 1] (default 1)")
-
-    @classmethod
-    def from_args(cls, ns):
-        return cls(ns.side, ns.unum, unit_strength(ns.strength))
 
     def receiver(self):
         mates = [t for t in self.wm.opponents().values() if not t.goalie]

@@ -29,7 +29,7 @@ import math
 
 from common.protocol import PlayerCmd
 from services import skills
-from services.agent import Agent, StrengthParams, unit_strength
+from services.agent import OpponentAgent, StrengthParams
 from services.player_base import main_for
 from services.worldmodel import (
     GOAL_HALF_WIDTH,
@@ -64,7 +64,7 @@ def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bo
     return sign * x >= abs(goal_x) - PENALTY_DEPTH and sign * x <= abs(goal_x) and abs(y) <= PENALTY_HALF_WIDTH
 
 
-class Goalie(Agent):
+class Goalie(OpponentAgent):
     role = "goalie"
     goalie = True
     narrow_within = 30.0   # the ball is always in front of it: keep it in the narrow, every-cycle view
@@ -77,14 +77,6 @@ class Goalie(Agent):
         self.goal_x = PITCH_HALF_LENGTH if side == "r" else -PITCH_HALF_LENGTH
         self.moving_for = 0
         self.ban_until = -1
-
-    @classmethod
-    def add_arguments(cls, parser) -> None:
-        parser.add_argument("--strength", default="1.0", help="playing strength in [0, 1] (default 1)")
-
-    @classmethod
-    def from_args(cls, ns):
-        return cls(ns.side, ns.unum, unit_strength(ns.strength))
 
     def guard_point(self) -> tuple[float, float]:
         """On the bisector of the angle the goal mouth makes at the ball, ``GUARD_DEPTH`` metres out

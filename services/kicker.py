@@ -23,13 +23,6 @@ class Kicker(LearnerAgent):
     default_unum = 1
     teammate_unum = 2
 
-    def kicker_pos(self):
-        return (self.wm.x, self.wm.y)
-
-    def receiver_pos(self):
-        t = self.wm.find(self.teammate_id)
-        return (t.x, t.y) if t is not None and t.known() else None
-
     def on_target(self) -> None:
         self.kicks = 0
         self.passed = False

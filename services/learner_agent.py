@@ -164,11 +164,18 @@ class LearnerAgent(Agent):
             raise ValueError(f"cannot read state file {path}: {exc}") from None
 
     # ---------------------------------------------------------------- situation and events
+    def own_pos(self) -> tuple[float, float]:
+        return (self.wm.x, self.wm.y)
+
+    def teammate_pos(self) -> tuple[float, float] | None:
+        t = self.wm.find(self.teammate_id)
+        return (t.x, t.y) if t is not None and t.known() else None
+
     def kicker_pos(self) -> tuple[float, float] | None:
-        raise NotImplementedError
+        return self.own_pos() if self.role == "kicker" else self.teammate_pos()
 
     def receiver_pos(self) -> tuple[float, float] | None:
-        raise NotImplementedError
+        return self.own_pos() if self.role == "receiver" else self.teammate_pos()
 
     def situation(self) -> Situation:
         wm = self.wm

@@ -32,13 +32,6 @@ class Receiver(LearnerAgent):
     default_unum = 2
     teammate_unum = 1
 
-    def kicker_pos(self):
-        t = self.wm.find(self.teammate_id)
-        return (t.x, t.y) if t is not None and t.known() else None
-
-    def receiver_pos(self):
-        return (self.wm.x, self.wm.y)
-
     def on_target(self) -> None:
         self.shots = 0
 
