@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -44,6 +46,63 @@ def trivial_lockstep_rate(cycles: int, topology: str) -> tuple[float | None, str
         return None, f"lockstep.trivial_rate failed: {exc}"
 
 
+class CpuSampler(threading.Thread):
+    """CPU seconds (user + system) of every descendant process, by role, sampled from /proc.
+
+    A child's last sample before it exits is kept, so up to one sampling period of its CPU is lost
+    at the end; the period (0.2 s) is small beside a run of tens of seconds."""
+
+    def __init__(self, period: float = 0.2):
+        super().__init__(daemon=True)
+        self.period = period
+        self.cpu: dict[int, tuple[str, float]] = {}
+        self.stop = threading.Event()
+        self.tick = os.sysconf("SC_CLK_TCK")
+
+    @staticmethod
+    def _role(pid: int) -> str:
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            return "?"
+        for a in argv:
+            if a.startswith((b"services.", b"sim_server", b"common.")):
+                return a.decode().split(".")[-1] if a.startswith(b"services.") else a.decode()
+        return "other"
+
+    def _sample(self) -> None:
+        me = os.getpid()
+        parents: dict[int, int] = {}
+        times: dict[int, float] = {}
+        for d in os.listdir("/proc"):
+            if not d.isdigit():
+                continue
+            try:
+                stat = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            fields = stat.rsplit(")", 1)[1].split()
+            parents[int(d)] = int(fields[1])
+            times[int(d)] = (int(fields[11]) + int(fields[12])) / self.tick
+        for pid, t in times.items():
+            p, hops = parents.get(pid), 0
+            while p not in (None, 0, 1, me) and hops < 10:
+                p, hops = parents.get(p), hops + 1
+            if p == me:
+                role = self.cpu[pid][0] if pid in self.cpu else self._role(pid)
+                self.cpu[pid] = (role, t)
+
+    def run(self) -> None:
+        while not self.stop.wait(self.period):
+            self._sample()
+
+    def by_role(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for role, t in self.cpu.values():
+            out[role] = out.get(role, 0.0) + t
+        return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=300)
@@ -53,15 +112,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lockstep-cycles", type=int, default=3000)
     ns = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
+        sampler = CpuSampler()
+        sampler.start()
+        own0 = os.times()
         t0 = time.monotonic()
         out = run_training(TrainingConfig(experiment=1, episodes=ns.episodes, out=Path(tmp), topology=ns.topology,
                                           fullstate=ns.fullstate, lowlatency=ns.lowlatency, progress=0, run_id="bench", timeout=600))
         wall = time.monotonic() - t0
+        own1 = os.times()
+        sampler.stop.set()
+        sampler.join()
         s = json.loads((out / "summary.json").read_text())
     print(f"training run ({ns.topology}{', fullstate' if ns.fullstate else ''}): {s['episodes']} episodes, "
           f"{s['cycles']} cycles in {s['wall_s']:.1f} s -> {s['episodes_per_s']:.1f} episodes/s, "
           f"{s['cycles_per_s']:.0f} cycles/s ({s['cycles'] / max(1, s['episodes']):.1f} cycles/episode incl. setup); "
           f"whole launch {wall:.1f} s; pass {s['pass_rate']:.0%}, score {s['score_rate']:.0%}")
+    cycles = max(1, s["cycles"])
+    roles = sampler.by_role()
+    roles["launcher (this process)"] = (own1.user - own0.user) + (own1.system - own0.system)
+    total = sum(roles.values())
+    print(f"CPU per cycle over the whole launch ({wall:.1f} s wall, {total / wall:.2f} cores busy on average):")
+    for role, t in sorted(roles.items(), key=lambda kv: -kv[1]):
+        print(f"  {role:24s} {1e6 * t / cycles:7.0f} us/cycle  ({t:6.1f} s)")
+    print(f"  {'total':24s} {1e6 * total / cycles:7.0f} us/cycle")
     rate, how = trivial_lockstep_rate(ns.lockstep_cycles, ns.topology)
     if rate is None:
         print(f"trivial-client lockstep: not measured: {how}")

@@ -64,6 +64,9 @@ class TrainingConfig:
     run_id: str | None = None
     connect: str | None = None
     topology: str = "embedded"
+    uplink: str | None = None             # embedded topology: the run's hosted router also links to this
+    #                                       router (a study's one bus), the lockstep stays in the run's own
+    cpu: int | None = None                # pin the launcher and every process of the run to this CPU
     defender_strength: float = 1.0
     goalie_strength: float = 1.0
     fullstate: bool = False
@@ -97,11 +100,37 @@ class TrainingConfig:
         for name, v in (("--defender-strength", self.defender_strength), ("--goalie-strength", self.goalie_strength)):
             if not 0.0 <= v <= 1.0:
                 raise LaunchError(f"{name} must be in [0, 1], got {v}")
-        if self.connect is not None:
-            try:
-                parse_endpoint(self.connect)
-            except BusError as exc:
-                raise LaunchError(str(exc)) from None
+        for flag, ep in (("--connect", self.connect), ("--uplink", self.uplink)):
+            if ep is not None:
+                try:
+                    parse_endpoint(ep)
+                except BusError as exc:
+                    raise LaunchError(f"{flag}: {exc}") from None
+        if self.uplink is not None and (self.connect is not None or self.topology != "embedded"):
+            raise LaunchError("--uplink needs the embedded topology (the run hosts its router) and no --connect")
+        if self.cpu is not None and self.cpu not in available_cpus():
+            raise LaunchError(f"--cpu {self.cpu}: this process may run on CPUs {sorted(available_cpus())} only")
+
+
+def available_cpus() -> set[int]:
+    """The CPUs this process may run on (Linux affinity; every CPU elsewhere)."""
+    try:
+        return set(os.sched_getaffinity(0))
+    except AttributeError:
+        return set(range(os.cpu_count() or 1))
+
+
+def pin_to_cpu(cpu: int) -> None:
+    """Pin this process (and, by inheritance, every child it starts from now on) to one CPU.
+
+    On a small VM a lockstep run whose six processes share one CPU hands each message over with a
+    same-CPU wake-up instead of waking another vCPU: about a quarter less CPU per cycle
+    (docs/reproduce.md has the measurements); a study then runs one pinned run per CPU.
+    """
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError) as exc:
+        raise LaunchError(f"cannot pin to CPU {cpu}: {exc}") from None
 
 
 def child_env() -> dict[str, str]:
@@ -196,7 +225,7 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         trainer_bus = [*bus, "--listen", trainer_ep]
         learner_bus = [*bus, "--connect", trainer_ep]
     else:
-        server_bus = ["--mode", "router", "--listen", endpoint]
+        server_bus = ["--mode", "router", "--listen", endpoint, *(["--connect", cfg.uplink] if cfg.uplink else [])]
         bus = ["--connect", endpoint]
     trainer_bus = (trainer_bus or bus) + ll
     learner_bus = (learner_bus or bus) + ll
@@ -230,6 +259,20 @@ def run_training(cfg: TrainingConfig) -> Path:
     written so far stays.
     """
     cfg.validate()
+    affinity = available_cpus()
+    if cfg.cpu is not None:
+        pin_to_cpu(cfg.cpu)   # the children inherit it; this process gets its own CPUs back at the end
+    try:
+        return _run_training(cfg)
+    finally:
+        if cfg.cpu is not None:
+            try:
+                os.sched_setaffinity(0, affinity)
+            except (AttributeError, OSError):
+                pass
+
+
+def _run_training(cfg: TrainingConfig) -> Path:
     out = Path(cfg.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -308,6 +351,10 @@ def parser() -> argparse.ArgumentParser:
                         "off with --connect, where it must match the router)")
     p.add_argument("--frozen", action="store_true", help="learners keep their initial weights (calibration)")
     p.add_argument("--connect", default=None, metavar="ENDPOINT", help="use this existing router instead")
+    p.add_argument("--uplink", default=None, metavar="ENDPOINT",
+                   help="link the run's own (embedded) router to this router: the run is reachable on that bus "
+                        "while its per-cycle traffic stays local (how a study runs its trials)")
+    p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
     p.add_argument("--defender-strength", type=float, default=1.0)
     p.add_argument("--goalie-strength", type=float, default=1.0)
     p.add_argument("--start-episode", type=int, default=None, help="resume at this episode")
@@ -322,6 +369,7 @@ def parser() -> argparse.ArgumentParser:
 def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
     return TrainingConfig(experiment=ns.experiment, episodes=ns.episodes, trial=ns.trial, seed=ns.seed,
                           out=Path(ns.out), run_id=ns.run_id, connect=ns.connect, topology=ns.topology,
+                          uplink=ns.uplink, cpu=ns.cpu,
                           defender_strength=ns.defender_strength, goalie_strength=ns.goalie_strength,
                           fullstate=ns.fullstate, lowlatency=ns.lowlatency, frozen=ns.frozen,
                           start_episode=ns.start_episode,

@@ -27,10 +27,12 @@ from pathlib import Path
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
+from services.launcher import available_cpus
 
 DEFAULT_SEED = 2011
 #: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
 DEFAULT_STRENGTH = {"defender": 1.0, "goalie": 1.0}
+BUSES = ("linked", "shared")
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
 
 
@@ -65,6 +67,8 @@ class StudyConfig:
     goalie_strength: float = DEFAULT_STRENGTH["goalie"]
     frozen: bool = False
     fullstate: bool = False
+    bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
+    pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
     trial_timeout_s: float = 3600.0
     specs: list[TrialSpec] = field(default_factory=list)
 
@@ -78,6 +82,8 @@ class StudyConfig:
         for name in ("defender_strength", "goalie_strength"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
+        if self.bus not in BUSES:
+            raise UsageError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
         self.specs = [TrialSpec(e, t, self.episodes, self.seed + 1000 * e + t, self.defender_strength,
                                 self.goalie_strength, self.frozen, self.fullstate)
                       for e in self.experiments for t in range(self.trials)]
@@ -119,6 +125,17 @@ class Study:
         self.failed: list[str] = []
         self.finished: set[str] = set()  # names of complete trials (checked once each, not every second)
         self.stopping = threading.Event()
+        self.cpus = sorted(available_cpus())
+        self.cpu_of: dict[str, int] = {}   # running trial -> the CPU it is pinned to
+
+    def _pick_cpu(self, name: str) -> int:
+        """The CPU with the fewest pinned runs now (called under the lock)."""
+        load = {c: 0 for c in self.cpus}
+        for c in self.cpu_of.values():
+            load[c] = load.get(c, 0) + 1
+        cpu = min(self.cpus, key=lambda c: (load[c], c))
+        self.cpu_of[name] = cpu
+        return cpu
 
     def trial_dir(self, spec: TrialSpec) -> Path:
         return self.runs_dir / spec.name
@@ -132,16 +149,19 @@ class Study:
                 todo.append(s)
         return todo
 
-    def _command(self, spec: TrialSpec, endpoint: str) -> list[str]:
+    def _command(self, spec: TrialSpec, endpoint: str, cpu: int | None = None) -> list[str]:
+        bus = ["--uplink", endpoint] if self.cfg.bus == "linked" else ["--connect", endpoint]
         cmd = [sys.executable, "-m", "services.cli", "train", "--experiment", str(spec.experiment),
                "--episodes", str(spec.episodes), "--trial", str(spec.trial), "--seed", str(spec.seed),
-               "--out", str(self.trial_dir(spec)), "--connect", endpoint, "--run-id", spec.run_id(self.study_id),
+               "--out", str(self.trial_dir(spec)), *bus, "--run-id", spec.run_id(self.study_id),
                "--defender-strength", str(spec.defender_strength),
                "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh", "--lowlatency"]
         if spec.frozen:
             cmd.append("--frozen")
         if spec.fullstate:
             cmd.append("--fullstate")
+        if cpu is not None:
+            cmd += ["--cpu", str(cpu)]
         return cmd
 
     def _prepare(self, spec: TrialSpec) -> None:
@@ -159,8 +179,10 @@ class Study:
     def _run_one(self, spec: TrialSpec, endpoint: str) -> None:
         self._prepare(spec)
         log_path = self.trial_dir(spec) / "train.log"
+        with self.lock:
+            cpu = self._pick_cpu(spec.name) if self.cfg.pin else None
         with open(log_path, "w") as log_fh:
-            proc = subprocess.Popen(self._command(spec, endpoint), stdout=log_fh, stderr=subprocess.STDOUT,
+            proc = subprocess.Popen(self._command(spec, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
             with self.lock:
                 self.running[spec.name] = proc
@@ -172,6 +194,7 @@ class Study:
             finally:
                 with self.lock:
                     self.running.pop(spec.name, None)
+                    self.cpu_of.pop(spec.name, None)
         complete = trial_complete(self.trial_dir(spec), spec.episodes)
         with self.lock:
             if complete:
@@ -279,6 +302,11 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"])
     ap.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"])
     ap.add_argument("--fullstate", action="store_true", help="agents perceive exact state (default: noisy sense)")
+    ap.add_argument("--bus", choices=BUSES, default="linked",
+                    help="linked (default): each run hosts its own router, linked to the study router; "
+                         "shared: every run's processes are clients of the study router")
+    ap.add_argument("--pin", action=argparse.BooleanOptionalAction, default=True,
+                    help="pin each run's processes to one CPU, runs spread over the CPUs (default on)")
     ap.add_argument("--listen", default=None, help="router endpoint (default: a free loopback port)")
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
@@ -302,7 +330,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg = StudyConfig(out=ns.out, experiments=sorted(set(ns.experiments)),
                           trials=ns.trials or preset["trials"], episodes=ns.episodes or preset["episodes"],
                           jobs=ns.jobs or preset["jobs"], seed=ns.seed, defender_strength=ns.defender_strength,
-                          goalie_strength=ns.goalie_strength, fullstate=ns.fullstate)
+                          goalie_strength=ns.goalie_strength, fullstate=ns.fullstate,
+                          bus=ns.bus, pin=ns.pin)
         if ns.report_only:
             if not (cfg.out / "episodes.csv").is_file():
                 raise UsageError(f"{cfg.out / 'episodes.csv'} does not exist: nothing to report")

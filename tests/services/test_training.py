@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import threading
 import time
 
@@ -353,3 +354,56 @@ def test_a_launcher_killed_hard_leaves_no_orphans(spawn, tmp_path):
             break
         time.sleep(0.2)
     assert "--run tkill9" not in ps
+
+
+def test_run_linked_to_a_study_router_is_reachable_through_it_and_pinned(router, tmp_path):
+    """``--uplink``: the run hosts its own router (its lockstep stays local) linked to ``router``;
+    a client of ``router`` alone reaches the run's server; ``--cpu`` pins every process of the run."""
+    from common.protocol import StatusReply
+    from services.launcher import available_cpus
+
+    cpu = max(available_cpus())
+    out = tmp_path / "linked"
+    cfg = TrainingConfig(experiment=1, episodes=400, trial=0, seed=5, out=out, run_id="linked1", uplink=router,
+                         cpu=cpu, progress=0, timeout=120)
+    errors: list[BaseException] = []
+
+    def run():
+        try:
+            run_training(cfg)
+        except BaseException as exc:  # reported below
+            errors.append(exc)
+
+    before = os.sched_getaffinity(0)
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    session = open_session(BusConfig(connect=[router]))
+    try:
+        keys = Keys("linked1")
+        status = None
+        deadline = time.monotonic() + 30
+        while status is None and time.monotonic() < deadline and t.is_alive():
+            for reply in session.get(keys.status, timeout=2.0):
+                if reply.ok is not None:
+                    msg = decode(reply.ok.payload.to_bytes(), StatusReply)
+                    if msg and len(msg.participants) >= 5 and msg.cycle > 0:
+                        status = msg
+            if status is None:
+                time.sleep(0.2)
+        assert status is not None, f"no status of the linked run through the study router ({errors})"
+        pids = [int(p) for p in os.listdir("/proc") if p.isdigit()]
+        pinned = []
+        for pid in pids:
+            try:
+                cmdline = open(f"/proc/{pid}/cmdline", "rb").read()
+            except OSError:
+                continue
+            if b"linked1" in cmdline and b"sim_server" in cmdline:
+                pinned.append(os.sched_getaffinity(pid))
+        assert pinned == [{cpu}]
+    finally:
+        close_quietly(session)
+        t.join(timeout=150)
+    assert not errors
+    assert os.sched_getaffinity(0) == before   # run_training gave the calling process its CPUs back
+    assert len(rows(out)) == 400
