@@ -288,6 +288,12 @@ def merge_episodes(cfg: StudyConfig, runs_dir: Path, dest: Path) -> int:
     return len(rows)
 
 
+def default_jobs(pin: bool) -> int:
+    """Runs at once: two pinned runs per CPU (one fills a CPU; the second covers its start-up and
+    its idle moments), or 3 unpinned (measured best of 2, 3 and 4 on 2 cores)."""
+    return 2 * len(available_cpus()) if pin else 3
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="freekick reproduce", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True, help="study directory (resumable)")
@@ -295,7 +301,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (default 2000)")
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--jobs", type=int, default=None,
-                    help="runs at once (default 3: measured 11%% faster than 2 and than 4 on 2 cores)")
+                    help="runs at once (default: 2 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
@@ -320,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def run() -> int:
         setup_logging("reproduce", ns.log_level)
-        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": 3}
+        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin)}
         if ns.report_only:  # describe the study that wrote DIR, not the defaults
             saved = _saved_study(ns.out)
             ns.trials, ns.episodes = ns.trials or saved.get("trials"), ns.episodes or saved.get("episodes")
