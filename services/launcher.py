@@ -18,7 +18,7 @@ lines (episodes, pass and score rates of the last 50, cycles/s) come from the tr
 the other processes' output goes to DIR/logs/<name>.log.  SIGINT/SIGTERM stops every child cleanly
 (SIGTERM, a bounded wait, then SIGKILL); episodes.csv, flushed per episode, survives.
 
-Resume: the learners' state files (DIR/state_kicker.json, DIR/state_receiver.json) and the episode
+Resume: the learners' state files (DIR/state_kicker.jsonl, DIR/state_receiver.jsonl) and the episode
 log make a second ``freekick train`` with the same DIR, experiment and trial continue after the last
 logged episode (``--start-episode`` forces a start; ``--fresh`` deletes the old log and states first).
 """
@@ -202,7 +202,7 @@ def _wait_ready(proc: subprocess.Popen, timeout: float) -> None:
 
 
 def _fresh(out: Path) -> None:
-    for name in ("episodes.csv", "summary.json", "state_kicker.json", "state_receiver.json"):
+    for name in ("episodes.csv", "summary.json", "state_kicker.jsonl", "state_receiver.jsonl"):
         try:
             (out / name).unlink()
         except FileNotFoundError:
@@ -241,9 +241,9 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
         "kicker": ["-m", "services.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
-                   "--state", str(out / "state_kicker.json")],
+                   "--state", str(out / "state_kicker.jsonl")],
         "receiver": ["-m", "services.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
-                     "--state", str(out / "state_receiver.json")],
+                     "--state", str(out / "state_receiver.jsonl")],
         "defender": ["-m", "services.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
                      "--strength", str(cfg.defender_strength)],
         "goalie": ["-m", "services.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",

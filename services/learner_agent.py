@@ -16,14 +16,19 @@ Heard say messages of other players go to ``Learner.hear_teammate(msg, sender)``
 a valid weight message of the teammate's role from the teammate's id; anything else (an opponent, a
 garbled or foreign message) leaves the model as it was.
 
-State file (``--state FILE``; the launcher uses ``DIR/state_kicker.json`` and ``DIR/state_receiver.json``),
-rewritten atomically after every update::
+State file (``--state FILE``; the launcher uses ``DIR/state_kicker.jsonl`` and ``DIR/state_receiver.jsonl``):
+a journal, one JSON line appended (and flushed) after every episode::
 
     {"role": "kicker", "experiment": 2, "seed": 7, "episode": 41,        # last completed episode
      "weights": [w1, w2, w3, w4, w5 or null], "teammate": [w1..w4 or null], "teammate_known": true}
 
-On start an existing state file is loaded (weights and teammate model), so a resumed run continues
-where it stopped; otherwise ``--init-weights w1,w2,w3,w4,w5`` (``-`` for unused) or random U[10, 30].
+The last complete line is the state; a line torn by a crash is skipped (the state is then the one of
+the episode before, as when a crash falls between the trainer's log row and the learner's save).
+Appending costs about 1 us; the earlier write-to-temp-and-rename cost 0.8-1.8 ms per episode on
+ext4 (its replace-via-rename flush), a few percent of a whole episode's CPU.  On start an existing
+file is loaded (weights and teammate model) and compacted to its last state, so a resumed run
+continues where it stopped; otherwise ``--init-weights w1,w2,w3,w4,w5`` (``-`` for unused) or random
+U[10, 30].  A file holding one JSON object (the earlier format) is read too.
 """
 
 from __future__ import annotations
@@ -86,6 +91,7 @@ class LearnerAgent(Agent):
         if init_weights is not None:
             weights = [w if w is not None else 0.0 for w in init_weights]
         self.state_path = Path(state) if state else None
+        self._journal = None
         saved = self.read_state(self.state_path) if self.state_path is not None and self.state_path.exists() else None
         if saved is not None:
             if saved.get("role", self.role) != self.role or saved.get("experiment") != self.experiment.number:
@@ -104,6 +110,7 @@ class LearnerAgent(Agent):
                 self.learner.teammate.known = bool(saved.get("teammate_known", False))
             self.last_episode = int(saved.get("episode", -1))
             self.learner.episodes = self.last_episode + 1
+            self._compact_state(saved)
         self.say_queue: list[str] = []
         self.cell: int | None = None
         self.target: tuple[float, float] | None = None
@@ -143,15 +150,36 @@ class LearnerAgent(Agent):
     def save_state(self) -> None:
         if self.state_path is None:
             return
+        if self._journal is None:
+            self._journal = open(self.state_path, "a")
+        self._journal.write(json.dumps(self.state()) + "\n")
+        self._journal.flush()
+
+    def _compact_state(self, state: dict) -> None:
+        """Rewrite the journal as its one last state (once, at start: the only rename of a run)."""
         tmp = self.state_path.with_suffix(self.state_path.suffix + ".tmp")
-        tmp.write_text(json.dumps(self.state()))
+        tmp.write_text(json.dumps(state) + "\n")
         os.replace(tmp, self.state_path)
+
+    def close(self) -> None:
+        if self._journal is not None:
+            self._journal.close()
+            self._journal = None
 
     @staticmethod
     def read_state(path: Path) -> dict:
-        """A state file's content; ValueError (one line) when it is unreadable or malformed."""
+        """A state file's last complete state; ValueError (one line) when there is none or it is malformed."""
         try:
-            st = json.loads(path.read_text())
+            lines = [ln for ln in path.read_text().splitlines() if ln.strip()]
+            st = None
+            for ln in reversed(lines):   # a torn last line (a crash mid-write) is skipped
+                try:
+                    st = json.loads(ln)
+                    break
+                except ValueError:
+                    continue
+            if st is None:
+                raise ValueError("no complete state in it")
             ws = st["weights"]
             if not isinstance(ws, list) or len(ws) != 5:
                 raise ValueError("weights must list w1..w5")

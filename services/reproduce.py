@@ -172,7 +172,7 @@ class Study:
                 shutil.move(str(partial), str(d / "episodes.partial.csv"))
             for name in ("summary.json",):
                 (d / name).unlink(missing_ok=True)
-            for state in d.glob("state_*.json"):
+            for state in d.glob("state_*.json*"):
                 state.unlink()
         d.mkdir(parents=True, exist_ok=True)
 

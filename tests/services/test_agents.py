@@ -28,7 +28,7 @@ FIELD = [SeenPlayer(False, 10.0, 10.0, side="l", unum=2), SeenPlayer(True, 22.0,
 
 
 def test_kicker_episode_flow_say_choice_kick_report_and_state(tmp_path):
-    state = tmp_path / "state_kicker.json"
+    state = tmp_path / "state_kicker.jsonl"
     k = Kicker("l", 1, experiment=2, seed=3, state=str(state))
     reports = []
     k.report_fn = reports.append
@@ -43,12 +43,14 @@ def test_kicker_episode_flow_say_choice_kick_report_and_state(tmp_path):
                                                   "reward": 100.0})]))
     assert reports and reports[-1]["ep"] == 0 and reports[-1]["cell"] == k.cell
     assert reports[-1]["weights"] != w_before and reports[-1]["weights"] == k.learner.weights
-    st = json.loads(state.read_text())
+    st = json.loads(state.read_text().splitlines()[-1])
     assert st["episode"] == 0 and st["weights"] == k.learner.weights
     # a new process with the same state file continues with these weights
     k2 = Kicker("l", 1, experiment=2, seed=3, state=str(state))
     assert k2.learner.weights == k.learner.weights and k2.last_episode == 0
     assert k2.learner.teammate.weights == k.learner.teammate.weights
+    k.close()
+    k2.close()
     # the state of another experiment is refused (one-line ValueError for the CLI)
     try:
         Kicker("l", 1, experiment=1, seed=3, state=str(state))
@@ -146,3 +148,30 @@ def test_frozen_learner_reports_but_never_updates():
     k.act(sense(3, mode="play_on", hear=[trainer({"ev": "end", "ep": 0, "outcome": "GOAL", "pass": 1, "shot": 1,
                                                   "reward": 100.0})]))
     assert k.learner.weights == w0 and reports[-1]["weights"] == w0 and reports[-1]["cell"] is not None
+
+
+def test_state_journal_skips_a_torn_line_and_reads_the_old_single_object_format(tmp_path):
+    state = tmp_path / "state_kicker.jsonl"
+    good = {"role": "kicker", "experiment": 1, "seed": 3, "trial": 0, "episode": 7,
+            "weights": [11.0, 12.0, 13.0, 14.0, None], "teammate": [None] * 4, "teammate_known": False}
+    newer = dict(good, episode=8, weights=[21.0, 22.0, 23.0, 24.0, None])
+    state.write_text(json.dumps(good) + "\n" + json.dumps(newer) + "\n" + json.dumps(newer)[:40])  # crash mid-line
+    k = Kicker("l", 1, experiment=1, seed=3, state=str(state))
+    assert k.last_episode == 8 and k.learner.weights[:4] == [21.0, 22.0, 23.0, 24.0]
+    assert len(state.read_text().splitlines()) == 1        # compacted to the last state at start
+    k.save_state()
+    assert [json.loads(x)["episode"] for x in state.read_text().splitlines()] == [8, 8]
+    k.close()
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(good))                       # the earlier one-object format
+    k3 = Kicker("l", 1, experiment=1, seed=3, state=str(old))
+    assert k3.last_episode == 7
+    k3.close()
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text('{"role": "kicker", "exp')            # nothing complete: a one-line error
+    try:
+        Kicker("l", 1, experiment=1, seed=3, state=str(empty))
+    except ValueError as exc:
+        assert "no complete state" in str(exc)
+    else:
+        raise AssertionError("a state file without a complete line was accepted")

@@ -40,7 +40,7 @@ def test_thirty_episode_run_then_resume_without_duplicates(router, tmp_path):
     run_training(cfg)
     first = rows(out)
     assert [int(r["episode"]) for r in first] == list(range(20))
-    state = json.loads((out / "state_kicker.json").read_text())
+    state = json.loads((out / "state_kicker.jsonl").read_text().splitlines()[-1])
     assert state["episode"] == 19
     # a second launch with the same directory continues after the last logged episode
     cfg.episodes = 30
