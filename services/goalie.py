@@ -1,24 +1,37 @@
-"""The goalie (side r, not learning): holds the line between ball and goal centre, intercepts and catches.
+"""The goalie (side r, not learning): guards the ball-goal bisector, intercepts and catches.
 
-Play, one decision a cycle from its own world model (its goal is the one at x = +52.5):
+Everything comes from its own world model (noisy sightings; the ball's path is predicted with
+``pos += v; v *= ball_decay``).  One decision a cycle, its goal being the one at x = +52.5:
 
-* ball within the catchable area (``catchable_area_l``, less a margin) and inside its penalty
-  area, in play_on, no catch ban: ``["catch", dir]`` towards the ball;
-* ball kickable but not catchable (outside the penalty area): clear it;
-* ball moving towards the goal and the earliest reachable point of its path lies inside the
-  penalty area: meet it if it is a shot (its path crosses the goal line between the posts: where it
-  crosses the goalie's own line, else the earliest reachable point); a pass only inside the goal
-  area or where the goalie beats every attacker to it (it does not leave its goal open);
-* otherwise: stand on the bisector of the angle the goal mouth makes at the ball, ``GUARD_DEPTH``
-  metres out from the goal line, half sideways to the ball (``STANCE`` degrees) so that it can dash
-  either way across the shot at once (a dash direction instead of a turn) and still catch.
+* **catch** when the ball lies in the catch rectangle (``catchable_area_l`` along body + dir, dir
+  in [-90, 90], ``catchable_area_w`` wide, less a noise margin), in play_on, inside its penalty
+  area, and the catch ban of its last try is over;
+* **clear** the ball when it is kickable but cannot be caught (ban, outside the area);
+* **intercept**: for every future cycle n of the ball's predicted path (the ball's position at the
+  start of cycle t + n, when a catch could be tried) it checks whether n commands bring it within
+  catch reach, by either of two plans, each simulated with the dash model (accel = power *
+  dash_power_rate * dir_rate, speed <= player_speed_max, velocity * player_decay): dash at once in
+  the target's direction relative to the body (a side or back dash, rcssserver 19's
+  ``side_dash_rate`` 0.4 / ``back_dash_rate`` 0.7), or turn first (one or more cycles: the turn is
+  divided by 1 + inertia_moment * speed) and then dash straight.  It takes the earliest cycle that
+  either plan reaches, inside its penalty area and before the goal line.  A **shot** (the path
+  crosses the goal line between the posts) is always met that way, or when no cycle is reachable
+  the goalie still throws itself at the nearest point of the path.  A **pass** is taken only when
+  the goalie gets there before every attacker (1 m/cycle estimate); otherwise it stays in goal and
+  guards against the shot that will come from where the attacker will meet the ball;
+* **guard**: stand on the bisector of the angle the goal mouth makes at the ball (or at where an
+  attacker will receive it), ``GUARD_DEPTH`` metres out from the goal line (less when the ball is
+  near), body square to the ball's direction (``STANCE`` 90 degrees): a shot to either side is then
+  a straight forward or back dash (1.0 / 0.7 of the effect) without a turn, and the ball at 90
+  degrees is still inside the catch rectangle.
 
-``--strength`` in [0, 1] (default 1) scales:
+``--strength`` in [0, 1] (default 1, the strongest) scales:
 
 * reaction delay ``round(3 * (1 - strength))`` cycles after the ball starts moving;
 * dash power ``40 + 60 * strength``;
-* interception look-ahead ``4 + 26 * strength`` cycles;
-* catch reach: it tries to catch within ``catchable_area_l * (0.6 + 0.4 * strength)``.
+* interception look-ahead ``4 + 26 * strength`` cycles of the ball's path;
+* catch reach: it plans to be within, and tries to catch within, ``catchable_area_l * (0.6 +
+  0.4 * strength)``.
 
     python -m services.goalie --run R --connect tcp/127.0.0.1:7447 --side r --unum 1 [--strength X]
 """
@@ -26,6 +39,7 @@ Play, one decision a cycle from its own world model (its goal is the one at x = 
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 from common.protocol import PlayerCmd
 from services import skills
@@ -36,15 +50,27 @@ from services.worldmodel import (
     PENALTY_DEPTH,
     PENALTY_HALF_WIDTH,
     PITCH_HALF_LENGTH,
+    WorldModel,
     norm_deg,
 )
 
-GUARD_DEPTH = 2.0   # metres out from the goal line (2 m saved more shots than 3.5 or 5 in a sweep)
-STANCE = 60.0   # degrees between the body and the direction to the ball while guarding
+GUARD_DEPTH = 2.0   # metres out from the goal line
+STANCE = 90.0   # degrees between the body and the direction to the ball while guarding
 GOAL_AREA_DEPTH = 5.5
 GOAL_AREA_HALF_WIDTH = 9.16
 MOVING = 0.25
 CATCH_BAN = 5
+#: rcssserver 19 dash direction rates (server params the world model's defaults do not carry)
+SIDE_DASH_RATE = 0.4
+BACK_DASH_RATE = 0.7
+#: margins for the noisy ball position: the catch is tried this much inside the rectangle
+CATCH_MARGIN_L = 0.1
+CATCH_MARGIN_W = 0.05
+#: a turn may leave the ball at most this far off the body (neck 90 + half the narrow view 30, less
+#: a margin): further round the goalie would lose sight of it
+VIEW_KEEP = 105.0
+#: an interception plan must reach within this fraction of the catch reach (prediction noise)
+PLAN_REACH = 0.85
 
 
 class GoalieParams(StrengthParams):
@@ -64,6 +90,91 @@ def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bo
     return sign * x >= abs(goal_x) - PENALTY_DEPTH and sign * x <= abs(goal_x) and abs(y) <= PENALTY_HALF_WIDTH
 
 
+def dash_dir_rate(direction: float) -> float:
+    """The dash's effect at ``direction`` degrees off the body (rcssserver 19: 1 ahead, 0.4 at 90, 0.7 back)."""
+    a = abs(direction)
+    if a <= 90.0:
+        return SIDE_DASH_RATE + (1.0 - SIDE_DASH_RATE) * (1.0 - a / 90.0)
+    return BACK_DASH_RATE - (BACK_DASH_RATE - SIDE_DASH_RATE) * (1.0 - (a - 90.0) / 90.0)
+
+
+@lru_cache(maxsize=4096)
+def run_distance(dashes: int, accel: float, v0: float, decay: float, vmax: float) -> float:
+    """Metres covered along a straight line by ``dashes`` dashes of ``accel`` each, starting at ``v0``
+    along that line (the speed capped at ``vmax``, times ``decay`` after each move)."""
+    s, v = 0.0, v0
+    for _ in range(max(0, dashes)):
+        v = min(v + accel, vmax)
+        s += v
+        v *= decay
+    return s
+
+
+def turn_cycles(angle: float, speed: float, inertia: float, decay: float) -> int:
+    """Cycles of turning needed to turn the body by ``angle`` degrees from ``speed`` (no dashing)."""
+    left, k = abs(angle), 0
+    while left > 8.0 and k < 4:
+        left -= 180.0 / (1.0 + inertia * speed)
+        speed *= decay
+        k += 1
+    return k
+
+
+def catchable_now(wm: WorldModel, reach: float) -> tuple[bool, float]:
+    """(ball inside the catch rectangle with the noise margins, catch direction)."""
+    p = wm.params
+    d = wm.ball_dist()
+    rel = wm.rel_dir_to(wm.ball.x, wm.ball.y)
+    direction = max(-90.0, min(90.0, rel))
+    off = math.radians(rel - direction)
+    u, v = d * math.cos(off), d * math.sin(off)
+    length = p["catchable_area_l"] * reach - CATCH_MARGIN_L
+    ok = 0.0 <= u <= length and abs(v) <= p["catchable_area_w"] / 2.0 - CATCH_MARGIN_W
+    return ok, direction
+
+
+class Plan:
+    """How to reach the ball's path: at cycle ``n`` at (x, y), first command ``cmd`` (None: wait)."""
+
+    __slots__ = ("n", "x", "y", "cmd")
+
+    def __init__(self, n: int, x: float, y: float, cmd: list | None):
+        self.n, self.x, self.y, self.cmd = n, x, y, cmd
+
+
+def reach_plan(wm: WorldModel, tx: float, ty: float, n: int, radius: float, power: float,
+               keep: tuple[float, float] | None = None) -> list | None | bool:
+    """The first command that brings me within ``radius`` of (tx, ty) in ``n`` cycles, None when I am
+    there already without moving, False when neither plan (dash now / turn then dash) makes it.
+    ``keep``: a point (the ball) that must stay within ``VIEW_KEEP`` degrees of the body after a
+    turn, so that the head can still follow it."""
+    p = wm.params
+    decay, vmax = p["player_decay"], p["player_speed_max"]
+    # where my current velocity carries me without a command
+    coast = (1.0 - decay ** n) / (1.0 - decay)
+    cx, cy = wm.x + wm.vx * coast, wm.y + wm.vy * coast
+    need = math.hypot(tx - cx, ty - cy) - radius
+    if need <= 0.0:
+        return None
+    d = math.hypot(tx - wm.x, ty - wm.y)
+    ux, uy = (tx - wm.x) / max(d, 1e-6), (ty - wm.y) / max(d, 1e-6)
+    v_along = wm.vx * ux + wm.vy * uy
+    rel = wm.rel_dir_to(tx, ty)
+    accel = power * p["dash_power_rate"]
+    # plan A: dash now in the target's direction relative to the body
+    gap = math.hypot(tx - wm.x, ty - wm.y) - radius
+    if run_distance(n, round(accel * dash_dir_rate(rel), 4), round(v_along, 2), decay, vmax) >= gap:
+        return ["dash", round(power, 1), round(rel, 1)]
+    # plan B: turn to face it, then dash straight
+    speed = math.hypot(wm.vx, wm.vy)
+    k = turn_cycles(rel, speed, p["inertia_moment"], decay)
+    if keep is not None and abs(norm_deg(wm.dir_to(*keep) - wm.dir_to(tx, ty))) > VIEW_KEEP:
+        return False
+    if k and run_distance(n - k, round(accel, 4), round(v_along * decay ** k, 2), decay, vmax) >= gap:
+        return ["turn", round(skills.turn_moment(wm, rel), 1)]
+    return False
+
+
 class Goalie(OpponentAgent):
     role = "goalie"
     goalie = True
@@ -75,16 +186,18 @@ class Goalie(OpponentAgent):
         super().__init__(side, unum)
         self.p = GoalieParams(strength)
         self.goal_x = PITCH_HALF_LENGTH if side == "r" else -PITCH_HALF_LENGTH
+        self.sign = 1.0 if self.goal_x > 0 else -1.0
         self.moving_for = 0
         self.ban_until = -1
 
-    def guard_point(self) -> tuple[float, float]:
-        """On the bisector of the angle the goal mouth makes at the ball, ``GUARD_DEPTH`` metres out
-        from the goal line (less when the ball is closer), inside the posts."""
+    # ---------------------------------------------------------------- geometry
+    def guard_point(self, bx: float | None = None, by: float | None = None) -> tuple[float, float]:
+        """On the bisector of the angle the goal mouth makes at (bx, by) (default: the ball),
+        ``GUARD_DEPTH`` metres out from the goal line (less when the ball is closer), inside the posts."""
         wm = self.wm
-        gx = self.goal_x
-        sign = 1.0 if gx > 0 else -1.0
-        bx, by = wm.ball.x, wm.ball.y
+        gx, sign = self.goal_x, self.sign
+        bx = wm.ball.x if bx is None else bx
+        by = wm.ball.y if by is None else by
         a1 = math.atan2(-GOAL_HALF_WIDTH - by, gx - bx)
         a2 = math.atan2(GOAL_HALF_WIDTH - by, gx - bx)
         mid = math.atan2(math.sin(a1) + math.sin(a2), math.cos(a1) + math.cos(a2))
@@ -99,112 +212,140 @@ class Goalie(OpponentAgent):
         wm = self.wm
         x, y, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
         decay = wm.params["ball_decay"]
-        sign = 1.0 if self.goal_x > 0 else -1.0
         for _ in range(60):
-            if sign * x >= abs(self.goal_x):
+            if self.sign * x >= abs(self.goal_x):
                 return abs(y) <= GOAL_HALF_WIDTH + 1.0
             if vx * vx + vy * vy < 0.01:
                 return False
             x, y, vx, vy = x + vx, y + vy, vx * decay, vy * decay
         return False
 
-    def wins_race(self, n: int) -> bool:
-        """No attacker reaches the ball's path within ``n + 1`` cycles (by a 1 m/cycle estimate)."""
+    def path(self) -> list[tuple[float, float]]:
+        """The ball's predicted positions after 1..lookahead cycles, up to the goal line."""
+        out = []
+        for bx, by in self.wm.ball_path(self.p.lookahead):
+            if self.sign * bx >= abs(self.goal_x) - 0.1:
+                break
+            out.append((bx, by))
+        return out
+
+    def attacker_reach(self, path: list[tuple[float, float]]) -> int | None:
+        """The first cycle an attacker (a fresh-enough sighting) reaches the ball's path (1 m/cycle)."""
         wm = self.wm
-        path = wm.ball_path(n + 1)
         reach = wm.params["player_size"] + wm.params["ball_size"] + wm.params["kickable_margin"]
+        best = None
         for t in wm.opponents().values():
             if wm.cycle - t.seen > 10:
                 continue
             for k, (bx, by) in enumerate(path, start=1):
                 if math.hypot(bx - t.x, by - t.y) - reach <= k:
-                    return False
-        return True
+                    best = k if best is None else min(best, k)
+                    break
+        return best
 
-    def crossing(self) -> tuple[float, float] | None:
-        """Where the ball's predicted path crosses the line x = my x (None if it does not)."""
-        wm = self.wm
-        x, y, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
-        decay = wm.params["ball_decay"]
-        for _ in range(60):
-            nx, ny = x + vx, y + vy
-            if (nx - wm.x) * (x - wm.x) <= 0.0 and nx != x:
-                k = (wm.x - x) / (nx - x)
-                return wm.x, y + k * (ny - y)
-            if vx * vx + vy * vy < 0.01:
-                return None
-            x, y, vx, vy = nx, ny, vx * decay, vy * decay
+    def intercept_plan(self, path: list[tuple[float, float]]) -> Plan | None:
+        """The earliest cycle of ``path`` (inside the penalty area) I can reach within catch reach."""
+        wm, p = self.wm, self.p
+        radius = wm.params["catchable_area_l"] * p.reach * PLAN_REACH
+        for n, (bx, by) in enumerate(path, start=1):
+            if not in_penalty_area(bx, by, self.goal_x):
+                continue
+            cmd = reach_plan(wm, bx, by, n, radius, p.power, keep=(wm.ball.x, wm.ball.y))
+            if cmd is not False:
+                return Plan(n, bx, by, cmd)
         return None
 
-    def closest_on_path(self) -> tuple[float, float]:
-        """The point of the ball's predicted path (up to the goal line) nearest to me."""
+    # ---------------------------------------------------------------- moving
+    def go_to(self, tx: float, ty: float, tolerance: float) -> list | None:
+        """The quicker of a dash in the target's direction and turn-then-dash (None once there)."""
         wm = self.wm
-        sign = 1.0 if self.goal_x > 0 else -1.0
-        best, best_d = (wm.ball.x, wm.ball.y), 1e9
-        for bx, by in wm.ball_path(self.p.lookahead):
-            d = math.hypot(bx - wm.x, by - wm.y)
-            if d < best_d:
-                best, best_d = (bx, by), d
-            if sign * bx >= abs(self.goal_x):
-                break
-        return best
+        d = math.hypot(tx - wm.x, ty - wm.y)
+        if d <= tolerance:
+            return None
+        keep = (wm.ball.x, wm.ball.y)
+        for n in range(1, 40):
+            cmd = reach_plan(wm, tx, ty, n, tolerance, self.p.power, keep=keep)
+            if cmd is not False:
+                return cmd
+        return ["dash", round(self.p.power, 1), round(wm.rel_dir_to(tx, ty), 1)]
+
+    def face_ball(self, cmd: PlayerCmd, stance: float) -> None:
+        """Turn so that the ball is ``stance`` degrees off the body (the nearer side) if far off."""
+        wm = self.wm
+        ball_dir = wm.dir_to(wm.ball.x, wm.ball.y)
+        a, b = norm_deg(ball_dir + stance), norm_deg(ball_dir - stance)
+        side = a if abs(norm_deg(a - wm.body)) <= abs(norm_deg(b - wm.body)) else b
+        turn = norm_deg(side - wm.body)
+        if abs(turn) > 20.0:
+            cmd.body = ["turn", round(skills.turn_moment(wm, turn), 1)]
+
+    # ---------------------------------------------------------------- one cycle
+    def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
+        """Between setup and go: the head and the view only, never the body.  The trainer's second
+        placement (the cycle after setup) turns every player to the ball, and a turn sent now acts
+        after it, computed from the body before it: the base class's setup turn could so leave the
+        goalie facing its own goal, blind to a direct free kick."""
+        wm = self.wm
+        cmd.view = self.setup_view(k)
+        if wm.ball.known():
+            cmd.neck = skills.look_at(wm, wm.ball.x, wm.ball.y)
+        else:
+            cmd.neck = skills.neck_to(wm, 0.0)
+
+    def find_ball(self, cmd: PlayerCmd) -> None:
+        """The ball is lost: face the field (the play comes from there) while the head scans."""
+        turn = norm_deg((180.0 if self.sign > 0 else 0.0) - self.wm.body)
+        if abs(turn) > 60.0:
+            cmd.body = ["turn", round(skills.turn_moment(self.wm, turn), 1)]
 
     def play(self, cmd: PlayerCmd) -> None:
         wm, p = self.wm, self.p
         self.look(cmd)
-        if not wm.ball.known():
+        if not wm.ball.known() or wm.ball_age() > 3:
+            self.find_ball(cmd)
             return
-        dist = wm.ball_dist()
-        catchable = wm.params["catchable_area_l"] * p.reach
-        rel = wm.rel_dir_to(wm.ball.x, wm.ball.y)
-        # the catch area is a 1.2 x 1.0 rectangle turned at most 90 degrees off the body: a ball
-        # further round is still inside when its offset from the rectangle's axis is small
-        in_reach = abs(rel) <= 90.0 or dist * math.sin(math.radians(abs(rel) - 90.0)) <= 0.45
-        if (dist <= catchable and in_reach and wm.mode == "play_on" and wm.cycle >= self.ban_until
+        ok, direction = catchable_now(wm, p.reach)
+        if (ok and wm.ball_age() <= 1 and wm.mode == "play_on" and wm.cycle >= self.ban_until
                 and in_penalty_area(wm.ball.x, wm.ball.y, self.goal_x)):
             self.ban_until = wm.cycle + CATCH_BAN
-            cmd.body = ["catch", round(max(-90.0, min(90.0, rel)), 1)]
+            cmd.body = ["catch", round(direction, 1)]
             return
-        if wm.kickable():
+        if wm.kickable() and wm.ball_age() <= 1 and wm.mode == "play_on":
             side = 1.0 if wm.ball.y >= 0 else -1.0
-            cmd.body = skills.shoot(wm, self.goal_x - 30.0 * (1 if self.goal_x > 0 else -1), 30.0 * side)
+            cmd.body = skills.shoot(wm, self.goal_x - 30.0 * self.sign, 30.0 * side)
             return
         speed = math.hypot(wm.ball.vx, wm.ball.vy)
-        towards = (wm.ball.vx > 0) == (self.goal_x > 0)
         self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
-        if self.moving_for > p.delay and towards:
-            n, ix, iy = skills.intercept_point(wm, lookahead=p.lookahead, radius=catchable * 0.9)
-            reachable = n < p.lookahead and in_penalty_area(ix, iy, self.goal_x)
-            # a shot (its path crosses the goal line between the posts) is always met; a pass inside
-            # the goal area, or in the penalty area when the goalie gets there before any attacker
-            # (it does not leave its goal open to a receiver who would win the race)
-            shot = self.is_shot()
-            if reachable and not shot and (in_goal_area(ix, iy, self.goal_x) or self.wins_race(n)):
-                cmd.body = skills.move_to(wm, ix, iy, tolerance=0.3, power=p.power)
-                return
-            if reachable and shot:
-                # meet the shot where it crosses my line if I get there in time, else where reachable
-                c = self.crossing()
-                tx, ty = (ix, iy) if c is None or abs(c[1] - wm.y) > abs(n) * 1.0 + catchable else c
-                cmd.body = skills.move_to(wm, tx, ty, tolerance=0.2, power=p.power, side_within=8.0)
+        guard_from = None
+        if wm.mode == "play_on" and (self.moving_for > p.delay or speed <= MOVING):
+            path = self.path()
+            plan = self.intercept_plan(path)
+            shot = speed > MOVING and self.is_shot()
+            if shot and plan is not None:
+                self.follow(cmd, plan)
                 return
             if shot:   # not reachable in time by the estimate: still throw itself at the path
-                cx, cy = self.crossing() or self.closest_on_path()
-                cmd.body = skills.move_to(wm, cx, cy, tolerance=0.2, power=p.power, side_within=8.0)
+                cx, cy = min(path or [(wm.ball.x, wm.ball.y)], key=lambda b: math.hypot(b[0] - wm.x, b[1] - wm.y))
+                cmd.body = self.go_to(cx, cy, tolerance=0.2)
                 return
-        gx, gy = self.guard_point()
-        cmd.body = skills.move_to(wm, gx, gy, tolerance=0.6, power=p.power)
+            first = self.attacker_reach(path)
+            if plan is not None and (first is None or plan.n < first):
+                self.follow(cmd, plan)   # a pass (or a loose ball) it wins: come out and take it
+                return
+            if first is not None and speed > MOVING and first <= len(path):
+                guard_from = path[first - 1]   # guard against the shot from where it will be received
+        gx, gy = self.guard_point(*(guard_from or (None, None)))
+        cmd.body = self.go_to(gx, gy, tolerance=0.5)
         if cmd.body is None:
-            # stand half sideways (STANCE degrees off the ball): a shot to either side is a dash
-            # 30 degrees off the body axis (0.8 of the effect forwards, 0.6 backwards), and the ball
-            # stays inside the +-90 degrees a catch can reach
-            ball_dir = wm.dir_to(wm.ball.x, wm.ball.y)
-            side = norm_deg(ball_dir + STANCE)
-            if abs(norm_deg(wm.body - side)) > 90.0:
-                side = norm_deg(ball_dir - STANCE)
-            turn = norm_deg(side - wm.body)
-            if abs(turn) > 20.0:
-                cmd.body = ["turn", round(skills.turn_moment(wm, turn), 1)]
+            self.face_ball(cmd, STANCE)
+
+    def follow(self, cmd: PlayerCmd, plan: Plan) -> None:
+        if plan.cmd is not None:
+            cmd.body = plan.cmd
+            return
+        # already on the path: keep the ball within the +-90 degrees a catch can reach
+        if abs(self.wm.rel_dir_to(self.wm.ball.x, self.wm.ball.y)) > 80.0:
+            self.face_ball(cmd, 0.0)
 
     def on_setup(self, ev, cmd) -> None:
         self.moving_for = 0
