@@ -58,6 +58,10 @@ class Defender(OpponentAgent):
         wm, p = self.wm, self.p
         self.look(cmd)
         if not wm.ball.known():
+            # lost: face the field the play comes from while the head scans
+            turn = skills.norm_deg((180.0 if wm.side == "r" else 0.0) - wm.body)
+            if abs(turn) > 60.0:
+                cmd.body = ["turn", round(skills.turn_moment(wm, turn), 1)]
             return
         if wm.kickable():
             away = 1.0 if wm.y >= 0 else -1.0
@@ -75,6 +79,12 @@ class Defender(OpponentAgent):
         d = math.hypot(dx, dy) or 1.0
         k = min(MARK_DIST, d / 2.0) / d
         cmd.body = skills.run_to(wm, r.x + dx * k, r.y + dy * k, tolerance=0.5, power=p.power)
+
+    def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
+        """Between setup and go: head and view only (see :func:`services.skills.setup_neck`: the
+        base class's setup turn often left the defender facing away, never seeing the pass)."""
+        cmd.view = self.setup_view(k)
+        cmd.neck = skills.setup_neck(self.wm)
 
     def on_setup(self, ev, cmd) -> None:
         self.moving_for = 0

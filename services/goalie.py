@@ -285,12 +285,8 @@ class Goalie(OpponentAgent):
         placement (the cycle after setup) turns every player to the ball, and a turn sent now acts
         after it, computed from the body before it: the base class's setup turn could so leave the
         goalie facing its own goal, blind to a direct free kick."""
-        wm = self.wm
         cmd.view = self.setup_view(k)
-        if wm.ball.known():
-            cmd.neck = skills.look_at(wm, wm.ball.x, wm.ball.y)
-        else:
-            cmd.neck = skills.neck_to(wm, 0.0)
+        cmd.neck = skills.setup_neck(self.wm)
 
     def find_ball(self, cmd: PlayerCmd) -> None:
         """The ball is lost: face the field (the play comes from there) while the head scans."""

@@ -228,3 +228,13 @@ def look_around(wm: WorldModel, step: int) -> tuple[float, str]:
 def look_at(wm: WorldModel, tx: float, ty: float) -> float:
     """The neck moment that points the head at (tx, ty) as far as the neck allows."""
     return neck_to(wm, wm.rel_dir_to(tx, ty))
+
+
+def setup_neck(wm: WorldModel) -> float:
+    """The neck moment for a player who keeps its body still between the trainer's setup and
+    "go": head on the believed ball, else straight ahead.  (The trainer's second placement turns
+    every player to the ball; a body turn sent in that cycle acts after it but was computed from
+    the body before it, so it can leave the player facing away from the play.)"""
+    if wm.ball.known():
+        return look_at(wm, wm.ball.x, wm.ball.y)
+    return neck_to(wm, 0.0)
