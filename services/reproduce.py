@@ -30,7 +30,7 @@ from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
 
 DEFAULT_SEED = 2011
 #: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
-DEFAULT_STRENGTH = {"defender": 1.0, "goalie": 1.0}
+DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
 
 
