@@ -31,7 +31,7 @@ from services.launcher import available_cpus
 
 DEFAULT_SEED = 2011
 #: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
-DEFAULT_STRENGTH = {"defender": 1.0, "goalie": 1.0}
+DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
 BUSES = ("linked", "shared")
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
 
