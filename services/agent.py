@@ -17,7 +17,7 @@ from typing import Any
 
 from common.protocol import InitReply, PlayerCmd
 from services import skills
-from services.worldmodel import WorldModel, merged_params, norm_deg
+from services.worldmodel import WorldModel, merged_params
 
 IDLE, SETUP, PLAY = "idle", "setup", "play"
 NARROW_WITHIN = 20.0   # metres: track a target this close with the narrow view (seen every cycle)
@@ -115,26 +115,16 @@ class Agent:
         self.look(cmd)
 
     def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
-        """Between setup and go: a wide look towards the play first, then a normal one at the ball.
+        """Between setup and go: head and view only, a different width every setup cycle.
 
         The server shows a view-width change at once in the next sense, so alternating the width
-        gives a fresh sighting every setup cycle (wide 180 degrees, then normal 120 degrees).  The
-        first look faces the ball if it is in sight, else the direction the play comes from (-x for
-        side r, +x for side l)."""
-        wm = self.wm
+        gives a fresh sighting every setup cycle.  The body stays still: the trainer's second
+        placement turns every player to the ball, and a body turn sent in the first setup cycle acts
+        after it but was computed from the body before it, which left opponents facing away from
+        the play (117 of 150 episodes for the defender, found in recorded games).  A role that must
+        turn (the receiver looks back at the box) does so from the second setup cycle on."""
         cmd.view = self.setup_view(k)
-        fresh = wm.ball.known() and wm.ball_age() == 0
-        if k % 2 == 1:
-            cmd.neck = skills.look_at(wm, wm.ball.x, wm.ball.y) if wm.ball.known() else skills.neck_to(wm, 0.0)
-            return
-        want = wm.dir_to(wm.ball.x, wm.ball.y) if fresh else (180.0 if wm.side == "r" else 0.0)
-        turn = norm_deg(want - wm.body)
-        if abs(turn) <= 45.0:
-            cmd.neck = skills.neck_to(wm, turn)
-            return
-        # the trainer places everybody again (at rest) in this very step, so the turn is the full moment
-        cmd.body = ["turn", round(turn, 1)]
-        cmd.neck = skills.neck_to(wm, 0.0)
+        cmd.neck = skills.setup_neck(self.wm)
 
     def setup_view(self, k: int) -> str:
         """A different width every setup cycle (a change shows at once in the next sense)."""

@@ -80,12 +80,6 @@ class Defender(OpponentAgent):
         k = min(MARK_DIST, d / 2.0) / d
         cmd.body = skills.run_to(wm, r.x + dx * k, r.y + dy * k, tolerance=0.5, power=p.power)
 
-    def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
-        """Between setup and go: head and view only (see :func:`services.skills.setup_neck`: the
-        base class's setup turn often left the defender facing away, never seeing the pass)."""
-        cmd.view = self.setup_view(k)
-        cmd.neck = skills.setup_neck(self.wm)
-
     def on_setup(self, ev, cmd) -> None:
         self.moving_for = 0
 

@@ -90,12 +90,13 @@ def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bo
     return sign * x >= abs(goal_x) - PENALTY_DEPTH and sign * x <= abs(goal_x) and abs(y) <= PENALTY_HALF_WIDTH
 
 
-def dash_dir_rate(direction: float) -> float:
-    """The dash's effect at ``direction`` degrees off the body (rcssserver 19: 1 ahead, 0.4 at 90, 0.7 back)."""
+def dash_dir_rate(direction: float, side: float = SIDE_DASH_RATE, back: float = BACK_DASH_RATE) -> float:
+    """The dash's effect at ``direction`` degrees off the body (rcssserver 19: 1 ahead, ``side_dash_rate``
+    0.4 at 90, ``back_dash_rate`` 0.7 back; the server's values come with the init reply)."""
     a = abs(direction)
     if a <= 90.0:
-        return SIDE_DASH_RATE + (1.0 - SIDE_DASH_RATE) * (1.0 - a / 90.0)
-    return BACK_DASH_RATE - (BACK_DASH_RATE - SIDE_DASH_RATE) * (1.0 - (a - 90.0) / 90.0)
+        return side + (1.0 - side) * (1.0 - a / 90.0)
+    return back - (back - side) * (1.0 - (a - 90.0) / 90.0)
 
 
 @lru_cache(maxsize=4096)
@@ -163,7 +164,7 @@ def reach_plan(wm: WorldModel, tx: float, ty: float, n: int, radius: float, powe
     accel = power * p["dash_power_rate"]
     # plan A: dash now in the target's direction relative to the body
     gap = math.hypot(tx - wm.x, ty - wm.y) - radius
-    if run_distance(n, round(accel * dash_dir_rate(rel), 4), round(v_along, 2), decay, vmax) >= gap:
+    if run_distance(n, round(accel * dash_dir_rate(rel, p["side_dash_rate"], p["back_dash_rate"]), 4), round(v_along, 2), decay, vmax) >= gap:
         return ["dash", round(power, 1), round(rel, 1)]
     # plan B: turn to face it, then dash straight
     speed = math.hypot(wm.vx, wm.vy)
@@ -280,14 +281,6 @@ class Goalie(OpponentAgent):
             cmd.body = ["turn", round(skills.turn_moment(wm, turn), 1)]
 
     # ---------------------------------------------------------------- one cycle
-    def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
-        """Between setup and go: the head and the view only, never the body.  The trainer's second
-        placement (the cycle after setup) turns every player to the ball, and a turn sent now acts
-        after it, computed from the body before it: the base class's setup turn could so leave the
-        goalie facing its own goal, blind to a direct free kick."""
-        cmd.view = self.setup_view(k)
-        cmd.neck = skills.setup_neck(self.wm)
-
     def find_ball(self, cmd: PlayerCmd) -> None:
         """The ball is lost: face the field (the play comes from there) while the head scans."""
         turn = norm_deg((180.0 if self.sign > 0 else 0.0) - self.wm.body)

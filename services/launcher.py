@@ -52,6 +52,11 @@ class Interrupted(LaunchError):
     """SIGINT/SIGTERM stopped the run (children stopped, the episode log kept)."""
 
 
+#: the opponents' strength of training runs and of the study: the calibration's choice
+#: (docs/reproduce.md, docs/results/calibration.md)
+DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
+
+
 @dataclass
 class TrainingConfig:
     """One training run (see the module docstring).  ``connect=None`` hosts the bus itself."""
@@ -67,8 +72,8 @@ class TrainingConfig:
     uplink: str | None = None             # embedded topology: the run's hosted router also links to this
     #                                       router (a study's one bus), the lockstep stays in the run's own
     cpu: int | None = None                # pin the launcher and every process of the run to this CPU
-    defender_strength: float = 1.0
-    goalie_strength: float = 1.0
+    defender_strength: float = DEFAULT_STRENGTH["defender"]
+    goalie_strength: float = DEFAULT_STRENGTH["goalie"]
     fullstate: bool = False
     lowlatency: bool | None = None        # zenoh lowlatency transport on every process; None: on when
     #                                       the run hosts its own bus, off with --connect (the router decides)
@@ -355,8 +360,10 @@ def parser() -> argparse.ArgumentParser:
                    help="link the run's own (embedded) router to this router: the run is reachable on that bus "
                         "while its per-cycle traffic stays local (how a study runs its trials)")
     p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
-    p.add_argument("--defender-strength", type=float, default=1.0)
-    p.add_argument("--goalie-strength", type=float, default=1.0)
+    p.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"],
+                   help=f"defender strength in [0, 1] (default {DEFAULT_STRENGTH['defender']:g}, the calibration's)")
+    p.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"],
+                   help=f"goalie strength in [0, 1] (default {DEFAULT_STRENGTH['goalie']:g}, the calibration's)")
     p.add_argument("--start-episode", type=int, default=None, help="resume at this episode")
     p.add_argument("--fresh", action="store_true", help="delete DIR's episode log and learner states first")
     p.add_argument("--setup-cycles", type=int, default=2)

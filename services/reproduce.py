@@ -27,11 +27,9 @@ from pathlib import Path
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
-from services.launcher import available_cpus
+from services.launcher import DEFAULT_STRENGTH, available_cpus
 
 DEFAULT_SEED = 2011
-#: opponents' strength used by the study (docs/reproduce.md: the calibration that set it)
-DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
 BUSES = ("linked", "shared")
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
 

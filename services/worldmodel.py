@@ -34,6 +34,8 @@ DEFAULT_PARAMS: dict[str, float] = {
     "player_speed_max": 1.05,
     "player_accel_max": 1.0,
     "dash_power_rate": 0.006,
+    "side_dash_rate": 0.4,
+    "back_dash_rate": 0.7,
     "inertia_moment": 5.0,
     "kickable_margin": 0.7,
     "kick_power_rate": 0.027,
