@@ -1,0 +1,108 @@
+"""Golden equivalence: the Simulation's outputs over a scripted game, byte for byte, against digests
+recorded with the code before the speed work (commit e704f38).
+
+The script plays a busy game with the world's exact state (players chase the ball, turn, dash, kick at
+the goal, turn their necks, change their view, say things; the goalie catches; the trainer moves the
+ball and restarts every 120 cycles), once with noise (seeded) and once ``deterministic``.  Every
+sense, look and refusal is packed with msgpack and hashed, so any change of a float's last bit, of
+the random stream, of a key order or of a referee decision shows.  A legitimate change of behaviour
+must record new digests (``python -m tests.sim.test_golden`` prints them) and say why.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import msgpack
+import pytest
+
+from common.protocol import PlayerCmd
+from sim_server.params import ServerParams
+from sim_server.simulation import Simulation
+
+PLAYERS = (("l", 1, "kicker", False), ("l", 2, "receiver", False), ("r", 1, "goalie", True),
+           ("r", 2, "defender", False))
+CYCLES = 600
+
+GOLDEN = {
+    "noisy": "275f8d30f95a3b8291776c6081d15ed973e8a682cbececf45347a37bc4c33e3a",
+    "deterministic": "4c745f9f87a3ea4a382e2e33b046fa628f5ccc0ec4b5c762fb6601500c45d837",
+    "noisy_fullstate": "b802dbbe3edad42db8b328a267189eb9be9368003bc34927d1a849fc9d10b54c",
+}
+
+
+def _policy(sim: Simulation, pid: str, t: int) -> PlayerCmd:
+    w = sim.world
+    pl, b = w.players[pid], w.ball
+    dx, dy = b.x - pl.x, b.y - pl.y
+    d = math.hypot(dx, dy)
+    to_ball = math.degrees(math.atan2(dy, dx)) - pl.body
+    to_ball = (to_ball + 180.0) % 360.0 - 180.0
+    goal_x = 52.5 if pl.side == "l" else -52.5
+    neck = 20.0 if t % 7 == 0 else (-20.0 if t % 7 == 3 else None)
+    view = ("narrow", "normal", "wide")[(t // 50 + pl.unum) % 3] if t % 50 == pl.unum else None
+    say = f"{pid} at {t}" if t % 13 == pl.unum else None
+    if pl.goalie and d < 1.5 and t % 3 == 0:
+        body = ["catch", to_ball]
+    elif d <= 1.0:
+        to_goal = math.degrees(math.atan2(-pl.y, goal_x - pl.x)) - pl.body
+        body = ["kick", 60.0 + (t % 5) * 10.0, (to_goal + 180.0) % 360.0 - 180.0]
+    elif abs(to_ball) > 15.0:
+        body = ["turn", to_ball]
+    elif t % 17 == 0:
+        body = ["dash", 60.0, 45.0 if pl.unum == 1 else -90.0]
+    else:
+        body = ["dash", 100.0, 0.0]
+    if t % 97 == 5 and pid == "l2":
+        body = ["move", 1.0, 2.0]  # refused outside before_kick_off / goals
+    return PlayerCmd(t, body, neck, view, say)
+
+
+def _trainer(t: int) -> list[list]:
+    if t == 0:
+        return [["move", "l1", -10.0, 0.0, 0.0], ["move", "l2", -5.0, 8.0, 0.0], ["move", "r1", 48.0, 0.0, 180.0],
+                ["move", "r2", 10.0, -3.0, 180.0], ["move", "ball", -9.0, 0.5], ["change_mode", "play_on"]]
+    if t % 120 == 0:
+        x = -20.0 + (t // 120) * 7.0
+        return [["move", "ball", x, (t % 240) / 40.0 - 3.0], ["change_mode", "free_kick_l" if t % 240 else
+                                                               "indirect_free_kick_r"], ["say", f"t{t}"]]
+    if t % 150 == 75:
+        return [["recover"]]
+    return []
+
+
+def play(mode: str, cycles: int = CYCLES) -> str:
+    values = {"half_time": -1}
+    if mode == "deterministic":
+        values["deterministic"] = True
+    if mode.endswith("fullstate"):
+        values["fullstate"] = True
+    sim = Simulation(ServerParams(values), seed=11)
+    for side, unum, role, goalie in PLAYERS:
+        sim.join(side, unum, role, goalie)
+    pids = [f"{s}{u}" for s, u, _, _ in PLAYERS]
+    h = hashlib.sha256()
+    pack = msgpack.Packer(use_bin_type=True).pack
+    for t in range(cycles):
+        assert sim.cycle == t
+        sim.begin_step()
+        h.update(pack(sim.trainer_cmds(_trainer(t))))
+        for pid in pids:
+            h.update(pack(sim.player_cmd(pid, _policy(sim, pid, t))))
+        sim.end_step()
+        for msg in sim.senses(pids):
+            h.update(pack(msg))
+        h.update(pack(sim.sense(pids[t % 4])))
+        h.update(pack(sim.look()))
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("mode", sorted(GOLDEN))
+def test_game_is_byte_identical_to_the_recorded_one(mode: str) -> None:
+    assert play(mode) == GOLDEN[mode]
+
+
+if __name__ == "__main__":
+    for m in sorted(GOLDEN):
+        print(f'    "{m}": "{play(m)}",')
