@@ -31,6 +31,7 @@ from sim_server.physics import Player, World
 
 _RAD = 180.0 / math.pi
 _EPS = 1e-10
+_hypot, _atan2, _log, _exp = math.hypot, math.atan2, math.log, math.exp
 
 
 def quantize(x: float, step: float) -> float:
@@ -69,6 +70,14 @@ class Perception:
         views = ("narrow", "normal", "wide")
         self._half_cone = {v: params.visible_angle_for(v) / 2.0 for v in views}
         self._interval = {v: params.see_interval_for(v) for v in views}
+        # the parameters of the hot paths, read once (ServerParams is read-only)
+        self._self_noise = (params.self_pos_noise, params.self_dir_noise)
+        self._see = (params.visible_distance, params.max_observation_length, params.quantize_step,
+                     params.ball_vel_far_length, params.ball_vel_too_far_length, params.team_far_length,
+                     params.team_too_far_length, params.unum_far_length, params.unum_too_far_length)
+        #: quantize_dist(d) is a function of m = round(ln(d + eps) / quantize_step) alone: m -> result
+        #: (a few hundred entries at most; the chain of exp and two rounds is the dearest part of a see)
+        self._qdist: dict[int, float] = {}
 
     def sees(self, pl: Player, cycle: int) -> bool:
         """Whether ``pl`` sees on ``cycle`` (see the module docstring for the schedule)."""
@@ -76,66 +85,87 @@ class Perception:
 
     # ---- self ----------------------------------------------------------------------------
     def self_wire(self, pl: Player) -> dict[str, Any]:
-        p, rng = self.p, self.rng
         x, y, body = pl.x, pl.y, pl.body
-        pos_noise, dir_noise = p.self_pos_noise, p.self_dir_noise
+        pos_noise, dir_noise = self._self_noise
         if pos_noise > 0.0:  # U(-n, n), written out: random.uniform costs a Python call each
-            rand = rng.random
+            rand = self.rng.random
             x += (2.0 * rand() - 1.0) * pos_noise
             y += (2.0 * rand() - 1.0) * pos_noise
         if dir_noise > 0.0:
-            body += (2.0 * rng.random() - 1.0) * dir_noise
+            body += (2.0 * self.rng.random() - 1.0) * dir_noise
             if body > 180.0:
                 body -= 360.0
             elif body <= -180.0:
                 body += 360.0
-        speed = math.hypot(pl.vx, pl.vy)
+        vx, vy = pl.vx, pl.vy
+        speed = _hypot(vx, vy)
         return {"x": x, "y": y, "body": body, "neck": pl.neck, "stamina": pl.stamina, "effort": pl.effort,
-                "speed": speed, "speed_dir": math.atan2(pl.vy, pl.vx) * _RAD if speed > 0.0 else 0.0,
-                "view": pl.view}
+                "speed": speed, "speed_dir": _atan2(vy, vx) * _RAD if speed > 0.0 else 0.0, "view": pl.view}
 
     # ---- vision --------------------------------------------------------------------------
     def see_wire(self, pl: Player, w: World) -> tuple[dict | None, list[dict]]:
-        """The ball (or None) and the players this player sees now."""
-        p, rng = self.p, self.rng
+        """The ball (or None) and the players this player sees now.
+
+        Runs for every seeing player every cycle on the lockstep's critical path, so
+        :func:`quantize_dist`, :func:`_shown` and the usual case of :func:`_rel_dir` are written out
+        inline (same operations, same random draws in the same order)."""
+        rand = self.rng.random
+        close, far_max, qstep, bv_far, bv_too, team_far, team_too, unum_far, unum_too = self._see
         head = pl.body + pl.neck
         half_cone = self._half_cone[pl.view]
-        close, far_max, qstep = p.visible_distance, p.max_observation_length, p.quantize_step
+        hypot, atan2, log, exp = _hypot, _atan2, _log, _exp
+        qcache = self._qdist
         px, py = pl.x, pl.y
         b = w.ball
         ball = None
         dx, dy = b.x - px, b.y - py
-        d = math.hypot(dx, dy)
-        rel = _rel_dir(math.atan2(dy, dx) * _RAD - head)
-        in_cone = abs(rel) <= half_cone
-        if d <= far_max and (in_cone or d <= close):
-            qd = quantize_dist(d, qstep)
-            ball = {"dist": qd, "dir": round(rel)}
-            if in_cone and d > 0.0 and _shown(rng, d, p.ball_vel_far_length, p.ball_vel_too_far_length):
-                rvx, rvy = b.vx - pl.vx, b.vy - pl.vy
-                ex, ey = dx / d, dy / d
-                ball["dist_chg"] = qd * quantize((rvx * ex + rvy * ey) / d, 0.02)
-                ball["dir_chg"] = quantize((rvy * ex - rvx * ey) / d * _RAD, 0.1)
+        d = hypot(dx, dy)
+        if d <= far_max:
+            rel = atan2(dy, dx) * _RAD - head
+            if not -180.0 < rel <= 180.0:
+                rel = _rel_dir(rel)
+            in_cone = abs(rel) <= half_cone
+            if in_cone or d <= close:
+                m = round(log(d + _EPS) / qstep)  # quantize_dist, whose result depends on m only
+                qd = qcache.get(m)
+                if qd is None:
+                    qd = qcache[m] = round(round(exp(m * qstep) / 0.1) * 0.1, 1)
+                ball = {"dist": qd, "dir": round(rel)}
+                if in_cone and d > 0.0 and (d <= bv_far or rand() >= fade_probability(d, bv_far, bv_too)):
+                    rvx, rvy = b.vx - pl.vx, b.vy - pl.vy
+                    ex, ey = dx / d, dy / d
+                    ball["dist_chg"] = qd * (round((rvx * ex + rvy * ey) / d / 0.02) * 0.02)
+                    ball["dir_chg"] = round((rvy * ex - rvx * ey) / d * _RAD / 0.1) * 0.1
         seen = []
         for o in w.players.values():
             if o is pl:
                 continue
             dx, dy = o.x - px, o.y - py
-            d = math.hypot(dx, dy)
+            d = hypot(dx, dy)
             if d > far_max:
                 continue
-            rel = _rel_dir(math.atan2(dy, dx) * _RAD - head)
+            rel = atan2(dy, dx) * _RAD - head
+            if not -180.0 < rel <= 180.0:
+                rel = _rel_dir(rel)
             in_cone = abs(rel) <= half_cone
             if not in_cone and d > close:
                 continue
-            entry: dict[str, Any] = {"goalie": False, "dist": quantize_dist(d, qstep), "dir": round(rel)}
-            if in_cone:
-                if _shown(rng, d, p.team_far_length, p.team_too_far_length):
-                    entry["side"] = o.side
-                    entry["goalie"] = o.goalie
-                    if _shown(rng, d, p.unum_far_length, p.unum_too_far_length):
-                        entry["unum"] = o.unum
-                        entry["body"] = round(_rel_dir(o.body - head))
+            m = round(log(d + _EPS) / qstep)
+            qd = qcache.get(m)
+            if qd is None:
+                qd = qcache[m] = round(round(exp(m * qstep) / 0.1) * 0.1, 1)
+            # one literal per outcome, keys in the order of the fading: goalie, dist, dir, side, unum, body
+            if in_cone and (d <= team_far or rand() >= fade_probability(d, team_far, team_too)):
+                if d <= unum_far or rand() >= fade_probability(d, unum_far, unum_too):
+                    rel_body = o.body - head
+                    if not -180.0 < rel_body <= 180.0:
+                        rel_body = _rel_dir(rel_body)
+                    entry = {"goalie": o.goalie, "dist": qd, "dir": round(rel), "side": o.side, "unum": o.unum,
+                             "body": round(rel_body)}
+                else:
+                    entry = {"goalie": o.goalie, "dist": qd, "dir": round(rel), "side": o.side}
+            else:
+                entry = {"goalie": False, "dist": qd, "dir": round(rel)}
             seen.append(entry)
         return ball, seen
 

@@ -287,19 +287,46 @@ def place_ball(w: World, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -
 # The step
 # --------------------------------------------------------------------------------------
 def step(w: World) -> None:
-    """Dash effects, movement of every object, collisions (rcssserver's steps 1-3)."""
-    p, rng, b = w.params, w.rng, w.ball
-    players = w.players.values()
+    """Dash effects, movement of every object, collisions (rcssserver's steps 1-3).
+
+    The dash (:func:`_apply_dash`) and the movement noise (:func:`_noise`) are written out inline:
+    this runs every cycle on the lockstep's critical path, and a Python call costs more than the
+    arithmetic.  The operations (and the order of the random draws) are exactly those of the
+    functions."""
+    p, b = w.params, w.ball
+    rand = w.rng.random
     accel_max, speed_max, prand, decay = p.player_accel_max, p.player_speed_max, p.player_rand, p.player_decay
-    for pl in players:
-        if pl.dashing:
-            _apply_dash(p, pl)
-            w.dashers.append(pl.id)
+    if prand > 0.0:
+        noise_l, noise_r = prand * _prand_factor_side(p, "l"), prand * _prand_factor_side(p, "r")
+    extra, dash_rate = p.extra_stamina, p.dash_power_rate
+    slow_l, slow_r = p.slowness_on_top_for_left_team, p.slowness_on_top_for_right_team
+    dashers = w.dashers
+    hypot, cos, sin, pi = math.hypot, math.cos, math.sin, math.pi
+    for pl in w.players.values():
+        if pl.dashing:  # _apply_dash
+            power = pl.dash_power
+            need = power if power >= 0.0 else -2.0 * power
+            available = pl.stamina + extra
+            if need > available:
+                power = available if power >= 0.0 else -available / 2.0
+                need = available
+            stamina = pl.stamina - need
+            pl.stamina = stamina if stamina > 0.0 else 0.0  # max(0.0, ...)
+            dash_dir = pl.dash_dir
+            rate = 1.0 if dash_dir == 0.0 else dash_dir_rate(p, dash_dir)
+            accel = pl.effort * power * rate * dash_rate
+            if pl.y < 0.0:
+                accel /= slow_l if pl.side == "l" else slow_r
+            ang = (pl.body + dash_dir) * _DEG
+            pl.ax += accel * cos(ang)
+            pl.ay += accel * sin(ang)
+            pl.dashing = False
+            dashers.append(pl.id)
         if pl.catch_ban > 0:
             pl.catch_ban -= 1
         ax, ay = pl.ax, pl.ay
         if ax or ay:
-            a = math.hypot(ax, ay)
+            a = hypot(ax, ay)
             if a > accel_max:
                 ax, ay = ax * accel_max / a, ay * accel_max / a
             pl.vx += ax
@@ -307,13 +334,14 @@ def step(w: World) -> None:
             pl.ax = pl.ay = 0.0
         vx, vy = pl.vx, pl.vy
         if vx or vy:
-            v = math.hypot(vx, vy)
+            v = hypot(vx, vy)
             if v > speed_max:
                 vx, vy, v = vx * speed_max / v, vy * speed_max / v, speed_max
-            if prand > 0.0:
-                nx, ny = _noise(rng, prand * _prand_factor(p, pl) * v)
-                vx += nx
-                vy += ny
+            if prand > 0.0:  # _noise(rng, prand * _prand_factor(p, pl) * v)
+                r = (noise_l if pl.side == "l" else noise_r) * v * rand()
+                t = (2.0 * rand() - 1.0) * pi
+                vx += r * cos(t)
+                vy += r * sin(t)
             pl.x += vx
             pl.y += vy
             pl.vx, pl.vy = vx * decay, vy * decay
@@ -326,6 +354,13 @@ def step(w: World) -> None:
     if b.holder is None:
         _move_ball(w)
     _collisions(w)
+
+
+def _prand_factor_side(p: ServerParams, side: str) -> float:
+    """:func:`_prand_factor` for a side."""
+    if not p.team_actuator_noise:
+        return 1.0
+    return p.prand_factor_l if side == "l" else p.prand_factor_r
 
 
 def _move_ball(w: World) -> None:
