@@ -85,6 +85,13 @@ class Perception:
 
     # ---- self ----------------------------------------------------------------------------
     def self_wire(self, pl: Player) -> dict[str, Any]:
+        x, y, body, speed, speed_dir = self.self_state(pl)
+        return {"x": x, "y": y, "body": body, "neck": pl.neck, "stamina": pl.stamina, "effort": pl.effort,
+                "speed": speed, "speed_dir": speed_dir, "view": pl.view}
+
+    def self_state(self, pl: Player) -> tuple[float, float, float, float, float]:
+        """The noisy parts of ``self``: x, y, body (the random draws), speed, speed_dir; the rest of
+        :meth:`self_wire` is the player's own neck, stamina, effort and view."""
         x, y, body = pl.x, pl.y, pl.body
         pos_noise, dir_noise = self._self_noise
         if pos_noise > 0.0:  # U(-n, n), written out: random.uniform costs a Python call each
@@ -99,8 +106,7 @@ class Perception:
                 body += 360.0
         vx, vy = pl.vx, pl.vy
         speed = _hypot(vx, vy)
-        return {"x": x, "y": y, "body": body, "neck": pl.neck, "stamina": pl.stamina, "effort": pl.effort,
-                "speed": speed, "speed_dir": _atan2(vy, vx) * _RAD if speed > 0.0 else 0.0, "view": pl.view}
+        return x, y, body, speed, _atan2(vy, vx) * _RAD if speed > 0.0 else 0.0
 
     # ---- vision --------------------------------------------------------------------------
     def see_wire(self, pl: Player, w: World) -> tuple[dict | None, list[dict]]:

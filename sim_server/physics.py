@@ -456,16 +456,19 @@ def update_stamina(w: World) -> None:
     p = w.params
     smax = p.stamina_max
     rec_thr, eff_dec_thr, eff_inc_thr = p.recover_dec_thr * smax, p.effort_dec_thr * smax, p.effort_inc_thr * smax
+    rec_min, rec_dec, inc_max = p.recover_min, p.recover_dec, p.stamina_inc_max
+    eff_min, eff_max, eff_dec, eff_inc = p.effort_min, p.effort_max, p.effort_dec, p.effort_inc
     for pl in w.players.values():
-        if pl.stamina <= rec_thr and pl.recovery > p.recover_min:
-            pl.recovery = max(p.recover_min, pl.recovery - p.recover_dec)
-        if pl.stamina <= eff_dec_thr and pl.effort > p.effort_min:
-            pl.effort = max(p.effort_min, pl.effort - p.effort_dec)
-        if pl.stamina >= eff_inc_thr and pl.effort < p.effort_max:
-            pl.effort = min(p.effort_max, pl.effort + p.effort_inc)
-        inc = min(pl.recovery * p.stamina_inc_max, smax - pl.stamina)
+        stamina = pl.stamina
+        if stamina <= rec_thr and pl.recovery > rec_min:
+            pl.recovery = max(rec_min, pl.recovery - rec_dec)
+        if stamina <= eff_dec_thr and pl.effort > eff_min:
+            pl.effort = max(eff_min, pl.effort - eff_dec)
+        if stamina >= eff_inc_thr and pl.effort < eff_max:
+            pl.effort = min(eff_max, pl.effort + eff_inc)
+        inc = min(pl.recovery * inc_max, smax - stamina)
         if pl.capacity >= 0.0:
             inc = min(inc, pl.capacity)
             pl.capacity -= inc
         if inc > 0.0:
-            pl.stamina += inc
+            pl.stamina = stamina + inc

@@ -34,7 +34,7 @@ from common.protocol import PROTOCOL_VERSION, DecodeError, InitReply, InitReques
 from sim_server.params import ServerParams
 from sim_server.record import GameRecorder
 from sim_server.simulation import JoinRefused, Simulation
-from sim_server.wire import decode_player_cmd, decode_trainer_cmd, packer
+from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode_trainer_cmd, packer
 
 log = logging.getLogger("sim_server")
 
@@ -70,7 +70,13 @@ class SimServer:
         self._failure: BaseException | None = None  # what stopped a step made in a callback
         self._max_cycles: int | None = None
         self._done = 0  # steps made by run()
-        self._pack = packer().pack  # used under sim_lock only
+        self._packer = packer()  # used under sim_lock only
+        self._pack = self._packer.pack
+        self._encode_look = LookEncoder(self._packer).encode  # pack(sim.look()), faster
+        self._encode_senses = SenseEncoder(self._packer).encode  # [pack(m) for m in sim.senses(...)]
+        #: who joined / is alive changed (bumped under the lock): the cached roster of _publish is stale
+        self._roster_version = 0
+        self._roster: tuple[int, list[str], list[Any], bool, frozenset[str]] | None = None
         self.joined: list[str] = []  # ids in join order ("trainer" too)
         self.alive: set[str] = set()
         self.bound: set[str] = set()  # joined ids whose token has lived since their join
@@ -127,6 +133,7 @@ class SimServer:
         if pid is None:
             return
         with self.lock:
+            self._roster_version += 1
             if sample.kind == zenoh.SampleKind.PUT:
                 self.alive.add(pid)
                 return
@@ -220,6 +227,7 @@ class SimServer:
                 self._error_pubs[pid] = self.session.declare_publisher(self.keys.error(pid))
         if pid not in self.joined:
             self.joined.append(pid)
+        self._roster_version += 1
         self.bound.add(pid)
         self.counters["joins"] += 1
         log.info("%s joined at cycle %d", pid, self.cycle)
@@ -290,11 +298,13 @@ class SimServer:
         sim_lock).  Returns True when the cycle is already complete (the caller steps it)."""
         sim = self.sim
         with self.lock:
-            joined = self.joined
-            players = [p for p in joined if p != TRAINER]
-            trainer = len(players) != len(joined)
-            alive = self.alive
-            self.expect = frozenset(p for p in joined if p in alive)
+            roster = self._roster
+            if roster is None or roster[0] != self._roster_version:  # somebody joined, came or went
+                joined, alive = self.joined, self.alive
+                players = [p for p in joined if p != TRAINER]
+                roster = self._roster = (self._roster_version, players, [self._sense_pubs[p] for p in players],
+                                         len(players) != len(joined), frozenset(p for p in joined if p in alive))
+            _, players, pubs, trainer, self.expect = roster
             self._seq += 1
             self._published_at = time.perf_counter()
             if self.synch and self.expect:
@@ -303,17 +313,15 @@ class SimServer:
             else:
                 self._phase = IDLE
                 claim = False
-        pack = self._pack
-        pubs = self._sense_pubs
-        out = [(pubs[pid], pack(msg)) for pid, msg in zip(players, sim.senses(players), strict=True)]
+        out = self._encode_senses(sim, players)
         look = None
         if trainer or self._monitor_on or self._recorder is not None:
-            look = pack(sim.look())
-            if trainer:
-                out.append((self._look_pub, look))
+            look = self._encode_look(sim)
         t_put = time.perf_counter()
-        for pub, data in out:  # back to back: zenoh batches them into fewer writes
+        for pub, data in zip(pubs, out, strict=True):  # back to back: zenoh batches them into fewer writes
             pub.put(data)
+        if trainer:  # after the players' (the senses are what the slower clients wait for)
+            self._look_pub.put(look)
         self._put_done = t = time.perf_counter()
         self.timing["us_put"] += int((t - t_put) * 1e6)
         if look is not None:

@@ -14,6 +14,8 @@ path ~0.6 us, and it runs in the subscriber callbacks on the lockstep's critical
 
 from __future__ import annotations
 
+import struct
+
 import msgpack
 
 from common.protocol import BODY_COMMANDS, VIEW_WIDTHS, DecodeError, PlayerCmd, TrainerCmd, decode
@@ -98,3 +100,162 @@ def packer() -> msgpack.Packer:
     """A packer whose ``pack`` gives the bytes of ``common.protocol.encode`` (use_bin_type, one per
     thread: a Packer is not thread-safe)."""
     return msgpack.Packer(use_bin_type=True)
+
+
+# ---- the look's bytes without building the look ---------------------------------------------
+_F = float
+_BALL_KEYS = ("x", "y", "vx", "vy")
+_PLAYER_STATIC = ("id", "side", "unum", "role", "goalie")
+_PLAYER_FLOATS = ("x", "y", "vx", "vy", "body", "neck", "stamina")
+
+
+def _float_struct(pack, keys: tuple[str, ...]) -> tuple[struct.Struct, tuple[bytes, ...]]:
+    """A Struct that writes ``key: float64`` pairs as msgpack does (the key's bytes and the 0xcb
+    marker as one ``s`` field, then the big-endian double), and those key fields."""
+    fields = tuple(pack(k) + b"\xcb" for k in keys)
+    return struct.Struct(">" + "".join(f"{len(f)}sd" for f in fields)), fields
+
+
+class LookEncoder:
+    """``pack(sim.look())``, byte for byte, without building the look's dicts (the server's fast
+    path: the look is the largest message of a cycle and is built on the lockstep's critical path).
+
+    The parts that do not change (map headers, keys, a player's id/side/unum/role/goalie) are packed
+    once; a player's and the ball's floats go through one ``struct`` call.  Anything that is not a
+    float where a float is expected (say an int a test placed) falls back to the Packer, so the bytes
+    are always the Packer's.  tests/sim/test_golden.py compares both every cycle of a game."""
+
+    def __init__(self, packer: msgpack.Packer) -> None:
+        self._pack = pack = packer.pack
+        self._array_header = packer.pack_array_header
+        self._head = b"\x86" + pack("cycle")
+        self._mode_key, self._score_key = pack("mode"), pack("score")
+        self._ball_key, self._players_key, self._events_key = pack("ball") + b"\x84", pack("players"), pack("events")
+        self._ball_struct, self._ball_fields = _float_struct(pack, _BALL_KEYS)
+        self._pl_struct, self._pl_fields = _float_struct(pack, _PLAYER_FLOATS)
+        self._prefixes: dict[tuple, bytes] = {}  # static part of a player entry
+
+    def _prefix(self, pl) -> bytes:
+        key = (pl.id, pl.side, pl.unum, pl.role, pl.goalie)
+        pre = self._prefixes.get(key)
+        if pre is None:
+            pack = self._pack
+            pre = b"\x8c" + b"".join(pack(k) + pack(v) for k, v in zip(_PLAYER_STATIC, key, strict=True))
+            if len(self._prefixes) > 256:  # roles/goalie flags change only on a rejoin
+                self._prefixes.clear()
+            self._prefixes[key] = pre
+        return pre
+
+    def encode(self, sim) -> bytes:
+        pack = self._pack
+        ref, w = sim.referee, sim.world
+        b = w.ball
+        x, y, vx, vy = b.x, b.y, b.vx, b.vy
+        if type(x) is type(y) is type(vx) is type(vy) is _F:
+            fx, fy, fvx, fvy = self._ball_fields
+            bx = self._ball_struct.pack(fx, x, fy, y, fvx, vx, fvy, vy)
+        else:
+            bx = pack({"x": x, "y": y, "vx": vx, "vy": vy})[1:]  # the map header is in _ball_key
+        players = w.players
+        parts = [self._head, pack(sim.cycle), self._mode_key, pack(ref.mode), self._score_key, pack(ref.score),
+                 self._ball_key, bx, self._players_key,
+                 self._array_header(len(players))]
+        kx, ky, kvx, kvy, kb, kn, ks = self._pl_fields
+        spack = self._pl_struct.pack
+        for pl in players.values():
+            x, y, vx, vy, body, neck, st = pl.x, pl.y, pl.vx, pl.vy, pl.body, pl.neck, pl.stamina
+            if type(x) is type(y) is type(vx) is type(vy) is type(body) is type(neck) is type(st) is _F:
+                parts.append(self._prefix(pl))
+                parts.append(spack(kx, x, ky, y, kvx, vx, kvy, vy, kb, body, kn, neck, ks, st))
+            else:
+                parts.append(pack({"id": pl.id, "side": pl.side, "unum": pl.unum, "role": pl.role,
+                                   "goalie": pl.goalie, "x": x, "y": y, "vx": vx, "vy": vy, "body": body,
+                                   "neck": neck, "stamina": st}))
+        parts.append(self._events_key)
+        parts.append(pack(sim._events))
+        return b"".join(parts)
+
+
+_SELF_FLOATS = ("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir")
+
+
+class SenseEncoder:
+    """``[pack(m) for m in sim.senses(pids)]``, byte for byte, building only the variable parts
+    (the sense maps of a cycle are the server's most frequent messages; see :class:`LookEncoder`).
+
+    The same calls in the same order as :meth:`Simulation.senses` (``self_state`` then, on a seeing
+    cycle, ``see_wire``), so the random draws are the same; ``self``'s floats go through one
+    ``struct`` call, the keys, the cycle and mode, an empty ``players`` or ``hear`` list and the
+    ``full`` state are packed once.  Non-float values fall back to the Packer."""
+
+    def __init__(self, packer: msgpack.Packer) -> None:
+        self._pack = pack = packer.pack
+        self._cycle_key, self._mode_key = pack("cycle"), pack("mode")
+        self._self_key = pack("self") + b"\x89"
+        self._players_key, self._ball_key = pack("players"), pack("ball")
+        self._hear_key, self._full_key = pack("hear"), pack("full")
+        self._self_struct, self._self_fields = _float_struct(pack, _SELF_FLOATS)
+        self._views: dict[str, bytes] = {}  # view -> its "view" key and value
+
+    def _view(self, view: str) -> bytes:
+        b = self._views.get(view)
+        if b is None:
+            b = self._pack("view") + self._pack(view)
+            if len(self._views) < 16:  # (only three valid widths)
+                self._views[view] = b
+        return b
+
+    def encode(self, sim, pids: list[str]) -> list[bytes]:
+        pack = self._pack
+        w = sim.world
+        players, cycle = w.players, sim.cycle
+        perception = sim.perception
+        self_state, see_wire, interval = perception.self_state, perception.see_wire, perception._interval
+        hear = sim._hear
+        head = self._cycle_key + pack(cycle) + self._mode_key + pack(sim.referee.mode) + self._self_key
+        full = None
+        if sim.params.fullstate:
+            full = self._full_key + pack({"ball": perception.ball_state(w), "players": sim.players_wire()})
+        packed_hear: dict[int, bytes] = {}  # id(list) -> bytes: usually one list heard by all
+        spack = self._self_struct.pack
+        kx, ky, kb, kn, ks, ke, ksp, ksd = self._self_fields
+        players_key, ball_key, hear_key = self._players_key, self._ball_key, self._hear_key
+        view_of = self._view
+        out = []
+        for pid in pids:
+            pl = players[pid]
+            x, y, body, speed, sdir = self_state(pl)
+            neck, st, eff = pl.neck, pl.stamina, pl.effort
+            if type(x) is type(y) is type(body) is type(neck) is type(st) is type(eff) is type(speed) is type(sdir) \
+                    is _F:
+                selfb = spack(kx, x, ky, y, kb, body, kn, neck, ks, st, ke, eff, ksp, speed, ksd, sdir) + view_of(pl.view)
+            else:
+                selfb = pack({"x": x, "y": y, "body": body, "neck": neck, "stamina": st, "effort": eff,
+                              "speed": speed, "speed_dir": sdir, "view": pl.view})[1:]  # header in _self_key
+            n = 5  # cycle, mode, self, players, hear
+            ball = None
+            if (cycle - pl.view_since) % interval[pl.view] == 0:  # Perception.sees
+                ball, seen = see_wire(pl, w)
+                seenb = pack(seen) if seen else b"\x90"
+                if ball is not None:
+                    n = 6
+            else:
+                seenb = b"\x90"
+            heard = hear.get(pid, _NO_HEAR)
+            hb = packed_hear.get(id(heard))
+            if hb is None:
+                hb = packed_hear[id(heard)] = pack(heard)
+            parts = [_MAP_HEADERS[n + (full is not None)], head, selfb, players_key, seenb]
+            if ball is not None:
+                parts.append(ball_key)
+                parts.append(pack(ball))
+            parts.append(hear_key)
+            parts.append(hb)
+            if full is not None:
+                parts.append(full)
+            out.append(b"".join(parts))
+        return out
+
+
+_MAP_HEADERS = [bytes([0x80 | n]) for n in range(16)]
+_NO_HEAR: list = []

@@ -20,6 +20,7 @@ import pytest
 from common.protocol import PlayerCmd
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
+from sim_server.wire import LookEncoder, SenseEncoder
 
 PLAYERS = (("l", 1, "kicker", False), ("l", 2, "receiver", False), ("r", 1, "goalie", True),
            ("r", 2, "defender", False))
@@ -72,7 +73,7 @@ def _trainer(t: int) -> list[list]:
     return []
 
 
-def play(mode: str, cycles: int = CYCLES) -> str:
+def _sim(mode: str) -> Simulation:
     values = {"half_time": -1}
     if mode == "deterministic":
         values["deterministic"] = True
@@ -81,21 +82,52 @@ def play(mode: str, cycles: int = CYCLES) -> str:
     sim = Simulation(ServerParams(values), seed=11)
     for side, unum, role, goalie in PLAYERS:
         sim.join(side, unum, role, goalie)
+    return sim
+
+
+def _step(sim: Simulation, pids: list[str], t: int) -> list:
+    sim.begin_step()
+    out = [sim.trainer_cmds(_trainer(t))]
+    for pid in pids:
+        out.append(sim.player_cmd(pid, _policy(sim, pid, t)))
+    sim.end_step()
+    return out
+
+
+def play(mode: str, cycles: int = CYCLES) -> str:
+    sim = _sim(mode)
     pids = [f"{s}{u}" for s, u, _, _ in PLAYERS]
     h = hashlib.sha256()
-    pack = msgpack.Packer(use_bin_type=True).pack
+    packer = msgpack.Packer(use_bin_type=True)
+    pack = packer.pack
+    encode_look = LookEncoder(packer).encode
     for t in range(cycles):
         assert sim.cycle == t
-        sim.begin_step()
-        h.update(pack(sim.trainer_cmds(_trainer(t))))
-        for pid in pids:
-            h.update(pack(sim.player_cmd(pid, _policy(sim, pid, t))))
-        sim.end_step()
+        for refusals in _step(sim, pids, t):
+            h.update(pack(refusals))
         for msg in sim.senses(pids):
             h.update(pack(msg))
         h.update(pack(sim.sense(pids[t % 4])))
-        h.update(pack(sim.look()))
+        look = pack(sim.look())
+        assert encode_look(sim) == look, t  # the server's fast path gives the same bytes
+        h.update(look)
     return h.hexdigest()
+
+
+@pytest.mark.parametrize("mode", sorted(GOLDEN))
+def test_sense_encoder_gives_the_packed_senses(mode: str) -> None:
+    """Two games in step, one built as dicts and packed, one through the server's SenseEncoder."""
+    a, b = _sim(mode), _sim(mode)
+    pids = [f"{s}{u}" for s, u, _, _ in PLAYERS]
+    packer = msgpack.Packer(use_bin_type=True)
+    encode = SenseEncoder(packer).encode
+    for t in range(CYCLES):
+        assert _step(a, pids, t) == _step(b, pids, t)
+        order = pids if t % 2 else pids[::-1]
+        assert encode(b, order) == [packer.pack(m) for m in a.senses(order)], t
+    a.world.players["l1"].stamina = 7000  # ints where the physics keeps floats: the Packer's bytes
+    b.world.players["l1"].stamina = 7000
+    assert encode(b, pids) == [packer.pack(m) for m in a.senses(pids)]
 
 
 @pytest.mark.parametrize("mode", sorted(GOLDEN))
@@ -106,3 +138,22 @@ def test_game_is_byte_identical_to_the_recorded_one(mode: str) -> None:
 if __name__ == "__main__":
     for m in sorted(GOLDEN):
         print(f'    "{m}": "{play(m)}",')
+
+
+def test_look_encoder_falls_back_to_the_packer_for_ints_and_odd_values() -> None:
+    sim = Simulation(ServerParams({"half_time": -1}), seed=1)
+    sim.join("l", 1, "kicker")
+    sim.join("r", 2, "", goalie=True)
+    packer = msgpack.Packer(use_bin_type=True)
+    enc = LookEncoder(packer)
+    assert enc.encode(sim) == packer.pack(sim.look())
+    sim.world.players["l1"].x = 3  # an int where the physics keeps floats
+    sim.world.ball.vy = 2
+    sim.world.players["r2"].role = "keeper"
+    sim.world.players["r2"].neck = float("nan")
+    sim._players_wire = None  # the look's player list is cached per cycle; the encoder reads the world
+    assert enc.encode(sim) == packer.pack(sim.look())
+    for side in "lr":  # 22 players: more than 15, a 16-bit array header
+        for unum in range(1, 12):
+            sim.join(side, unum)
+    assert enc.encode(sim) == packer.pack(sim.look())
