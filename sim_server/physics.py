@@ -195,10 +195,13 @@ def turn_neck(w: World, pl: Player, moment: float) -> None:
 def dash(w: World, pl: Player, power: float, direction: float = 0.0) -> None:
     """Store the dash; :func:`step` turns it into an acceleration (and spends stamina)."""
     p = w.params
-    direction = clamp(direction, p.min_dash_angle, p.max_dash_angle)
-    if p.dash_angle_step > 0.0:
-        direction = round(direction / p.dash_angle_step) * p.dash_angle_step
-    pl.dash_power = clamp(power, p.min_dash_power, p.max_dash_power)
+    lo, hi = p.min_dash_angle, p.max_dash_angle  # clamp() written out (one dash per player and cycle)
+    direction = lo if direction < lo else hi if direction > hi else direction
+    step = p.dash_angle_step
+    if step > 0.0:
+        direction = round(direction / step) * step
+    lo, hi = p.min_dash_power, p.max_dash_power
+    pl.dash_power = lo if power < lo else hi if power > hi else power
     pl.dash_dir = direction
     pl.dashing = True
 

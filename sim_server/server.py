@@ -70,6 +70,7 @@ class SimServer:
         self._failure: BaseException | None = None  # what stopped a step made in a callback
         self._max_cycles: int | None = None
         self._done = 0  # steps made by run()
+        self._begun = False  # sim.begin_step() of the next step already made (after the last puts)
         self._packer = packer()  # used under sim_lock only
         self._pack = self._packer.pack
         self._encode_look = LookEncoder(self._packer).encode  # pack(sim.look()), faster
@@ -278,19 +279,23 @@ class SimServer:
             if not self._running:
                 return
             t2 = clock()
-            timing["us_wait"] += int((t2 - self._put_done) * 1e6)
+            waited = t2 - self._put_done
             self._step()
             self._done += 1
             t3 = clock()
-            timing["us_step"] += int((t3 - t2) * 1e6)
             if self._max_cycles is not None and self._done >= self._max_cycles:
                 self._running = False
                 with self.lock:
                     self._phase = STOPPED
                 return
             again = self._publish()
+            # from here on the clients have their messages: bookkeeping is off the critical path
+            timing["us_wait"] += int(waited * 1e6)
+            timing["us_step"] += int((t3 - t2) * 1e6)
             timing["us_publish"] += int((self._put_done - t3) * 1e6)
             if not again:
+                self.sim.begin_step()  # clear the step's lists for the next one while the clients think
+                self._begun = True
                 return
 
     def _publish(self) -> bool:
@@ -340,7 +345,9 @@ class SimServer:
             pending, self.pending = self.pending, {}
             joined = list(self.joined)
             self.cycle = sim.cycle + 1  # from now on a cmd of this cycle is late
-        sim.begin_step()
+        if not self._begun:
+            sim.begin_step()
+        self._begun = False
         tcmd = pending.pop(TRAINER, None)
         if tcmd is not None and tcmd.cmds:
             for problem in sim.trainer_cmds(tcmd.cmds):

@@ -135,10 +135,6 @@ def test_game_is_byte_identical_to_the_recorded_one(mode: str) -> None:
     assert play(mode) == GOLDEN[mode]
 
 
-if __name__ == "__main__":
-    for m in sorted(GOLDEN):
-        print(f'    "{m}": "{play(m)}",')
-
 
 def test_look_encoder_falls_back_to_the_packer_for_ints_and_odd_values() -> None:
     sim = Simulation(ServerParams({"half_time": -1}), seed=1)
@@ -157,3 +153,98 @@ def test_look_encoder_falls_back_to_the_packer_for_ints_and_odd_values() -> None
         for unum in range(1, 12):
             sim.join(side, unum)
     assert enc.encode(sim) == packer.pack(sim.look())
+
+
+# ---- the same through the server's lockstep (a stand-in zenoh session records every put) --------
+class _Pub:
+    def __init__(self, key: str, log: list) -> None:
+        self.key, self.log = key, log
+
+    def put(self, data: bytes) -> None:
+        self.log.append((self.key, bytes(data)))
+
+    def undeclare(self) -> None:
+        pass
+
+    def declare_matching_listener(self, cb):
+        return self
+
+
+class _Session:
+    def __init__(self) -> None:
+        self.log: list[tuple[str, bytes]] = []
+
+    def declare_publisher(self, key, **kw) -> _Pub:
+        return _Pub(str(key), self.log)
+
+    def declare_subscriber(self, *a, **kw) -> _Pub:
+        return _Pub("", [])
+
+    declare_queryable = declare_subscriber
+
+    def liveliness(self):
+        return self
+
+
+SERVER_GOLDEN = {  # recorded with commit e704f38's server
+    "noisy": "43e7965ed72f0cebae4cec39d3557ab15f4861da1a0e1f4e667dc8ce86966be2",
+    "deterministic": "6b7c29957e5a8d4868ef96dc3be25f07f446ecdc6f4a6a5f0f0b05c2c79b1fa7",
+}
+
+
+def play_server(mode: str, cycles: int = 400) -> str:
+    """The scripted game through SimServer's callbacks: cmds arrive in a rotating order (the trainer's
+    among them), every sense, look and error put is hashed with its key."""
+    from common.protocol import InitRequest
+    from sim_server.server import TRAINER, SimServer
+    from sim_server.wire import decode_player_cmd, decode_trainer_cmd
+
+    values = {"half_time": -1, "deterministic": mode == "deterministic"}
+    session = _Session()
+    srv = SimServer(session, "golden", ServerParams(values), seed=11)
+    with srv.sim_lock, srv.lock:
+        assert srv._join(InitRequest(protocol=1, client="trainer")).ok
+        for side, unum, role, goalie in PLAYERS:
+            assert srv._join(InitRequest(protocol=1, client="player", side=side, unum=unum, role=role,
+                                         goalie=goalie)).ok
+        srv.alive.update([TRAINER, *(f"{s}{u}" for s, u, _, _ in PLAYERS)])
+        srv._running = True
+    with srv.sim_lock:
+        srv._publish()
+    ids = [TRAINER, *(f"{s}{u}" for s, u, _, _ in PLAYERS)]
+    h = hashlib.sha256()
+    pack = msgpack.packb
+    for t in range(cycles):
+        assert srv.cycle == t
+        for key, data in session.log:
+            h.update(key.encode())
+            h.update(data)
+        session.log.clear()
+        sim = srv.sim
+        payloads = {pid: pack({"cycle": t, "cmds": _trainer(t)}) if pid == TRAINER else
+                    pack({k: v for k, v in vars_of(_policy(sim, pid, t)).items() if v is not None})
+                    for pid in ids}
+        k = t % len(ids)
+        for pid in ids[k:] + ids[:k]:
+            if pid == TRAINER:
+                srv._store(pid, decode_trainer_cmd(payloads[pid]))
+            else:
+                srv._store(pid, decode_player_cmd(payloads[pid]))
+    srv.close()
+    return h.hexdigest()
+
+
+def vars_of(cmd: PlayerCmd) -> dict:
+    return {"cycle": cmd.cycle, "body": cmd.body, "neck": cmd.neck, "view": cmd.view, "say": cmd.say}
+
+
+@pytest.mark.parametrize("mode", sorted(SERVER_GOLDEN))
+def test_server_lockstep_puts_are_byte_identical_to_the_recorded_ones(mode: str) -> None:
+    assert play_server(mode) == SERVER_GOLDEN[mode]
+
+
+if __name__ == "__main__":
+    for m in sorted(GOLDEN):
+        print(f'    "{m}": "{play(m)}",')
+    for m in sorted(SERVER_GOLDEN):
+        print(f'    server "{m}": "{play_server(m)}",')
