@@ -227,11 +227,104 @@ def role_bare_server(mode: str, endpoint: str, run: str, lowlatency: bool) -> in
 
 
 # --------------------------------------------------------------------------------------------
+# the in-process micro benchmark (``--micro N``): one server cycle's Python work, no zenoh
+# --------------------------------------------------------------------------------------------
+class _StandInPub:
+    def __init__(self, key: str, log: list) -> None:
+        self.key, self.log = key, log
+
+    def put(self, data) -> None:
+        self.log.append((self.key, time.perf_counter()))
+
+    def undeclare(self) -> None:
+        pass
+
+    def declare_matching_listener(self, cb):
+        return self
+
+
+class _StandInSession:
+    """Just enough of a zenoh session for SimServer: publishers note when they were put."""
+
+    def __init__(self) -> None:
+        self.log: list = []
+
+    def declare_publisher(self, key, **kw) -> _StandInPub:
+        return _StandInPub(str(key), self.log)
+
+    def declare_subscriber(self, *a, **kw) -> _StandInPub:
+        return _StandInPub("", [])
+
+    declare_queryable = declare_subscriber
+
+    def liveliness(self):
+        return self
+
+
+def role_micro(repo: str, cycles: int) -> int:
+    """SimServer with 4 players and the trainer on a stand-in session, fed the benchmark's cmds
+    through its callbacks' code (decode + store; the last one steps and publishes).  Prints, in µs,
+    the critical path (the last cmd handed in -> the last sense/look put) and the whole cycle (the 5
+    cmds in), as min / p10 / median over the cycles after 100 of warm-up."""
+    sys.path.insert(0, repo)
+    import msgpack
+
+    from common.protocol import InitRequest
+    from sim_server.params import ServerParams
+    from sim_server.server import TRAINER, SimServer
+    from sim_server.wire import decode_player_cmd, decode_trainer_cmd
+
+    session = _StandInSession()
+    srv = SimServer(session, "micro", ServerParams({"half_time": -1}), seed=3)
+    pids = [f"{s}{u}" for s, u in PLAYERS]
+    with srv.sim_lock, srv.lock:
+        srv._join(InitRequest(protocol=1, client="trainer"))
+        for side, unum in PLAYERS:
+            srv._join(InitRequest(protocol=1, client="player", side=side, unum=unum, role="", goalie=False))
+        srv.alive.update([TRAINER, *pids])
+        for pid in pids[1::2]:  # as when they join in different cycles: half of them see each cycle
+            srv.sim.world.players[pid].view_since = 1
+        srv._running = True
+    with srv.sim_lock:
+        srv._publish()
+    packb, clock = msgpack.packb, time.perf_counter
+    crit, whole = [], []
+    for _ in range(WARMUP + cycles):
+        c = srv.cycle
+        body = ["turn", 30.0] if c % 10 == 0 else ["dash", 100.0, 0.0]  # what the benchmark's players send
+        payloads = [packb({"cycle": c, "body": body}) for _ in pids]
+        tpayload = packb({"cycle": c, "cmds": []})
+        session.log.clear()
+        t0 = clock()
+        for pid, data in zip(pids, payloads, strict=True):
+            srv._store(pid, decode_player_cmd(data))
+        t1 = clock()
+        srv._store(TRAINER, decode_trainer_cmd(tpayload))
+        t2 = clock()
+        crit.append((max(t for k, t in session.log if k.endswith(("/sense", "/look"))) - t1) * 1e6)
+        whole.append((t2 - t0) * 1e6)
+    srv.close()
+
+    def q(v: list[float]) -> str:
+        v = sorted(v[WARMUP:])
+        return f"{v[0]:.1f} / {v[len(v) // 10]:.1f} / {statistics.median(v):.1f}"
+
+    print(f"MICRO critical {q(crit)}  whole {q(whole)}", flush=True)
+    return 0
+
+
+def run_micro(cycles: int, repo: Path = REPO) -> str:
+    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "_micro", str(repo), str(cycles)],
+                         capture_output=True, text=True, env=_env(repo), cwd=repo, check=True, timeout=600)
+    return next(line for line in out.stdout.splitlines() if line.startswith("MICRO"))[6:]
+
+
+# --------------------------------------------------------------------------------------------
 # the orchestration
 # --------------------------------------------------------------------------------------------
-def _env() -> dict[str, str]:
+def _env(repo: Path = REPO) -> dict[str, str]:
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = str(repo) + os.pathsep + env.get("PYTHONPATH", "")
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
@@ -278,8 +371,9 @@ def _thread_cpu(pid: int) -> dict[str, float]:
 
 
 def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlatency: bool = False,
-                         profile: str | None = None, verbose: bool = False) -> float:
-    """Cycles per second of the six-process lockstep (``bare``: the no-simulation floor)."""
+                         profile: str | None = None, verbose: bool = False, server_repo: Path | None = None) -> float:
+    """Cycles per second of the six-process lockstep (``bare``: the no-simulation floor; ``server_repo``:
+    run the sim_server of another checkout, e.g. the commit before a change, with the same clients)."""
     from common.bus import free_tcp_port
 
     if topology not in TOPOLOGIES:
@@ -290,9 +384,9 @@ def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlate
     ll = ["--lowlatency"] if lowlatency else []
     procs: list[subprocess.Popen] = []
 
-    def start(args: list[str], stdin=None) -> subprocess.Popen:
+    def start(args: list[str], stdin=None, repo: Path = REPO) -> subprocess.Popen:
         p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=stdin, text=True,
-                             env=_env(), cwd=REPO)
+                             env=_env(repo), cwd=repo)
         procs.append(p)
         return p
 
@@ -310,7 +404,7 @@ def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlate
             bus = ["--connect", endpoint] if server_mode == "client" else ["--mode", server_mode, "--listen", endpoint]
             prof = [sys.executable, "-m", "cProfile", "-o", profile] if profile else [sys.executable]
             server_args = [*prof, "-m", "sim_server", "--run", run, *bus, *ll, "--param", "half_time=-1"]
-        _wait_line(start(server_args), "READY", 30)
+        _wait_line(start(server_args, repo=REPO if bare or server_repo is None else server_repo), "READY", 30)
         players = []
         for side, unum in PLAYERS:
             players.append(start([*me, "_player", client_mode, endpoint, run, side, str(unum), *ll],
@@ -366,6 +460,8 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] == "_trainer":
         mode, ep, run, cycles, *rest = argv[1:]
         return role_trainer(mode, ep, run, int(cycles), "--lowlatency" in rest)
+    if argv and argv[0] == "_micro":
+        return role_micro(argv[1], int(argv[2]))
     if argv and argv[0] == "_bare":
         mode, ep, run, *rest = argv[1:]
         return role_bare_server(mode, ep, run, "--lowlatency" in rest)
@@ -381,7 +477,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", default=None, help="run the sim_server under cProfile, writing this file "
                                                     "(the last topology's run)")
     ap.add_argument("--repeat", type=int, default=1, help="alternate bare/sim runs this many times")
+    ap.add_argument("--compare", metavar="DIR", default=None,
+                    help="also run the sim_server of another checkout (e.g. `git archive` of the commit before a "
+                         "change) in each repeat, alternating the order, and report both")
+    ap.add_argument("--micro", type=int, metavar="N", default=0,
+                    help="only the in-process micro benchmark of one server cycle (N cycles; with --compare "
+                         "alternating with the other checkout --repeat times)")
     ns = ap.parse_args(argv)
+    other = Path(ns.compare).resolve() if ns.compare else None
+    if ns.micro:
+        for _ in range(ns.repeat):
+            print(f"micro this  (min / p10 / median us): {run_micro(ns.micro)}", flush=True)
+            if other is not None:
+                print(f"micro other (min / p10 / median us): {run_micro(ns.micro, other)}", flush=True)
+        return 0
     tops = [t.strip() for t in ns.topologies.split(",") if t.strip()]
     bad = [t for t in tops if t not in TOPOLOGIES]
     if bad or ns.cycles <= 0 or ns.repeat <= 0:
@@ -392,18 +501,34 @@ def main(argv: list[str] | None = None) -> int:
           f"{' (lowlatency)' if ns.lowlatency else ''}; machine shared, numbers noisy", flush=True)
     rows = []
     for top in tops:
-        floors, sims = [], []
-        for _ in range(ns.repeat):
+        floors, sims, others = [], [], []
+        for i in range(ns.repeat):
             floors.append(run_trivial_lockstep(top, ns.cycles, bare=True, lowlatency=ns.lowlatency, verbose=True))
-            sims.append(run_trivial_lockstep(top, ns.cycles, lowlatency=ns.lowlatency, verbose=True,
-                                             profile=ns.profile if top == tops[-1] else None))
+            runs = [(sims, None), (others, other)] if other is not None else [(sims, None)]
+            for results, repo in (runs if i % 2 == 0 else runs[::-1]):
+                if repo is not None:
+                    print(f"  ({top} other: {repo})", flush=True)
+                results.append(run_trivial_lockstep(top, ns.cycles, lowlatency=ns.lowlatency, verbose=True,
+                                                    profile=ns.profile if top == tops[-1] and repo is None else None,
+                                                    server_repo=repo))
         ratios = [s / f if f else 0.0 for f, s in zip(floors, sims, strict=True)]
-        rows.append((top, statistics.median(floors), statistics.median(sims), statistics.median(ratios),
-                     min(ratios), max(ratios)))
-    print(f"medians of {ns.repeat} alternating bare/sim pairs; sim/floor is the median of the pairs' ratios")
-    print(f"{'topology':8s} {'floor c/s':>10s} {'sim c/s':>9s} {'sim/floor':>9s} {'range':>11s}")
-    for top, floor, sim, ratio, lo, hi in rows:
-        print(f"{top:8s} {floor:10.0f} {sim:9.0f} {ratio:9.0%} {lo:5.0%}-{hi:.0%}")
+        row = [top, statistics.median(floors), statistics.median(sims), statistics.median(ratios), min(ratios),
+               max(ratios)]
+        if other is not None:
+            oratios = [s / f if f else 0.0 for f, s in zip(floors, others, strict=True)]
+            row += [statistics.median(others), statistics.median(oratios), min(oratios), max(oratios)]
+        rows.append(row)
+    print(f"medians of {ns.repeat} alternating bare/sim {'/other ' if other else ''}runs; sim/floor is the median of "
+          "the runs' ratios")
+    head = f"{'topology':8s} {'floor c/s':>10s} {'sim c/s':>9s} {'sim/floor':>9s} {'range':>11s}"
+    print(head + (f" {'other c/s':>10s} {'other/floor':>11s} {'range':>11s}" if other else ""))
+    for row in rows:
+        top, floor, sim, ratio, lo, hi = row[:6]
+        line = f"{top:8s} {floor:10.0f} {sim:9.0f} {ratio:9.0%} {lo:5.0%}-{hi:.0%}"
+        if other is not None:
+            osim, oratio, olo, ohi = row[6:]
+            line += f" {osim:10.0f} {oratio:11.0%} {olo:5.0%}-{ohi:.0%}"
+        print(line)
     return 0
 
 

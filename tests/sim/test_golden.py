@@ -187,14 +187,14 @@ class _Session:
 
 
 SERVER_GOLDEN = {  # recorded with commit e704f38's server
-    "noisy": "43e7965ed72f0cebae4cec39d3557ab15f4861da1a0e1f4e667dc8ce86966be2",
-    "deterministic": "6b7c29957e5a8d4868ef96dc3be25f07f446ecdc6f4a6a5f0f0b05c2c79b1fa7",
+    "noisy": "6dcd873a28ec60394604a041424b52643ecfe491ce57562b03ec7c45d4f04a73",
+    "deterministic": "0cc0a69bb8feb0fd22bf1d87f62d4e7e349193e770798670fbab6953dfb93394",
 }
 
 
 def play_server(mode: str, cycles: int = 400) -> str:
     """The scripted game through SimServer's callbacks: cmds arrive in a rotating order (the trainer's
-    among them), every sense, look and error put is hashed with its key."""
+    among them), every sense, look and error put is hashed with its key (a cycle's puts sorted)."""
     from common.protocol import InitRequest
     from sim_server.server import TRAINER, SimServer
     from sim_server.wire import decode_player_cmd, decode_trainer_cmd
@@ -216,7 +216,7 @@ def play_server(mode: str, cycles: int = 400) -> str:
     pack = msgpack.packb
     for t in range(cycles):
         assert srv.cycle == t
-        for key, data in session.log:
+        for key, data in sorted(session.log):  # the order of a cycle's puts is not the game's
             h.update(key.encode())
             h.update(data)
         session.log.clear()
