@@ -195,10 +195,13 @@ class Simulation:
         ref.analyse(t, self._prev_ball)
         physics.update_stamina(w)
         self.cycle = t + 1
-        events = [{"type": kind, "cycle": t, "by": by} if by else {"type": kind, "cycle": t}
-                  for kind, by in (*w.events, *ref.events)]
-        self._events = events
-        common = self._common + [{"from": "referee", "cycle": t, "msg": m} for m in ref.calls]
+        if w.events or ref.events:
+            self._events = [{"type": kind, "cycle": t, "by": by} if by else {"type": kind, "cycle": t}
+                            for kind, by in (*w.events, *ref.events)]
+        else:  # the usual cycle (no comprehension to set up)
+            self._events = []
+        common = self._common + [{"from": "referee", "cycle": t, "msg": m} for m in ref.calls] if ref.calls \
+            else self._common.copy()
         perception = self.perception
         if self._says:
             self._hear = {pid: perception.hear_wire(pl, w, self._says, common) for pid, pl in w.players.items()}
