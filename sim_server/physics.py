@@ -195,10 +195,13 @@ def turn_neck(w: World, pl: Player, moment: float) -> None:
 def dash(w: World, pl: Player, power: float, direction: float = 0.0) -> None:
     """Store the dash; :func:`step` turns it into an acceleration (and spends stamina)."""
     p = w.params
-    direction = clamp(direction, p.min_dash_angle, p.max_dash_angle)
-    if p.dash_angle_step > 0.0:
-        direction = round(direction / p.dash_angle_step) * p.dash_angle_step
-    pl.dash_power = clamp(power, p.min_dash_power, p.max_dash_power)
+    lo, hi = p.min_dash_angle, p.max_dash_angle  # clamp() written out (one dash per player and cycle)
+    direction = lo if direction < lo else hi if direction > hi else direction
+    step = p.dash_angle_step
+    if step > 0.0:
+        direction = round(direction / step) * step
+    lo, hi = p.min_dash_power, p.max_dash_power
+    pl.dash_power = lo if power < lo else hi if power > hi else power
     pl.dash_dir = direction
     pl.dashing = True
 
@@ -287,19 +290,46 @@ def place_ball(w: World, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -
 # The step
 # --------------------------------------------------------------------------------------
 def step(w: World) -> None:
-    """Dash effects, movement of every object, collisions (rcssserver's steps 1-3)."""
-    p, rng, b = w.params, w.rng, w.ball
-    players = w.players.values()
+    """Dash effects, movement of every object, collisions (rcssserver's steps 1-3).
+
+    The dash (:func:`_apply_dash`) and the movement noise (:func:`_noise`) are written out inline:
+    this runs every cycle on the lockstep's critical path, and a Python call costs more than the
+    arithmetic.  The operations (and the order of the random draws) are exactly those of the
+    functions."""
+    p, b = w.params, w.ball
+    rand = w.rng.random
     accel_max, speed_max, prand, decay = p.player_accel_max, p.player_speed_max, p.player_rand, p.player_decay
-    for pl in players:
-        if pl.dashing:
-            _apply_dash(p, pl)
-            w.dashers.append(pl.id)
+    if prand > 0.0:
+        noise_l, noise_r = prand * _prand_factor_side(p, "l"), prand * _prand_factor_side(p, "r")
+    extra, dash_rate = p.extra_stamina, p.dash_power_rate
+    slow_l, slow_r = p.slowness_on_top_for_left_team, p.slowness_on_top_for_right_team
+    dashers = w.dashers
+    hypot, cos, sin, pi = math.hypot, math.cos, math.sin, math.pi
+    for pl in w.players.values():
+        if pl.dashing:  # _apply_dash
+            power = pl.dash_power
+            need = power if power >= 0.0 else -2.0 * power
+            available = pl.stamina + extra
+            if need > available:
+                power = available if power >= 0.0 else -available / 2.0
+                need = available
+            stamina = pl.stamina - need
+            pl.stamina = stamina if stamina > 0.0 else 0.0  # max(0.0, ...)
+            dash_dir = pl.dash_dir
+            rate = 1.0 if dash_dir == 0.0 else dash_dir_rate(p, dash_dir)
+            accel = pl.effort * power * rate * dash_rate
+            if pl.y < 0.0:
+                accel /= slow_l if pl.side == "l" else slow_r
+            ang = (pl.body + dash_dir) * _DEG
+            pl.ax += accel * cos(ang)
+            pl.ay += accel * sin(ang)
+            pl.dashing = False
+            dashers.append(pl.id)
         if pl.catch_ban > 0:
             pl.catch_ban -= 1
         ax, ay = pl.ax, pl.ay
         if ax or ay:
-            a = math.hypot(ax, ay)
+            a = hypot(ax, ay)
             if a > accel_max:
                 ax, ay = ax * accel_max / a, ay * accel_max / a
             pl.vx += ax
@@ -307,13 +337,14 @@ def step(w: World) -> None:
             pl.ax = pl.ay = 0.0
         vx, vy = pl.vx, pl.vy
         if vx or vy:
-            v = math.hypot(vx, vy)
+            v = hypot(vx, vy)
             if v > speed_max:
                 vx, vy, v = vx * speed_max / v, vy * speed_max / v, speed_max
-            if prand > 0.0:
-                nx, ny = _noise(rng, prand * _prand_factor(p, pl) * v)
-                vx += nx
-                vy += ny
+            if prand > 0.0:  # _noise(rng, prand * _prand_factor(p, pl) * v)
+                r = (noise_l if pl.side == "l" else noise_r) * v * rand()
+                t = (2.0 * rand() - 1.0) * pi
+                vx += r * cos(t)
+                vy += r * sin(t)
             pl.x += vx
             pl.y += vy
             pl.vx, pl.vy = vx * decay, vy * decay
@@ -326,6 +357,13 @@ def step(w: World) -> None:
     if b.holder is None:
         _move_ball(w)
     _collisions(w)
+
+
+def _prand_factor_side(p: ServerParams, side: str) -> float:
+    """:func:`_prand_factor` for a side."""
+    if not p.team_actuator_noise:
+        return 1.0
+    return p.prand_factor_l if side == "l" else p.prand_factor_r
 
 
 def _move_ball(w: World) -> None:
@@ -421,16 +459,19 @@ def update_stamina(w: World) -> None:
     p = w.params
     smax = p.stamina_max
     rec_thr, eff_dec_thr, eff_inc_thr = p.recover_dec_thr * smax, p.effort_dec_thr * smax, p.effort_inc_thr * smax
+    rec_min, rec_dec, inc_max = p.recover_min, p.recover_dec, p.stamina_inc_max
+    eff_min, eff_max, eff_dec, eff_inc = p.effort_min, p.effort_max, p.effort_dec, p.effort_inc
     for pl in w.players.values():
-        if pl.stamina <= rec_thr and pl.recovery > p.recover_min:
-            pl.recovery = max(p.recover_min, pl.recovery - p.recover_dec)
-        if pl.stamina <= eff_dec_thr and pl.effort > p.effort_min:
-            pl.effort = max(p.effort_min, pl.effort - p.effort_dec)
-        if pl.stamina >= eff_inc_thr and pl.effort < p.effort_max:
-            pl.effort = min(p.effort_max, pl.effort + p.effort_inc)
-        inc = min(pl.recovery * p.stamina_inc_max, smax - pl.stamina)
+        stamina = pl.stamina
+        if stamina <= rec_thr and pl.recovery > rec_min:
+            pl.recovery = max(rec_min, pl.recovery - rec_dec)
+        if stamina <= eff_dec_thr and pl.effort > eff_min:
+            pl.effort = max(eff_min, pl.effort - eff_dec)
+        if stamina >= eff_inc_thr and pl.effort < eff_max:
+            pl.effort = min(eff_max, pl.effort + eff_inc)
+        inc = min(pl.recovery * inc_max, smax - stamina)
         if pl.capacity >= 0.0:
             inc = min(inc, pl.capacity)
             pl.capacity -= inc
         if inc > 0.0:
-            pl.stamina += inc
+            pl.stamina = stamina + inc
