@@ -248,7 +248,12 @@ class Goalie(OpponentAgent):
         """The earliest cycle of ``path`` (inside the penalty area) I can reach within catch reach."""
         wm, p = self.wm, self.p
         radius = wm.params["catchable_area_l"] * p.reach * PLAN_REACH
+        # no plan covers more than the top speed a cycle (run_distance caps it; coasting decays), so
+        # points farther than that are skipped without planning (same result, 3-4x fewer plans)
+        step = max(wm.params["player_speed_max"], math.hypot(wm.vx, wm.vy)) + 0.01
         for n, (bx, by) in enumerate(path, start=1):
+            if math.hypot(bx - wm.x, by - wm.y) - radius > n * step:
+                continue
             if not in_penalty_area(bx, by, self.goal_x):
                 continue
             cmd = reach_plan(wm, bx, by, n, radius, p.power, keep=(wm.ball.x, wm.ball.y))
@@ -264,7 +269,9 @@ class Goalie(OpponentAgent):
         if d <= tolerance:
             return None
         keep = (wm.ball.x, wm.ball.y)
-        for n in range(1, 40):
+        step = max(wm.params["player_speed_max"], math.hypot(wm.vx, wm.vy)) + 0.01
+        first = max(1, math.ceil((d - tolerance) / step))   # no plan gets there sooner (intercept_plan)
+        for n in range(first, 40):
             cmd = reach_plan(wm, tx, ty, n, tolerance, self.p.power, keep=keep)
             if cmd is not False:
                 return cmd
