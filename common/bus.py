@@ -27,6 +27,22 @@ log = logging.getLogger(__name__)
 MODES = ("client", "peer", "router")
 _ENDPOINT = re.compile(r"^(?P<proto>tcp|udp|tls|quic|ws|unixsock-stream)/(?P<addr>[^?#]+)(?:[?#].*)?$")
 _HOSTPORT = re.compile(r"^(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>\d{1,5})$")
+#: zenoh's runtime for the processes of a run (the ``ZENOH_RUNTIME`` environment variable, RON syntax,
+#: read once when a process first opens a session): one application worker and one tx worker, the
+#: receive, network and accept pools handed over to the application pool, instead of two threads per
+#: pool.  Fewer threads to hand a message between: a pinned ping-pong costs 18-22 instead of 23-24 us
+#: of CPU per round trip, and a study slice ran 8% faster (docs/reproduce.md).  A user's own
+#: ``ZENOH_RUNTIME`` wins.
+LEAN_RUNTIME = ("(rx: (handover: app), net: (handover: app), acc: (handover: app), "
+                "app: (worker_threads: 1), tx: (worker_threads: 1))")
+
+
+def lean_runtime_env(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with :data:`LEAN_RUNTIME` as ``ZENOH_RUNTIME`` unless it sets one already."""
+    env.setdefault("ZENOH_RUNTIME", LEAN_RUNTIME)
+    return env
+
+
 #: reconnect fast after a router restart (REFERENCE-zenoh.md section 4: outage <= 0.5 s after it is back)
 FAST_RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
 

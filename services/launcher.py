@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from common.bus import BusError, free_tcp_port, parse_endpoint
+from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
 from common.runtime import die_with_parent
 from services.learning import get_experiment
@@ -142,7 +142,7 @@ def child_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env.setdefault("PYTHONUNBUFFERED", "1")
-    return env
+    return lean_runtime_env(env)
 
 
 class Supervisor:

@@ -287,9 +287,9 @@ def merge_episodes(cfg: StudyConfig, runs_dir: Path, dest: Path) -> int:
 
 
 def default_jobs(pin: bool) -> int:
-    """Runs at once: two pinned runs per CPU (one fills a CPU; the second covers its start-up and
-    its idle moments), or 3 unpinned (measured best of 2, 3 and 4 on 2 cores)."""
-    return 2 * len(available_cpus()) if pin else 3
+    """Runs at once: one pinned run per CPU (a pinned run keeps its CPU busy by itself; two per CPU
+    measured 10% slower), or 3 unpinned (measured best of 2, 3 and 4 on 2 cores)."""
+    return len(available_cpus()) if pin else 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -299,7 +299,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (default 2000)")
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--jobs", type=int, default=None,
-                    help="runs at once (default: 2 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
+                    help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)

@@ -42,3 +42,13 @@ def test_bad_configs_are_one_line_launch_errors(bad):
     with pytest.raises(LaunchError) as info:
         TrainingConfig(**bad).validate()
     assert "\n" not in str(info.value)
+
+
+def test_children_get_the_lean_zenoh_runtime_unless_the_user_sets_one(monkeypatch):
+    from common.bus import LEAN_RUNTIME
+    from services.launcher import child_env
+
+    monkeypatch.delenv("ZENOH_RUNTIME", raising=False)
+    assert child_env()["ZENOH_RUNTIME"] == LEAN_RUNTIME
+    monkeypatch.setenv("ZENOH_RUNTIME", "(app: (worker_threads: 2))")
+    assert child_env()["ZENOH_RUNTIME"] == "(app: (worker_threads: 2))"
