@@ -70,31 +70,41 @@ class CpuSampler(threading.Thread):
                 return a.decode().split(".")[-1] if a.startswith(b"services.") else a.decode()
         return "other"
 
-    def _sample(self) -> None:
+    def _stat(self, pid: int) -> tuple[int, float] | None:
+        """(parent pid, CPU seconds) of ``pid``, None when it is gone."""
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        return int(fields[1]), (int(fields[11]) + int(fields[12])) / self.tick
+
+    def _discover(self) -> None:
+        """Find new descendants (a scan of every process: done once a second, not every sample)."""
         me = os.getpid()
-        parents: dict[int, int] = {}
-        times: dict[int, float] = {}
+        parents = {}
         for d in os.listdir("/proc"):
-            if not d.isdigit():
-                continue
-            try:
-                stat = Path(f"/proc/{d}/stat").read_text()
-            except OSError:
-                continue
-            fields = stat.rsplit(")", 1)[1].split()
-            parents[int(d)] = int(fields[1])
-            times[int(d)] = (int(fields[11]) + int(fields[12])) / self.tick
-        for pid, t in times.items():
+            if d.isdigit() and (st := self._stat(int(d))) is not None:
+                parents[int(d)] = st[0]
+        for pid in parents:
             p, hops = parents.get(pid), 0
             while p not in (None, 0, 1, me) and hops < 10:
                 p, hops = parents.get(p), hops + 1
-            if p == me:
-                role = self.cpu[pid][0] if pid in self.cpu else self._role(pid)
-                self.cpu[pid] = (role, t)
+            if p == me and pid not in self.cpu:
+                self.cpu[pid] = (self._role(pid), 0.0)
+
+    def _sample(self) -> None:
+        for pid, (role, _) in list(self.cpu.items()):
+            st = self._stat(pid)
+            if st is not None:
+                self.cpu[pid] = (role, st[1])
 
     def run(self) -> None:
+        n = 0
         while not self.stop.wait(self.period):
+            if n % 5 == 0:
+                self._discover()
             self._sample()
+            n += 1
 
     def by_role(self) -> dict[str, float]:
         out: dict[str, float] = {}
@@ -110,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fullstate", action="store_true")
     p.add_argument("--lowlatency", action=argparse.BooleanOptionalAction, default=None)
     p.add_argument("--lockstep-cycles", type=int, default=3000)
+    p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
     ns = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         sampler = CpuSampler()
@@ -117,13 +128,15 @@ def main(argv: list[str] | None = None) -> int:
         own0 = os.times()
         t0 = time.monotonic()
         out = run_training(TrainingConfig(experiment=1, episodes=ns.episodes, out=Path(tmp), topology=ns.topology,
-                                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, progress=0, run_id="bench", timeout=600))
+                                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, progress=0, run_id="bench", timeout=600,
+                                          cpu=ns.cpu))
         wall = time.monotonic() - t0
         own1 = os.times()
         sampler.stop.set()
         sampler.join()
         s = json.loads((out / "summary.json").read_text())
-    print(f"training run ({ns.topology}{', fullstate' if ns.fullstate else ''}): {s['episodes']} episodes, "
+    pinned = f", pinned to CPU {ns.cpu}" if ns.cpu is not None else ""
+    print(f"training run ({ns.topology}{', fullstate' if ns.fullstate else ''}{pinned}): {s['episodes']} episodes, "
           f"{s['cycles']} cycles in {s['wall_s']:.1f} s -> {s['episodes_per_s']:.1f} episodes/s, "
           f"{s['cycles_per_s']:.0f} cycles/s ({s['cycles'] / max(1, s['episodes']):.1f} cycles/episode incl. setup); "
           f"whole launch {wall:.1f} s; pass {s['pass_rate']:.0%}, score {s['score_rate']:.0%}")
