@@ -3,6 +3,8 @@
 import json
 import math
 
+import pytest
+
 from common.protocol import Heard, InitReply, SeenBall, SeenPlayer, SelfState, Sense, say_problem
 from services.defender import Defender
 from services.goalie import Goalie
@@ -52,12 +54,8 @@ def test_kicker_episode_flow_say_choice_kick_report_and_state(tmp_path):
     k.close()
     k2.close()
     # the state of another experiment is refused (one-line ValueError for the CLI)
-    try:
+    with pytest.raises(ValueError, match="experiment 2"):
         Kicker("l", 1, experiment=1, seed=3, state=str(state))
-    except ValueError as exc:
-        assert "experiment 2" in str(exc)
-    else:
-        raise AssertionError("a state file of experiment 2 was accepted by an experiment-1 kicker")
 
 
 def test_no_weight_say_between_the_ten_episode_marks():
@@ -169,9 +167,5 @@ def test_state_journal_skips_a_torn_line_and_reads_the_old_single_object_format(
     k3.close()
     empty = tmp_path / "empty.jsonl"
     empty.write_text('{"role": "kicker", "exp')            # nothing complete: a one-line error
-    try:
+    with pytest.raises(ValueError, match="no complete state"):
         Kicker("l", 1, experiment=1, seed=3, state=str(empty))
-    except ValueError as exc:
-        assert "no complete state" in str(exc)
-    else:
-        raise AssertionError("a state file without a complete line was accepted")

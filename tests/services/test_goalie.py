@@ -7,18 +7,14 @@ import csv
 import json
 import math
 import random
-import threading
-import time
 
-from common.bus import BusConfig, close_quietly, open_session
-from common.keys import Keys
-from common.protocol import PROTOCOL_VERSION, InitReply, InitRequest, PlayerCmd, Sense, decode, encode
+from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
 from services import skills
 from services.goalie import Goalie, catchable_now, dash_dir_rate, reach_plan
-from services.player_base import PlayerLink, join
 from services.worldmodel import WorldModel, merged_params
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
+from tests.services.scripted import ScriptedPlayer, players_on_bus
 
 GOAL_CELL_TARGETS = [(55.0, -4.5), (55.0, 0.0), (55.0, 4.5)]   # the kicker's goal-cell centres
 
@@ -125,28 +121,12 @@ SHOTS = [  # (ball y, goalie x, goalie y): the goalie anywhere in its goal area,
 ]
 
 
-class ShotScript:
+class ShotScript(ScriptedPlayer):
     """l1 shoots once, as hard as possible, at the goal cell farthest from the goalie; l2 and r2
     stand still far away."""
 
-    done = False
-    role = "scripted"
-
-    def __init__(self, pid: str):
-        self.pid, self.report_fn = pid, None
-        self.episode, self.go, self.kicked = -1, False, False
-
     def act(self, sense) -> PlayerCmd:
-        for h in sense.hear:
-            if h.sender != "trainer" or not isinstance(h.msg, dict):
-                continue
-            ev = h.msg.get("ev")
-            if ev == "go":
-                self.episode, self.go, self.kicked = h.msg["ep"], True, False
-            elif ev in ("end", "setup"):
-                self.go = False
-            elif ev == "stop":
-                self.done = True
+        self.follow_trainer(sense)
         cmd = PlayerCmd(sense.cycle)
         if self.pid == "l1" and self.go and not self.kicked and sense.ball is not None and sense.ball.dist <= 1.0:
             by, gx, gy = SHOTS[self.episode % len(SHOTS)]
@@ -158,7 +138,6 @@ class ShotScript:
 
 def test_direct_free_kicks_over_the_bus_are_mostly_saved(router, spawn, tmp_path):
     run = "tgoalie"
-    keys = Keys(run)
     placements = tmp_path / "placements.json"
     placements.write_text(json.dumps([
         {"ball": [28.5, by], "l1": [28.0, by, 0.0], "l2": [33.0, -30.0 if by > 0 else 30.0], "r1": [gx, gy],
@@ -167,19 +146,9 @@ def test_direct_free_kicks_over_the_bus_are_mostly_saved(router, spawn, tmp_path
     spawn("-m", "sim_server", "--run", run, "--connect", router, "--synch", "--seed", "3", "--param", "half_time=-1")
     trainer = spawn("-m", "services.trainer", "--run", run, "--connect", router, "--episodes", str(len(SHOTS)),
                     "--out", str(out), "--placements", str(placements), "--progress", "0", "--join-wait", "30")
-    session = open_session(BusConfig(connect=[router]))
-    stop = threading.Event()
     goalie = Goalie("r", 1, strength=1.0)
     agents = {"l1": ShotScript("l1"), "l2": ShotScript("l2"), "r1": goalie, "r2": ShotScript("r2")}
-    links = []
-    try:
-        for pid, agent in agents.items():
-            links.append(PlayerLink(session, keys, pid, agent, stop))
-        for pid, agent in agents.items():
-            reply = join(session, keys, InitRequest(PROTOCOL_VERSION, "player", pid[0], int(pid[1:]),
-                                                    getattr(agent, "role", "scripted"), pid == "r1"), 30.0)
-            if pid == "r1":
-                goalie.on_joined(reply)
+    with players_on_bus(router, run, agents):
         rc = trainer.wait(timeout=90)
         assert rc == 0, trainer.stderr.read()
         with open(out / "episodes.csv", newline="") as fh:
@@ -189,9 +158,3 @@ def test_direct_free_kicks_over_the_bus_are_mostly_saved(router, spawn, tmp_path
         # three of these start 7-9 m off the shot's line, out of reach (the in-simulation test above
         # is the finer measure); at least three quarters must be caught or blocked
         assert len(saved) >= 12, [(r["outcome"], r["by"], r["cycles"]) for r in got]
-    finally:
-        stop.set()
-        for lk in links:
-            lk.close()
-        close_quietly(session)
-        time.sleep(0.05)

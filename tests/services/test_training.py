@@ -19,6 +19,7 @@ from services.learning.codec import max_error
 from services.player_base import PlayerLink, join
 from services.receiver import Receiver
 from services.trainer import COLUMNS
+from tests.services.scripted import ScriptedPlayer, players_on_bus
 
 OUTCOMES = {"GOAL", "CAPTURED_BY_DEFENSE", "OUT_OF_BOUNDS", "OUT_OF_TIME", "SHOT_MISSED", "SHOT_SAVED", "OFFSIDE"}
 REWARD = {(0, 0): -30.0, (1, 0): 5.0, (1, 1): 100.0}
@@ -177,28 +178,12 @@ KICKS = {0: (100.0, 0.0), 1: (60.0, 0.0), 2: (100.0, 90.0), 3: None}
 EXPECTED = ["GOAL", "CAPTURED_BY_DEFENSE", "OUT_OF_BOUNDS", "OUT_OF_TIME"]
 
 
-class Scripted:
+class Scripted(ScriptedPlayer):
     """A scripted player: the kicker kicks (power, dir) once after "go"; the defender kicks the ball
     away whenever it is within reach; everybody else stands still."""
 
-    done = False
-
-    def __init__(self, pid: str, goalie: bool = False):
-        self.pid, self.goalie, self.role = pid, goalie, "scripted"
-        self.report_fn = None
-        self.episode, self.go, self.kicked = -1, False, False
-
     def act(self, sense) -> PlayerCmd:
-        for h in sense.hear:
-            if h.sender != "trainer" or not isinstance(h.msg, dict):
-                continue
-            ev = h.msg.get("ev")
-            if ev == "go":
-                self.episode, self.go, self.kicked = h.msg["ep"], True, False
-            elif ev in ("end", "setup"):
-                self.go = False
-            elif ev == "stop":
-                self.done = True
+        self.follow_trainer(sense)
         cmd = PlayerCmd(sense.cycle)
         ball = sense.ball
         near = ball is not None and ball.dist <= 1.0
@@ -213,7 +198,6 @@ class Scripted:
 
 def test_outcomes_of_scripted_situations_are_judged_right(router, spawn, tmp_path):
     run = "tscript"
-    keys = Keys(run)
     placements = tmp_path / "placements.json"
     placements.write_text(json.dumps(SITUATIONS))
     out = tmp_path / "scripted"
@@ -221,16 +205,8 @@ def test_outcomes_of_scripted_situations_are_judged_right(router, spawn, tmp_pat
                    "--param", "half_time=-1")
     trainer = spawn("-m", "services.trainer", "--run", run, "--connect", router, "--episodes", str(len(SITUATIONS)),
                     "--out", str(out), "--placements", str(placements), "--progress", "0", "--join-wait", "30")
-    session = open_session(BusConfig(connect=[router]))
-    stop = threading.Event()
     players = [Scripted("l1"), Scripted("l2"), Scripted("r1", goalie=True), Scripted("r2")]
-    links = []
-    try:
-        for pl in players:
-            links.append(PlayerLink(session, keys, pl.pid, pl, stop))
-        for pl in players:
-            join(session, keys, InitRequest(PROTOCOL_VERSION, "player", pl.pid[0], int(pl.pid[1:]), "scripted",
-                                            pl.goalie), 30.0)
+    with players_on_bus(router, run, {pl.pid: pl for pl in players}):
         rc = trainer.wait(timeout=60)
         assert rc == 0, trainer.stderr.read()
         got = rows(out)
@@ -241,12 +217,6 @@ def test_outcomes_of_scripted_situations_are_judged_right(router, spawn, tmp_pat
         # nobody reports: the row still comes, with empty learner fields
         assert got[0]["wk1"] == "" and got[0]["kicker_cell"] == ""
         assert server.poll() is None
-    finally:
-        stop.set()
-        for lk in links:
-            lk.close()
-        close_quietly(session)
-        time.sleep(0.05)
 
 
 def test_bad_input_to_the_commands_is_one_line_and_exit_2(spawn, tmp_path):
