@@ -25,6 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from common.bus import BusConfig, close_quietly, free_tcp_port, open_session  # noqa: E402
+from common.runtime import stop_processes  # noqa: E402
 
 PAYLOAD = b"x" * 200
 PING, PONG, FLOOD, COUNT = "bench/bus/ping", "bench/bus/pong", "bench/bus/flood", "bench/bus/count"
@@ -97,15 +98,7 @@ def measure(topology: str, rtts: int, seconds: float) -> dict[str, float]:
         finally:
             close_quietly(session)
     finally:
-        for p in procs:
-            if p.stdin:
-                p.stdin.close()
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop_processes(procs)
 
 
 def _measure_session(session: zenoh.Session, rtts: int, seconds: float) -> dict[str, float]:

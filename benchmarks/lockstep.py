@@ -30,6 +30,8 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from common.runtime import stop_processes  # noqa: E402
+
 TOPOLOGIES = ("router", "hosted", "peer")
 PLAYERS = (("l", 1), ("l", 2), ("r", 1), ("r", 2))
 WARMUP = 100
@@ -431,20 +433,7 @@ def run_trivial_lockstep(topology: str, cycles: int, bare: bool = False, lowlate
                   flush=True)
         return float(line.split()[1])
     finally:
-        for p in reversed(procs):
-            if p.stdin:
-                try:
-                    p.stdin.close()
-                except OSError:
-                    pass
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
+        stop_processes(reversed(procs), wait_s=10.0)
 
 
 def trivial_rate(cycles: int = 2000, topology: str = "peer", lowlatency: bool = False) -> float:

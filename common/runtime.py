@@ -5,8 +5,10 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 
 from common.bus import BusError
@@ -65,3 +67,27 @@ def die_with_parent() -> None:
         libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+
+
+def stop_processes(procs, wait_s: float = 5.0) -> None:
+    """Stop child processes: close their stdin (a child may wait on it), SIGTERM the ones still
+    running, wait for all within ``wait_s`` in total, SIGKILL what is left (bounded)."""
+    procs = list(procs)
+    for p in procs:
+        if p.stdin:
+            try:
+                p.stdin.close()
+            except OSError:
+                pass
+        if p.poll() is None:
+            try:
+                p.terminate()
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + wait_s
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.05, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=5)

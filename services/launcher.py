@@ -37,7 +37,7 @@ from pathlib import Path
 
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
-from common.runtime import die_with_parent
+from common.runtime import die_with_parent, stop_processes
 from services.learning import get_experiment
 
 TOPOLOGIES = ("embedded", "router", "peer")
@@ -173,20 +173,7 @@ class Supervisor:
         return " | ".join(lines[-n:])
 
     def stop(self, names: list[str] | None = None, wait_s: float = 5.0) -> None:
-        procs = [self.children[n] for n in (names or list(self.children)) if n in self.children]
-        for p in procs:
-            if p.poll() is None:
-                try:
-                    p.send_signal(signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
-        deadline = time.monotonic() + wait_s
-        for p in procs:
-            try:
-                p.wait(timeout=max(0.05, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
+        stop_processes([self.children[n] for n in (names or list(self.children)) if n in self.children], wait_s)
 
     def close(self) -> None:
         self.stop()
