@@ -3,6 +3,7 @@
     freekick train --experiment N --episodes 2000 --trial K --seed S --out DIR
                    [--fullstate] [--topology embedded|router|peer] [--connect E] [--run-id R]
                    [--defender-strength X] [--goalie-strength X] [--start-episode K0] [--timeout SECONDS]
+                   [--uplink E] [--cpu N]
 
 Topologies (how the zenoh bus is hosted):
 
@@ -11,7 +12,14 @@ Topologies (how the zenoh bus is hosted):
 * ``router``: a separate ``python -m common.router`` process, everybody connects as a client;
 * ``peer``: the server listens as a peer, the others connect to it as peers (a star);
 * ``--connect E``: use an existing router at E (no router started; several runs may share it
-  under separate run ids).
+  under separate run ids);
+* ``--uplink E`` (embedded only): the server's router also links to the router at E, so the run is
+  reachable there while its per-cycle traffic stays in its own router (how ``freekick reproduce``
+  runs its trials).
+
+``--cpu N`` pins the launcher and every process of the run to CPU N (docs/reproduce.md: a run on
+one CPU costs about a quarter less CPU per cycle on a small VM).  Every child gets the lean zenoh
+runtime of :data:`common.bus.LEAN_RUNTIME` unless ``ZENOH_RUNTIME`` is set.
 
 The server gets ``--synch --param half_time=-1`` (no half time in a 2000-episode run).  Progress
 lines (episodes, pass and score rates of the last 50, cycles/s) come from the trainer on stderr;
