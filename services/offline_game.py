@@ -1,0 +1,126 @@
+"""A training game in one process, without the bus: the real trainer and the four real agents on the
+server's own Simulation, every message packed and unpacked with the wire codecs as over zenoh.
+
+This is a development tool, not a way to run the study (a run is separate processes over zenoh:
+``freekick train``).  It gives two things the bus cannot:
+
+* **a deterministic game**: no arrival order, no wall-clock joins, so a digest of every command the
+  agents and the trainer send tells whether a change of their code changed their behaviour
+  (``tests/services/test_offline_game.py``);
+* **each role's Python cost per cycle, hot** (decode + decide + encode, no zenoh), which
+  ``benchmarks/agents.py`` prints.
+
+One cycle is the server's lockstep in the order the server applies it: the senses and the look of
+cycle t are packed (SenseEncoder, LookEncoder) and decoded by each role, each answers, the cmd bytes
+are decoded as the server decodes them, the trainer's are applied first, then the players' in join
+order, and the world steps.  The learners' reports go straight to the trainer's ``on_report``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import msgpack
+
+from common.protocol import Look, Sense, TrainerCmd, decode, encode, unpack_map
+from services.defender import Defender
+from services.goalie import Goalie
+from services.kicker import Kicker
+from services.launcher import DEFAULT_STRENGTH
+from services.receiver import Receiver
+from services.trainer import Trainer, TrainerConfig
+from sim_server.params import ServerParams
+from sim_server.simulation import Simulation
+from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode_trainer_cmd
+
+#: the run's players in the launcher's join order: (player id, side, unum, role, goalie)
+ROSTER = (("l1", "l", 1, "kicker", False), ("l2", "l", 2, "receiver", False),
+          ("r2", "r", 2, "defender", False), ("r1", "r", 1, "goalie", True))
+ROLES = ("trainer", "kicker", "receiver", "defender", "goalie")
+
+
+@dataclass
+class GameResult:
+    cycles: int
+    episodes: int
+    digest: str                                  # sha256 of every cmd sent, in order, and of the log
+    seconds: dict[str, float] = field(default_factory=dict)   # per role: decode + act + encode
+    rows: list[str] = field(default_factory=list)              # episodes.csv lines (without the header)
+
+
+def make_agents(experiment: int, seed: int, trial: int, fullstate: bool,
+                strength: dict[str, float] | None = None) -> dict[str, Any]:
+    s = {**DEFAULT_STRENGTH, **(strength or {})}
+    return {"l1": Kicker("l", 1, experiment=experiment, seed=seed, trial=trial),
+            "l2": Receiver("l", 2, experiment=experiment, seed=seed, trial=trial),
+            "r2": Defender("r", 2, s["defender"]),
+            "r1": Goalie("r", 1, s["goalie"])}
+
+
+def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int = 0, fullstate: bool = False,
+              server_seed: int = 7, max_cycles: int = 200_000, out: Path | None = None,
+              clock: Callable[[], float] = time.perf_counter) -> GameResult:
+    """Play ``episodes`` episodes of ``experiment`` in this process; see the module docstring."""
+    values: dict[str, Any] = {"half_time": -1}
+    if fullstate:
+        values["fullstate"] = True
+    params = ServerParams(values)
+    sim = Simulation(params, seed=server_seed)
+    agents = make_agents(experiment, seed, trial, fullstate)
+    server_params = params.as_dict()
+    for pid, side, unum, role, goalie in ROSTER:
+        sim.join(side, unum, role, goalie)
+        agents[pid].on_joined(_Joined(server_params))
+    pids = [r[0] for r in ROSTER]
+    role_of = {r[0]: r[3] for r in ROSTER}
+    with tempfile.TemporaryDirectory() as tmp:
+        out_dir = Path(out) if out is not None else Path(tmp)
+        trainer = Trainer(TrainerConfig(experiment=experiment, episodes=episodes, trial=trial, seed=seed,
+                                        out=out_dir, run="offline", progress=0))
+        for pid in ("l1", "l2"):
+            agents[pid].report_fn = (lambda p: lambda msg: trainer.on_report(p, unpack_map(encode(msg))))(pid)
+        packer = msgpack.Packer(use_bin_type=True)
+        encode_senses, encode_look = SenseEncoder(packer).encode, LookEncoder(packer).encode
+        h = hashlib.sha256()
+        spent = dict.fromkeys(ROLES, 0.0)
+        cycles = 0
+        while trainer.state != Trainer.DONE and cycles < max_cycles:
+            senses, look = encode_senses(sim, pids), encode_look(sim)
+            sim.begin_step()   # where the server calls it: after the puts
+            t0 = clock()
+            lk = decode(look, Look)
+            tcmd = encode(TrainerCmd(lk.cycle, trainer.on_look(lk)))
+            t1 = clock()
+            spent["trainer"] += t1 - t0
+            h.update(tcmd)
+            cmds = []
+            for pid, data in zip(pids, senses, strict=True):
+                agent = agents[pid]
+                t0 = clock()
+                raw = encode(agent.act(decode(data, Sense)))
+                t1 = clock()
+                spent[role_of[pid]] += t1 - t0
+                h.update(raw)
+                cmds.append(raw)
+            tc = decode_trainer_cmd(tcmd)
+            if tc.cmds:
+                sim.trainer_cmds(tc.cmds)
+            for pid, raw in zip(pids, cmds, strict=True):
+                sim.player_cmd(pid, decode_player_cmd(raw))
+            sim.end_step()
+            cycles += 1
+        log = (out_dir / "episodes.csv").read_text().splitlines()[1:]
+        for line in log:
+            h.update(line.encode())
+    return GameResult(cycles=cycles, episodes=len(log), digest=h.hexdigest(), seconds=spent, rows=log)
+
+
+@dataclass
+class _Joined:
+    server_params: dict
