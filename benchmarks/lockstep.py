@@ -198,7 +198,7 @@ def role_bare_server(mode: str, endpoint: str, run: str, lowlatency: bool) -> in
                                                 "participants": [], "counters": {"timeouts": state.get("timeouts", 0),
                                                                                  "us_put": state.get("us_put", 0)}}))
 
-    ents = [session.declare_subscriber(keys.cmd_all, on_cmd), session.declare_subscriber(keys.trainer_cmd, on_cmd),
+    ents = [session.declare_subscriber(keys.cmd_every, on_cmd),   # one callback thread, as the sim_server
             session.declare_queryable(keys.init, on_init), session.declare_queryable(keys.status, on_status)]
     print(f"READY {run}", flush=True)
     while not stop.is_set() and len(state["joined"]) < 5:

@@ -40,7 +40,7 @@ class Keys:
     """
 
     __slots__ = ("run", "root", "init", "status", "look", "trainer_cmd", "monitor", "alive_trainer",
-                 "alive_all", "cmd_all", "report_all")
+                 "alive_all", "cmd_all", "cmd_every", "report_all")
 
     def __init__(self, run: str) -> None:
         self.run = check_run_id(run)
@@ -53,6 +53,8 @@ class Keys:
         self.alive_trainer = f"{self.root}/alive/trainer"
         self.alive_all = f"{self.root}/alive/*"
         self.cmd_all = f"{self.root}/player/*/cmd"
+        #: every participant's cmd, the players' and the trainer's: the server's one cmd subscriber
+        self.cmd_every = f"{self.root}/**/cmd"
         #: extension: learners' logging-only reports to the trainer (docs/protocol-extensions.md)
         self.report_all = f"{self.root}/player/*/report"
 

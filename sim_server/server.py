@@ -101,8 +101,10 @@ class SimServer:
         self._entities += [
             self._monitor_pub.declare_matching_listener(self._on_monitor_matching),
             s.liveliness().declare_subscriber(k.alive_all, self._on_alive, history=True),
-            s.declare_subscriber(k.cmd_all, self._on_player_cmd),
-            s.declare_subscriber(k.trainer_cmd, self._on_trainer_cmd),
+            # one subscriber for the players' and the trainer's cmds: one zenoh callback thread
+            # instead of two handing the GIL and the step to each other (a pinned run: 681-896 ->
+            # 906-930 cycles/s, docs/benchmarks.md)
+            s.declare_subscriber(k.cmd_every, self._on_cmd),
             s.declare_queryable(k.init, self._on_init),
             s.declare_queryable(k.status, self._on_status),
         ]
@@ -153,8 +155,16 @@ class SimServer:
         if n == 1 or n % 1000 == 0:
             log.warning("%s message #%d%s", name, n, f": {detail}" if detail else "")
 
-    def _on_player_cmd(self, sample: zenoh.Sample) -> None:
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
+        if key == self.keys.trainer_cmd:
+            self._store(TRAINER, decode_trainer_cmd(sample.payload.to_bytes()))
+        else:
+            self._on_player_cmd(sample, key)
+
+    def _on_player_cmd(self, sample: zenoh.Sample, key: str | None = None) -> None:
+        if key is None:
+            key = str(sample.key_expr)
         pid = self._key_ids.get(key)
         if pid is None:
             pid = id_from_key(key)
