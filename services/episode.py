@@ -44,9 +44,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from common.protocol import Look
 from services.learning.cells import CELL_BOUNDS, FIELD_CELLS, cell_of, offside_line
 from services.learning.experiments import DEFAULT_CONFIG, LearningConfig
 
@@ -203,6 +205,19 @@ def _player_id(p) -> str | None:
 
 
 _OUT_MODES = ("goal_kick_", "corner_kick_", "kick_in_")
+_GOAL_LINE_OUT = FIELD_HALF_LENGTH + BALL_SIZE   # the whole ball over the goal line
+_TOUCH_OUT = FIELD_HALF_WIDTH + BALL_SIZE        # ... or over a touch line
+
+
+class _Ev(NamedTuple):   # a generic look's event, as the judge reads it
+    type: Any
+    by: Any
+
+
+class _Pl(NamedTuple):   # a generic look's player
+    id: Any
+    x: float
+    y: float
 _NEUTRAL_MODES = {"play_on", "free_kick_l", "before_kick_off", "offside_r"}
 
 
@@ -282,69 +297,86 @@ class EpisodeJudge:
     def feed(self, look) -> EpisodeResult | None:
         if self.result is not None:
             return self.result
-        cycle = int(_get(look, "cycle", 0))
+        if type(look) is Look:   # the decoder's message (every cycle of a run): its attributes as they are
+            ball = look.ball
+            return self._judge(look.cycle, look.mode, ball.x, ball.y, look.events, look.players)
+        ball = _get(look, "ball")
+        return self._judge(
+            int(_get(look, "cycle", 0)), str(_get(look, "mode", "") or ""),
+            float(_get(ball, "x", 0.0)), float(_get(ball, "y", 0.0)),
+            [_Ev(_get(ev, "type"), _get(ev, "by")) for ev in _get(look, "events", None) or ()],
+            [_Pl(_player_id(p), float(_get(p, "x", 0.0)), float(_get(p, "y", 0.0)))
+             for p in _get(look, "players", None) or ()])
+
+    def _judge(self, cycle: int, mode: str, bx: float, by_: float, events, players) -> EpisodeResult | None:
+        """One look: ``events`` items have .type/.by, ``players`` items .id/.x/.y (list order kept)."""
         if self.start_cycle is None:
             self.start_cycle = cycle
-        self.elapsed = max(0, cycle - self.start_cycle)
-        mode = str(_get(look, "mode", "") or "")
-        ball = _get(look, "ball")
-        bx, by_ = float(_get(ball, "x", 0.0)), float(_get(ball, "y", 0.0))
+        elapsed = cycle - self.start_cycle
+        self.elapsed = elapsed if elapsed > 0 else 0
 
         # 1. events of the step into this look, in order (a goal/out is checked after the touches)
-        goal_by, out_seen = None, False
-        goal_seen = False
-        for ev in _get(look, "events", None) or []:
-            et, who = _get(ev, "type"), _get(ev, "by")
-            if et == "kick":
-                if who == self.receiver:
-                    self._receive()
-                elif who == self.kicker:
-                    self.kicked = True
-                elif self._is_opponent(who):
-                    return self._finish(CAPTURED_BY_DEFENSE, who)
-            elif et == "catch":
-                if who is None or self._is_opponent(who):
-                    return self._finish(CAPTURED_BY_DEFENSE, who)
-            elif et == "offside":
-                return self._finish(OFFSIDE, who)
-            elif et == "goal":
-                goal_seen, goal_by = True, who
-            elif et == "out":
-                out_seen = True
-        if goal_seen or mode == "goal_l":
-            if mode == "goal_r" or bx < 0:
-                return self._finish(OUT_OF_BOUNDS, goal_by)
-            return self._finish(GOAL, goal_by)
-        if out_seen:
-            return self._finish(OUT_OF_BOUNDS)
+        if events:
+            goal_by, out_seen = None, False
+            goal_seen = False
+            for ev in events:
+                et, who = ev.type, ev.by
+                if et == "kick":
+                    if who == self.receiver:
+                        self._receive()
+                    elif who == self.kicker:
+                        self.kicked = True
+                    elif self._is_opponent(who):
+                        return self._finish(CAPTURED_BY_DEFENSE, who)
+                elif et == "catch":
+                    if who is None or self._is_opponent(who):
+                        return self._finish(CAPTURED_BY_DEFENSE, who)
+                elif et == "offside":
+                    return self._finish(OFFSIDE, who)
+                elif et == "goal":
+                    goal_seen, goal_by = True, who
+                elif et == "out":
+                    out_seen = True
+            if goal_seen or mode == "goal_l":
+                if mode == "goal_r" or bx < 0:
+                    return self._finish(OUT_OF_BOUNDS, goal_by)
+                return self._finish(GOAL, goal_by)
+            if out_seen:
+                return self._finish(OUT_OF_BOUNDS)
 
-        # 2. play mode
-        end = self._mode_end(mode)
-        if end is not None:
-            return self._finish(end)
+        # 2. play mode (the common modes are neutral: one set lookup)
+        if mode not in _NEUTRAL_MODES:
+            if mode == "goal_l":   # without a goal event (the events' check above does the same)
+                return self._finish(OUT_OF_BOUNDS if bx < 0 else GOAL)
+            end = self._mode_end(mode)
+            if end is not None:
+                return self._finish(end)
 
         # 3. ball position: a goal between the posts, or out of HFO's half field
-        if bx > FIELD_HALF_LENGTH + BALL_SIZE and abs(by_) < GOAL_HALF_WIDTH:
-            return self._finish(GOAL)
         # (out means entirely over a line, as the referee's rule: by more than the ball's radius)
-        inside_mouth = abs(by_) < GOAL_HALF_WIDTH
-        over_goal_line = bx > FIELD_HALF_LENGTH + BALL_SIZE and not inside_mouth
-        if bx < 0 or over_goal_line or abs(by_) > FIELD_HALF_WIDTH + BALL_SIZE:
+        if bx < 0 or bx > _GOAL_LINE_OUT or by_ > _TOUCH_OUT or by_ < -_TOUCH_OUT:
+            if bx > _GOAL_LINE_OUT and abs(by_) < GOAL_HALF_WIDTH:
+                return self._finish(GOAL)
             return self._finish(OUT_OF_BOUNDS)
 
         # 4. who is at the ball: reception, or a capture by the defence (2 consecutive looks)
+        # (|dx| or |dy| beyond the kickable distance is beyond it: hypot is only needed near the ball)
         opp_near, att_near = None, False
-        for p in _get(look, "players", None) or []:
-            pid = _player_id(p)
-            d = math.hypot(float(_get(p, "x", 0.0)) - bx, float(_get(p, "y", 0.0)) - by_)
-            if d > self.kickable:
+        k = self.kickable
+        for p in players:
+            dx = p.x - bx
+            if dx > k or dx < -k:
                 continue
+            dy = p.y - by_
+            if dy > k or dy < -k or math.hypot(dx, dy) > k:
+                continue
+            pid = p.id
             if pid == self.receiver:
                 self._receive()
                 att_near = True
             elif pid == self.kicker:
                 att_near = True
-            elif self._is_opponent(pid) and opp_near is None:
+            elif opp_near is None and self._is_opponent(pid):
                 opp_near = pid
         if opp_near is not None and not att_near:
             self._near_count += 1
