@@ -120,6 +120,13 @@ class Placement:
         return cmds
 
 
+#: the field cells' centre x and bounds as Python floats (the same doubles as CELL_BOUNDS), and the
+#: onside cells' arrays for rng.choice by the tuple of cells
+_FIELD_CENTRE_X = tuple((k, float((CELL_BOUNDS[k, 0] + CELL_BOUNDS[k, 1]) / 2.0)) for k in FIELD_CELLS)
+_FIELD_BOUNDS = {k: tuple(float(v) for v in CELL_BOUNDS[k]) for k in FIELD_CELLS}
+_ELIGIBLE: dict[tuple[int, ...], np.ndarray] = {}
+
+
 def _uniform_box(rng, xr, ymax) -> tuple[float, float]:
     return float(rng.uniform(*xr)), float(rng.uniform(-ymax, ymax))
 
@@ -144,14 +151,20 @@ def sample_placement(rng: np.random.Generator, ball_y_range: tuple[float, float]
     else:  # pragma: no cover - the penalty area is far larger than the excluded circle
         raise RuntimeError("could not place the defender")
     line = offside_line([r1[0], r2[0]], ball[0])
-    eligible = [k for k in FIELD_CELLS if (CELL_BOUNDS[k, 0] + CELL_BOUNDS[k, 1]) / 2.0 <= line]
+    eligible = tuple(k for k, cx in _FIELD_CENTRE_X if cx <= line)
     if not eligible:
         raise ValueError(f"no onside cell for offside line x = {line:.2f}")
+    choices = _ELIGIBLE.get(eligible)
+    if choices is None:   # the array rng.choice would make of the list, made once per set of cells
+        choices = _ELIGIBLE[eligible] = np.array(eligible)
     for _ in range(max_tries):
-        k = int(rng.choice(eligible))
-        x0, x1, y0, y1 = CELL_BOUNDS[k]
+        k = int(rng.choice(choices))
+        x0, x1, y0, y1 = _FIELD_BOUNDS[k]
         l2 = (float(rng.uniform(x0, min(x1, line))), float(rng.uniform(y0, y1)))
-        if cell_of(*l2) == k and _far(l2, [l1, r1, r2, ball], MIN_SEPARATION):
+        # strictly inside cell k's box no other cell holds the point (cells only share edges):
+        # cell_of, a search over all the cells, is only needed on an edge
+        if (x0 < l2[0] < x1 and y0 < l2[1] < y1 or cell_of(*l2) == k) \
+                and _far(l2, [l1, r1, r2, ball], MIN_SEPARATION):
             break
     else:  # pragma: no cover
         raise RuntimeError("could not place the receiver")
