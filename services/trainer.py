@@ -62,6 +62,8 @@ PLAYERS = ("l1", "l2", "r1", "r2")
 KICKER, RECEIVER = "l1", "l2"
 REPORT_WAIT = 20   # cycles a row waits for the learners' reports ...
 REPORT_WAIT_S = 2.0   # ... and at least this many seconds
+_REPORT_FIELDS = tuple((pid, cellcol, tuple(f"{prefix}{j + 1}" for j in range(5)))
+                       for pid, prefix, cellcol in ((KICKER, "wk", "kicker_cell"), (RECEIVER, "wr", "receiver_cell")))
 
 
 def episode_rng(seed: int, trial: int, episode: int) -> np.random.Generator:
@@ -100,7 +102,7 @@ class EpisodeLog:
                 w.writerow(r)
         os.replace(tmp, path)
         self._f = open(path, "a", newline="")
-        self._w = csv.DictWriter(self._f, fieldnames=COLUMNS, extrasaction="ignore")
+        self._w = csv.writer(self._f)   # the rows in COLUMNS order, as DictWriter(extrasaction="ignore")
 
     @staticmethod
     def read(path: Path) -> list[dict[str, str]]:
@@ -108,7 +110,7 @@ class EpisodeLog:
             return list(csv.DictReader(f))
 
     def write(self, row: dict) -> None:
-        self._w.writerow({k: _fmt(v) for k, v in row.items()})
+        self._w.writerow([_fmt(row.get(k)) for k in COLUMNS])   # a missing column: "" (DictWriter's restval)
         self._f.flush()
 
     def close(self) -> None:
@@ -207,27 +209,45 @@ class Trainer:
         with self.lock:
             self.reports.setdefault(ep, {})[pid] = msg
 
+    def _flushable(self, cycle: int) -> bool:
+        """Whether _flush_rows(cycle) would write a row: only the first waiting row can go first.
+        (Reads the reports without the lock: on_report only adds, a report arriving meanwhile
+        waits for the next look as it would behind the lock.)"""
+        row = self.pending[0]
+        reps = self.reports.get(row["episode"])
+        if reps is not None and len(reps) == 2:
+            return True
+        return cycle - row["_at"] >= REPORT_WAIT and time.monotonic() - row["_t"] >= REPORT_WAIT_S
+
     def _flush_rows(self, cycle: int, force: bool = False) -> None:
         """Write the waiting rows in episode order: a row goes once both reports are in, or after
         REPORT_WAIT cycles *and* REPORT_WAIT_S seconds (a loaded machine may delay a report)."""
-        now = time.monotonic()
+        now = None   # the clock is read once, and only when a row has waited REPORT_WAIT cycles
         with self.lock:
             still = []
             for row in self.pending:
-                reps = self.reports.get(row["episode"], {})
-                timed_out = cycle - row["_at"] >= REPORT_WAIT and now - row["_t"] >= REPORT_WAIT_S
-                if not still and (force or len(reps) == 2 or timed_out):
-                    for pid, prefix, cellcol in ((KICKER, "wk", "kicker_cell"), (RECEIVER, "wr", "receiver_cell")):
-                        rep = reps.get(pid)
-                        ws = (rep or {}).get("weights") or [None] * 5
-                        row[cellcol] = (rep or {}).get("cell")
-                        for j in range(5):
-                            w = ws[j] if j < len(ws) else None
-                            row[f"{prefix}{j + 1}"] = w if isinstance(w, (int, float)) and math.isfinite(w) else None
-                    self.reports.pop(row["episode"], None)
-                    self.log.write(row)
-                else:
+                if still:   # a row waits: the later ones wait behind it (episode order)
                     still.append(row)
+                    continue
+                reps = self.reports.get(row["episode"], {})
+                if not force and len(reps) != 2:
+                    if cycle - row["_at"] < REPORT_WAIT:
+                        still.append(row)
+                        continue
+                    if now is None:
+                        now = time.monotonic()
+                    if now - row["_t"] < REPORT_WAIT_S:
+                        still.append(row)
+                        continue
+                for pid, cellcol, wcols in _REPORT_FIELDS:
+                    rep = reps.get(pid)
+                    ws = (rep or {}).get("weights") or [None] * 5
+                    row[cellcol] = (rep or {}).get("cell")
+                    for j, col in enumerate(wcols):
+                        w = ws[j] if j < len(ws) else None
+                        row[col] = w if isinstance(w, (int, float)) and math.isfinite(w) else None
+                self.reports.pop(row["episode"], None)
+                self.log.write(row)
             self.pending = still
 
     # ---------------------------------------------------------------- episodes
@@ -266,9 +286,15 @@ class Trainer:
         if self.first_cycle is None:
             self.first_cycle = cycle
         self.last_cycle = cycle
-        if self.pending:
+        if self.pending and self._flushable(cycle):
             self._flush_rows(cycle)
-        if self.state == self.WAIT:
+        state = self.state
+        if state == self.PLAY:   # the common cycle: the judge, and nothing to send until its verdict
+            result = self.judge.feed(look)
+            if result is None:
+                return []
+            return self._end(result, cycle)
+        if state == self.WAIT:
             present = {p.id for p in look.players}
             if not all(p in present for p in PLAYERS):
                 return []
@@ -277,7 +303,7 @@ class Trainer:
                 self.state, self.state_cycle = self.STOPPING, cycle
                 return []
             return self._setup_cmds(cycle)
-        if self.state == self.SETUP:
+        if state == self.SETUP:
             if cycle - self.state_cycle < self.cfg.setup_cycles:
                 # the players' commands of the cycle the episode ended in (sent before they knew)
                 # acted after the placement: place everything again, exactly, once
@@ -285,12 +311,7 @@ class Trainer:
             self.state = self.PLAY
             self.judge = EpisodeJudge(KICKER, RECEIVER, max_cycles=self.cfg.max_cycles)
             return [["change_mode", "free_kick_l"], ["say", {"ev": "go", "ep": self.episode}]]
-        if self.state == self.PLAY:
-            result = self.judge.feed(look)
-            if result is None:
-                return []
-            return self._end(result, cycle)
-        if self.state == self.STOPPING:
+        if state == self.STOPPING:
             if self.pending and (cycle - self.state_cycle < REPORT_WAIT
                                  or time.monotonic() - self.pending[-1]["_t"] < REPORT_WAIT_S):
                 self._flush_rows(cycle)
