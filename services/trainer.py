@@ -67,7 +67,12 @@ _REPORT_FIELDS = tuple((pid, cellcol, tuple(f"{prefix}{j + 1}" for j in range(5)
 
 
 def episode_rng(seed: int, trial: int, episode: int) -> np.random.Generator:
-    return np.random.default_rng([int(seed), int(trial), int(episode), 7])
+    words = [int(seed), int(trial), int(episode), 7]
+    if min(words) >= 0 and max(words) < 1 << 32:
+        # each value one uint32 word: the entropy SeedSequence makes of the list, without its
+        # per-item conversion (about 3 us of the 10 the generator costs)
+        return np.random.default_rng(np.array(words, dtype=np.uint32))
+    return np.random.default_rng(words)
 
 
 def _fmt(v: Any) -> str:
