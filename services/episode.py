@@ -218,6 +218,7 @@ def _player_id(p) -> str | None:
 
 
 _OUT_MODES = ("goal_kick_", "corner_kick_", "kick_in_")
+_NEUTRAL_MODES = {"play_on", "free_kick_l", "before_kick_off", "offside_r"}
 _GOAL_LINE_OUT = FIELD_HALF_LENGTH + BALL_SIZE   # the whole ball over the goal line
 _TOUCH_OUT = FIELD_HALF_WIDTH + BALL_SIZE        # ... or over a touch line
 
@@ -231,7 +232,6 @@ class _Pl(NamedTuple):   # a generic look's player
     id: Any
     x: float
     y: float
-_NEUTRAL_MODES = {"play_on", "free_kick_l", "before_kick_off", "offside_r"}
 
 
 class EpisodeJudge:
