@@ -308,7 +308,7 @@ class SelfState:
             nums = (d["x"], d["y"], d["body"], d["neck"], d["stamina"], d["effort"], d["speed"], d["speed_dir"])
             view = d["view"]
             if _finite(nums) and type(view) is str and view in VIEW_WIDTHS:
-                return cls(*(float(v) for v in nums), view)
+                return cls(*map(float, nums), view)
         except KeyError:
             pass
         return cls(x=_num(d, "x", w), y=_num(d, "y", w), body=_num(d, "body", w), neck=_num(d, "neck", w),
@@ -421,7 +421,7 @@ class BallState:
         try:
             nums = (d["x"], d["y"], d["vx"], d["vy"])
             if _finite(nums):
-                return cls(*(float(v) for v in nums))
+                return cls(*map(float, nums))
         except KeyError:
             pass
         return cls(x=_num(d, "x", w), y=_num(d, "y", w), vx=_num(d, "vx", w), vy=_num(d, "vy", w))
@@ -457,7 +457,7 @@ class PlayerState:
             nums = (d["x"], d["y"], d["vx"], d["vy"], d["body"], d["neck"], d["stamina"])
             if type(pid) is str and type(side) is str and side in SIDES and type(unum) is int \
                     and abs(unum) <= _MAX_INT and type(role) is str and (g is True or g is False) and _finite(nums):
-                return cls(pid, side, unum, role, g, *(float(v) for v in nums))
+                return cls(pid, side, unum, role, g, *map(float, nums))
         except KeyError:
             pass
         return cls(id=_str(d, "id", w), side=_str(d, "side", w, SIDES), unum=_int(d, "unum", w),
