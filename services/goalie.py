@@ -210,11 +210,14 @@ class Goalie(OpponentAgent):
 
     def is_shot(self) -> bool:
         """The ball's predicted path crosses our goal line between the posts (plus a margin)."""
-        wm = self.wm
-        x, y, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
-        decay = wm.params["ball_decay"]
+        ball = self.wm.ball
+        x, y, vx, vy = ball.x, ball.y, ball.vx, ball.vy
+        sign, line = self.sign, abs(self.goal_x)
+        if sign * x < line and sign * vx <= 0.0:
+            return False   # moving away from (or along) the goal line: x never gets nearer to it
+        decay = self.wm.params["ball_decay"]
         for _ in range(60):
-            if self.sign * x >= abs(self.goal_x):
+            if sign * x >= line:
                 return abs(y) <= GOAL_HALF_WIDTH + 1.0
             if vx * vx + vy * vy < 0.01:
                 return False
@@ -222,25 +225,42 @@ class Goalie(OpponentAgent):
         return False
 
     def path(self) -> list[tuple[float, float]]:
-        """The ball's predicted positions after 1..lookahead cycles, up to the goal line."""
+        """The ball's predicted positions after 1..lookahead cycles, up to the goal line (the
+        world model's ``ball_path``, the same arithmetic, stopped at the line)."""
+        ball = self.wm.ball
+        x, y, vx, vy = ball.x, ball.y, ball.vx, ball.vy
+        d = self.wm.params["ball_decay"]
+        sign, line = self.sign, abs(self.goal_x) - 0.1
         out = []
-        for bx, by in self.wm.ball_path(self.p.lookahead):
-            if self.sign * bx >= abs(self.goal_x) - 0.1:
+        append = out.append
+        for _ in range(self.p.lookahead):
+            x += vx
+            y += vy
+            vx *= d
+            vy *= d
+            if sign * x >= line:
                 break
-            out.append((bx, by))
+            append((x, y))
         return out
 
     def attacker_reach(self, path: list[tuple[float, float]]) -> int | None:
         """The first cycle an attacker (a fresh-enough sighting) reaches the ball's path (1 m/cycle)."""
         wm = self.wm
-        reach = wm.params["player_size"] + wm.params["ball_size"] + wm.params["kickable_margin"]
+        prm = wm.params
+        reach = prm["player_size"] + prm["ball_size"] + prm["kickable_margin"]
         best = None
-        for t in wm.opponents().values():
-            if wm.cycle - t.seen > 10:
+        side, cycle, hypot = wm.side, wm.cycle, math.hypot
+        for t in wm.players.values():   # wm.opponents(), without building the dict
+            if t.side is None or t.side == side or cycle - t.seen > 10:
                 continue
-            for k, (bx, by) in enumerate(path, start=1):
-                if math.hypot(bx - t.x, by - t.y) - reach <= k:
-                    best = k if best is None else min(best, k)
+            tx, ty = t.x, t.y
+            k = 0
+            for bx, by in path:
+                k += 1
+                if best is not None and k >= best:
+                    break   # this attacker can no longer come earlier than the best so far
+                if hypot(bx - tx, by - ty) - reach <= k:
+                    best = k
                     break
         return best
 
