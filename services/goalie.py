@@ -111,6 +111,25 @@ def run_distance(dashes: int, accel: float, v0: float, decay: float, vmax: float
     return s
 
 
+def reaches(dashes: int, accel: float, v0: float, decay: float, vmax: float, gap: float) -> bool:
+    """``run_distance(dashes, accel, v0, decay, vmax) >= gap``, stopping as soon as it is sure: with
+    accel, decay >= 0 and vmax > 0 a positive gap is passed only after a speed > 0, and from then on
+    every speed is >= 0, so the distance never falls back below it (the same partial sums, in the
+    same order, as run_distance)."""
+    if not (gap > 0.0 and accel >= 0.0 and decay >= 0.0 and vmax > 0.0):
+        return run_distance(dashes, accel, v0, decay, vmax) >= gap
+    s, v = 0.0, v0
+    for _ in range(dashes):
+        v += accel
+        if v > vmax:   # min(v + accel, vmax)
+            v = vmax
+        s += v
+        if s >= gap:
+            return True
+        v *= decay
+    return False
+
+
 def turn_cycles(angle: float, speed: float, inertia: float, decay: float) -> int:
     """Cycles of turning needed to turn the body by ``angle`` degrees from ``speed`` (no dashing)."""
     left, k = abs(angle), 0
@@ -174,6 +193,93 @@ def reach_plan(wm: WorldModel, tx: float, ty: float, n: int, radius: float, powe
     if k and run_distance(n - k, round(accel, 4), round(v_along * decay ** k, 2), decay, vmax) >= gap:
         return ["turn", round(skills.turn_moment(wm, rel), 1)]
     return False
+
+
+_COAST: dict[float, list[float]] = {}
+
+
+def coast_table(decay: float, size: int = 64) -> list[float]:
+    """``(1 - decay**n) / (1 - decay)`` for n < ``size``: the metres (per unit of speed) a player's
+    own velocity carries it in n cycles without a command (``reach_plan``'s coast, the same values)."""
+    t = _COAST.get(decay)
+    if t is None or len(t) < size:
+        t = _COAST[decay] = [(1.0 - decay ** n) / (1.0 - decay) for n in range(size)]
+    return t
+
+
+class Mover:
+    """What :func:`reach_plan` reads of the world model and the dash power, once per cycle (``keep``
+    is the ball), and the plans of :func:`reach_plan` for many targets and cycle counts from it, with
+    the same arithmetic (the same commands), without recomputing what does not change."""
+
+    __slots__ = ("x", "y", "vx", "vy", "body", "decay", "vmax", "accel", "accel_r", "side", "back",
+                 "inertia", "speed", "keep_dir", "power_r", "coast", "turn_gain")
+
+    def __init__(self, wm: WorldModel, power: float):
+        p = wm.params
+        self.x, self.y, self.vx, self.vy, self.body = wm.x, wm.y, wm.vx, wm.vy, wm.body
+        self.decay, self.vmax = p["player_decay"], p["player_speed_max"]
+        self.accel = power * p["dash_power_rate"]
+        self.accel_r = round(self.accel, 4)
+        self.side, self.back = p["side_dash_rate"], p["back_dash_rate"]
+        self.inertia = p["inertia_moment"]
+        self.speed = math.hypot(wm.vx, wm.vy)
+        self.turn_gain = 1.0 + p["inertia_moment"] * self.speed   # skills.turn_moment's factor
+        self.keep_dir = wm.dir_to(wm.ball.x, wm.ball.y)
+        self.power_r = round(power, 1)
+        self.coast = coast_table(self.decay)
+
+    def aim(self, dx: float, dy: float, d: float) -> tuple[float, float, float]:
+        """(speed along the way to a target at (dx, dy) = d metres from me, its global direction, its
+        direction relative to the body), as reach_plan computes them."""
+        m = max(d, 1e-6)
+        v_along = self.vx * (dx / m) + self.vy * (dy / m)
+        direction = math.degrees(math.atan2(dy, dx))
+        rel = direction - self.body
+        if not -180.0 < rel <= 180.0:
+            rel = norm_deg(rel)
+        return v_along, direction, rel
+
+    def rate(self, rel: float) -> float:
+        """dash_dir_rate(rel, side, back)."""
+        a, side = abs(rel), self.side
+        if a <= 90.0:
+            return side + (1.0 - side) * (1.0 - a / 90.0)
+        back = self.back
+        return back - (back - side) * (1.0 - (a - 90.0) / 90.0)
+
+    def coasts_within(self, tx: float, ty: float, n: int, radius: float) -> bool:
+        """My velocity alone carries me within ``radius`` of (tx, ty) in n cycles."""
+        coast = self.coast
+        c = coast[n] if n < len(coast) else (1.0 - self.decay ** n) / (1.0 - self.decay)
+        return math.hypot(tx - (self.x + self.vx * c), ty - (self.y + self.vy * c)) - radius <= 0.0
+
+    def keeps(self, direction: float) -> bool:
+        """The ball stays within VIEW_KEEP of the body once turned to ``direction``."""
+        a = self.keep_dir - direction
+        if not -180.0 < a <= 180.0:
+            a = norm_deg(a)
+        return abs(a) <= VIEW_KEEP
+
+    def turn_cmd(self, rel: float) -> list:
+        return ["turn", round(max(-180.0, min(180.0, rel * self.turn_gain)), 1)]
+
+    def plan(self, tx: float, ty: float, n: int, radius: float, dx: float, dy: float, d: float,
+             gap: float) -> list | None | bool:
+        """reach_plan(wm, tx, ty, n, radius, power, keep=ball), given (dx, dy) = target - me, d its
+        length and gap = d - radius."""
+        if self.coasts_within(tx, ty, n, radius):
+            return None
+        v_along, direction, rel = self.aim(dx, dy, d)
+        decay, vmax = self.decay, self.vmax
+        if reaches(n, round(self.accel * self.rate(rel), 4), round(v_along, 2), decay, vmax, gap):
+            return ["dash", self.power_r, round(rel, 1)]
+        if not self.keeps(direction):
+            return False
+        k = turn_cycles(rel, self.speed, self.inertia, decay)
+        if k and reaches(n - k, self.accel_r, round(v_along * decay ** k, 2), decay, vmax, gap):
+            return self.turn_cmd(rel)
+        return False
 
 
 class Goalie(OpponentAgent):
@@ -264,38 +370,78 @@ class Goalie(OpponentAgent):
                     break
         return best
 
-    def intercept_plan(self, path: list[tuple[float, float]]) -> Plan | None:
+    def intercept_plan(self, path: list[tuple[float, float]], mover: Mover | None = None) -> Plan | None:
         """The earliest cycle of ``path`` (inside the penalty area) I can reach within catch reach."""
         wm, p = self.wm, self.p
+        mv = mover or Mover(wm, p.power)
         radius = wm.params["catchable_area_l"] * p.reach * PLAN_REACH
         # no plan covers more than the top speed a cycle (run_distance caps it; coasting decays), so
         # points farther than that are skipped without planning (same result, 3-4x fewer plans)
-        step = max(wm.params["player_speed_max"], math.hypot(wm.vx, wm.vy)) + 0.01
-        for n, (bx, by) in enumerate(path, start=1):
-            if math.hypot(bx - wm.x, by - wm.y) - radius > n * step:
+        step = max(wm.params["player_speed_max"], mv.speed) + 0.01
+        wx, wy, sign, hypot = mv.x, mv.y, self.sign, math.hypot
+        line = abs(self.goal_x)
+        front = line - PENALTY_DEPTH
+        n = 0
+        for bx, by in path:
+            n += 1
+            dx, dy = bx - wx, by - wy
+            d = hypot(dx, dy)
+            gap = d - radius
+            if gap > n * step:
                 continue
-            if not in_penalty_area(bx, by, self.goal_x):
+            sx = sign * bx
+            if not (sx >= front and sx <= line and abs(by) <= PENALTY_HALF_WIDTH):   # in_penalty_area
                 continue
-            cmd = reach_plan(wm, bx, by, n, radius, p.power, keep=(wm.ball.x, wm.ball.y))
+            cmd = mv.plan(bx, by, n, radius, dx, dy, d, gap)
             if cmd is not False:
                 return Plan(n, bx, by, cmd)
         return None
 
     # ---------------------------------------------------------------- moving
-    def go_to(self, tx: float, ty: float, tolerance: float) -> list | None:
+    def go_to(self, tx: float, ty: float, tolerance: float, mover: Mover | None = None) -> list | None:
         """The quicker of a dash in the target's direction and turn-then-dash (None once there)."""
         wm = self.wm
         d = math.hypot(tx - wm.x, ty - wm.y)
         if d <= tolerance:
             return None
-        keep = (wm.ball.x, wm.ball.y)
-        step = max(wm.params["player_speed_max"], math.hypot(wm.vx, wm.vy)) + 0.01
+        mv = mover or Mover(wm, self.p.power)
+        step = max(wm.params["player_speed_max"], mv.speed) + 0.01
         first = max(1, math.ceil((d - tolerance) / step))   # no plan gets there sooner (intercept_plan)
+        # reach_plan(wm, tx, ty, n, tolerance, power, keep=ball) for n = first.. 39: what does not
+        # depend on n is worked out once
+        gap = d - tolerance
+        v_along, direction, rel = mv.aim(tx - wm.x, ty - wm.y, d)
+        decay, vmax = mv.decay, mv.vmax
+        accel_a, v0_a = round(mv.accel * mv.rate(rel), 4), round(v_along, 2)
+        k = turn_cycles(rel, mv.speed, mv.inertia, decay) if mv.keeps(direction) else 0
+        v0_b = round(v_along * decay ** k, 2) if k else 0.0
+        accel_b = mv.accel_r
+        # run_distance(n, accel_a, v0_a) and run_distance(n - k, accel_b, v0_b) for growing n: the
+        # same sums carried on from one n to the next (s_*, v_* after m_* dashes)
+        s_a, v_a, m_a, s_b, v_b, m_b = 0.0, v0_a, 0, 0.0, v0_b, 0
         for n in range(first, 40):
-            cmd = reach_plan(wm, tx, ty, n, tolerance, self.p.power, keep=keep)
-            if cmd is not False:
-                return cmd
-        return ["dash", round(self.p.power, 1), round(wm.rel_dir_to(tx, ty), 1)]
+            if mv.coasts_within(tx, ty, n, tolerance):
+                return None
+            while m_a < n:
+                v_a += accel_a
+                if v_a > vmax:
+                    v_a = vmax
+                s_a += v_a
+                v_a *= decay
+                m_a += 1
+            if s_a >= gap:
+                return ["dash", mv.power_r, round(rel, 1)]
+            if k:
+                while m_b < n - k:
+                    v_b += accel_b
+                    if v_b > vmax:
+                        v_b = vmax
+                    s_b += v_b
+                    v_b *= decay
+                    m_b += 1
+                if s_b >= gap:
+                    return mv.turn_cmd(rel)
+        return ["dash", mv.power_r, round(rel, 1)]
 
     def face_ball(self, cmd: PlayerCmd, stance: float) -> None:
         """Turn so that the ball is ``stance`` degrees off the body (the nearer side) if far off."""
@@ -332,17 +478,18 @@ class Goalie(OpponentAgent):
             return
         speed = math.hypot(wm.ball.vx, wm.ball.vy)
         self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
+        mv = Mover(wm, p.power)   # shared by the plans of this cycle
         guard_from = None
         if wm.mode == "play_on" and (self.moving_for > p.delay or speed <= MOVING):
             path = self.path()
-            plan = self.intercept_plan(path)
+            plan = self.intercept_plan(path, mv)
             shot = speed > MOVING and self.is_shot()
             if shot and plan is not None:
                 self.follow(cmd, plan)
                 return
             if shot:   # not reachable in time by the estimate: still throw itself at the path
                 cx, cy = min(path or [(wm.ball.x, wm.ball.y)], key=lambda b: math.hypot(b[0] - wm.x, b[1] - wm.y))
-                cmd.body = self.go_to(cx, cy, tolerance=0.2)
+                cmd.body = self.go_to(cx, cy, 0.2, mv)
                 return
             first = self.attacker_reach(path)
             if plan is not None and (first is None or plan.n < first):
@@ -351,7 +498,7 @@ class Goalie(OpponentAgent):
             if first is not None and speed > MOVING and first <= len(path):
                 guard_from = path[first - 1]   # guard against the shot from where it will be received
         gx, gy = self.guard_point(*(guard_from or (None, None)))
-        cmd.body = self.go_to(gx, gy, tolerance=0.5)
+        cmd.body = self.go_to(gx, gy, 0.5, mv)
         if cmd.body is None:
             self.face_ball(cmd, STANCE)
 
