@@ -111,13 +111,21 @@ def run_distance(dashes: int, accel: float, v0: float, decay: float, vmax: float
     return s
 
 
-def reaches(dashes: int, accel: float, v0: float, decay: float, vmax: float, gap: float) -> bool:
+def reaches(dashes: int, accel: float, v0: float, decay: float, vmax: float, gap: float,
+            coast: list[float] = ()) -> bool:
     """``run_distance(dashes, accel, v0, decay, vmax) >= gap``, stopping as soon as it is sure: with
     accel, decay >= 0 and vmax > 0 a positive gap is passed only after a speed > 0, and from then on
     every speed is >= 0, so the distance never falls back below it (the same partial sums, in the
-    same order, as run_distance)."""
-    if not (gap > 0.0 and accel >= 0.0 and decay >= 0.0 and vmax > 0.0):
+    same order, as run_distance).  ``coast``: :func:`coast_table` of ``decay``, for a quick "no"."""
+    if not (gap > 0.0 and accel >= 0.0 and 0.0 <= decay < 1.0 and vmax > 0.0):
         return run_distance(dashes, accel, v0, decay, vmax) >= gap
+    if 0 < dashes < len(coast):
+        # without the speed cap the distance is accel/(1-decay) * (n - decay*c) + v0*c with c = coast[n],
+        # an upper bound of run_distance (the cap only lowers the speeds); far enough below the gap
+        # (the margin is orders of magnitude above the rounding of either sum), it cannot reach
+        c = coast[dashes]
+        if accel / (1.0 - decay) * (dashes - decay * c) + v0 * c < gap - 1e-6:
+            return False
     s, v = 0.0, v0
     for _ in range(dashes):
         v += accel
@@ -207,79 +215,103 @@ def coast_table(decay: float, size: int = 64) -> list[float]:
     return t
 
 
-class Mover:
-    """What :func:`reach_plan` reads of the world model and the dash power, once per cycle (``keep``
-    is the ball), and the plans of :func:`reach_plan` for many targets and cycle counts from it, with
-    the same arithmetic (the same commands), without recomputing what does not change."""
+class Dashing:
+    """What :func:`reach_plan` reads of the server parameters and the dash power (they change only
+    with a new init reply), worked out once; :func:`dashing` keeps it while they stay the same."""
 
-    __slots__ = ("x", "y", "vx", "vy", "body", "decay", "vmax", "accel", "accel_r", "side", "back",
-                 "inertia", "speed", "keep_dir", "power_r", "coast", "turn_gain")
+    __slots__ = ("key", "decay", "vmax", "accel", "accel_r", "side", "back", "inertia", "power_r", "coast",
+                 "ub_a")
 
-    def __init__(self, wm: WorldModel, power: float):
-        p = wm.params
-        self.x, self.y, self.vx, self.vy, self.body = wm.x, wm.y, wm.vx, wm.vy, wm.body
-        self.decay, self.vmax = p["player_decay"], p["player_speed_max"]
-        self.accel = power * p["dash_power_rate"]
+    def __init__(self, key: tuple):
+        decay, vmax, dash_power_rate, side, back, inertia, power = key
+        self.key = key
+        self.decay, self.vmax, self.side, self.back, self.inertia = decay, vmax, side, back, inertia
+        self.accel = power * dash_power_rate
         self.accel_r = round(self.accel, 4)
-        self.side, self.back = p["side_dash_rate"], p["back_dash_rate"]
-        self.inertia = p["inertia_moment"]
-        self.speed = math.hypot(wm.vx, wm.vy)
-        self.turn_gain = 1.0 + p["inertia_moment"] * self.speed   # skills.turn_moment's factor
-        self.keep_dir = wm.dir_to(wm.ball.x, wm.ball.y)
         self.power_r = round(power, 1)
-        self.coast = coast_table(self.decay)
+        self.coast = coast_table(decay)
+        # for beyond(): the uncapped run's acceleration factor with the largest dash acceleration
+        # (the dash rate is at most 1, side or back); None when the bound does not hold
+        if self.accel >= 0.0 and 0.0 <= decay < 1.0 and vmax > 0.0:
+            top_rate = max(1.0, side, back) * (1.0 + 1e-9) + 1e-9
+            self.ub_a = round(self.accel * top_rate, 4) / (1.0 - decay)
+        else:
+            self.ub_a = None
 
-    def aim(self, dx: float, dy: float, d: float) -> tuple[float, float, float]:
-        """(speed along the way to a target at (dx, dy) = d metres from me, its global direction, its
-        direction relative to the body), as reach_plan computes them."""
-        m = max(d, 1e-6)
-        v_along = self.vx * (dx / m) + self.vy * (dy / m)
-        direction = math.degrees(math.atan2(dy, dx))
-        rel = direction - self.body
-        if not -180.0 < rel <= 180.0:
-            rel = norm_deg(rel)
-        return v_along, direction, rel
 
-    def rate(self, rel: float) -> float:
-        """dash_dir_rate(rel, side, back)."""
-        a, side = abs(rel), self.side
-        if a <= 90.0:
-            return side + (1.0 - side) * (1.0 - a / 90.0)
-        back = self.back
-        return back - (back - side) * (1.0 - (a - 90.0) / 90.0)
+def dashing(wm: WorldModel, power: float, last: Dashing | None = None) -> Dashing:
+    """``last`` if it was made from the same parameters and power, else a new :class:`Dashing`."""
+    p = wm.params
+    key = (p["player_decay"], p["player_speed_max"], p["dash_power_rate"], p["side_dash_rate"],
+           p["back_dash_rate"], p["inertia_moment"], power)
+    return last if last is not None and last.key == key else Dashing(key)
 
-    def coasts_within(self, tx: float, ty: float, n: int, radius: float) -> bool:
-        """My velocity alone carries me within ``radius`` of (tx, ty) in n cycles."""
-        coast = self.coast
-        c = coast[n] if n < len(coast) else (1.0 - self.decay ** n) / (1.0 - self.decay)
-        return math.hypot(tx - (self.x + self.vx * c), ty - (self.y + self.vy * c)) - radius <= 0.0
 
-    def keeps(self, direction: float) -> bool:
-        """The ball stays within VIEW_KEEP of the body once turned to ``direction``."""
-        a = self.keep_dir - direction
-        if not -180.0 < a <= 180.0:
-            a = norm_deg(a)
-        return abs(a) <= VIEW_KEEP
+def start_bound(speed: float) -> float:
+    """At least every ``round(v_along, 2)`` and ``round(v_along * decay**k, 2)`` a plan can start
+    from (|v_along| <= speed, round is monotone), and >= 0."""
+    return round(speed * (1.0 + 1e-9) + 1e-12, 2)
 
-    def turn_cmd(self, rel: float) -> list:
-        return ["turn", round(max(-180.0, min(180.0, rel * self.turn_gain)), 1)]
 
-    def plan(self, tx: float, ty: float, n: int, radius: float, dx: float, dy: float, d: float,
-             gap: float) -> list | None | bool:
-        """reach_plan(wm, tx, ty, n, radius, power, keep=ball), given (dx, dy) = target - me, d its
-        length and gap = d - radius."""
-        if self.coasts_within(tx, ty, n, radius):
-            return None
-        v_along, direction, rel = self.aim(dx, dy, d)
-        decay, vmax = self.decay, self.vmax
-        if reaches(n, round(self.accel * self.rate(rel), 4), round(v_along, 2), decay, vmax, gap):
-            return ["dash", self.power_r, round(rel, 1)]
-        if not self.keeps(direction):
-            return False
-        k = turn_cycles(rel, self.speed, self.inertia, decay)
-        if k and reaches(n - k, self.accel_r, round(v_along * decay ** k, 2), decay, vmax, gap):
-            return self.turn_cmd(rel)
+def beyond(dz: Dashing, n: int, gap: float, speed: float, v_top: float) -> bool:
+    """No plan of ``n`` cycles covers ``gap`` (``plan`` would say False).  Both of its runs are at
+    most the uncapped ``ub_a * (n - decay*c) + v_top * c`` (c = coast[n]; run_distance is monotone in
+    the acceleration and the start speed, the cap only lowers speeds, and more dashes from a speed
+    >= 0 only add) and at most n * vmax; coasting within the radius needs gap <= speed * c.  The 1e-6
+    margin is far above the rounding of these sums."""
+    coast = dz.coast
+    if dz.ub_a is None or n >= len(coast):
         return False
+    c = coast[n]
+    bound = dz.ub_a * (n - dz.decay * c) + v_top * c
+    top = n * dz.vmax
+    if top < bound:
+        bound = top
+    drift = speed * c
+    if drift > bound:
+        bound = drift
+    return gap > bound + 1e-6
+
+
+def turn_cmd(dz: Dashing, rel: float, speed: float) -> list:
+    """["turn", round(skills.turn_moment(wm, rel), 1)], ``speed`` being mine."""
+    return ["turn", round(max(-180.0, min(180.0, rel * (1.0 + dz.inertia * speed))), 1)]
+
+
+def plan(dz: Dashing, wm: WorldModel, speed: float, tx: float, ty: float, n: int, radius: float,
+         dx: float, dy: float, d: float, gap: float) -> list | None | bool:
+    """reach_plan(wm, tx, ty, n, radius, power, keep=ball), the same arithmetic, given ``speed`` =
+    hypot(wm.vx, wm.vy), (dx, dy) = target - me, d = hypot(dx, dy) and gap = d - radius."""
+    coast, decay = dz.coast, dz.decay
+    c = coast[n] if n < len(coast) else (1.0 - decay ** n) / (1.0 - decay)
+    vx, vy = wm.vx, wm.vy
+    if math.hypot(tx - (wm.x + vx * c), ty - (wm.y + vy * c)) - radius <= 0.0:
+        return None
+    m = max(d, 1e-6)
+    v_along = vx * (dx / m) + vy * (dy / m)
+    direction = math.degrees(math.atan2(dy, dx))
+    rel = direction - wm.body
+    if not -180.0 < rel <= 180.0:
+        rel = norm_deg(rel)
+    a, side = abs(rel), dz.side
+    if a <= 90.0:   # dash_dir_rate
+        rate = side + (1.0 - side) * (1.0 - a / 90.0)
+    else:
+        back = dz.back
+        rate = back - (back - side) * (1.0 - (a - 90.0) / 90.0)
+    vmax = dz.vmax
+    if reaches(n, round(dz.accel * rate, 4), round(v_along, 2), decay, vmax, gap, coast):
+        return ["dash", dz.power_r, round(rel, 1)]
+    ball = wm.ball
+    a = wm.dir_to(ball.x, ball.y) - direction
+    if not -180.0 < a <= 180.0:
+        a = norm_deg(a)
+    if abs(a) > VIEW_KEEP:
+        return False
+    k = turn_cycles(rel, speed, dz.inertia, decay)
+    if k and reaches(n - k, dz.accel_r, round(v_along * decay ** k, 2), decay, vmax, gap, coast):
+        return turn_cmd(dz, rel, speed)
+    return False
 
 
 class Goalie(OpponentAgent):
@@ -296,6 +328,7 @@ class Goalie(OpponentAgent):
         self.sign = 1.0 if self.goal_x > 0 else -1.0
         self.moving_for = 0
         self.ban_until = -1
+        self._dashing: Dashing | None = None
 
     # ---------------------------------------------------------------- geometry
     def guard_point(self, bx: float | None = None, by: float | None = None) -> tuple[float, float]:
@@ -349,6 +382,61 @@ class Goalie(OpponentAgent):
             append((x, y))
         return out
 
+    def track(self, want_shot: bool = True) -> tuple[list[tuple[float, float]], bool]:
+        """(:meth:`path`, :meth:`is_shot` if ``want_shot`` else False) in one pass along the ball's
+        predicted path: the states the path computes are the ones is_shot would step through (the
+        same arithmetic), is_shot's checks of them are made on the way and it carries on from where
+        the path stops only if still undecided."""
+        wm = self.wm
+        ball = wm.ball
+        x, y, vx, vy = ball.x, ball.y, ball.vx, ball.vy
+        d = wm.params["ball_decay"]
+        sign, line = self.sign, abs(self.goal_x)
+        near = line - 0.1
+        shot = None   # is_shot's verdict once known; it checks the states 0..59 in turn
+        if not want_shot:
+            shot = False
+        elif sign * x >= line:
+            shot = abs(y) <= GOAL_HALF_WIDTH + 1.0
+        elif vx * vx + vy * vy < 0.01:
+            shot = False
+        elif sign * vx <= 0.0:
+            shot = False   # moving away from (or along) the goal line: x never gets nearer to it
+        elif d < 1.0 and 0.0 <= d and sign * x + abs(vx) / (1.0 - d) + 1e-6 < line:
+            shot = False   # stops short of the line: it moves at most |vx| / (1 - decay) along x
+        out: list[tuple[float, float]] = []
+        append = out.append
+        i, stopped = 0, False
+        for _ in range(self.p.lookahead):
+            x += vx
+            y += vy
+            vx *= d
+            vy *= d
+            i += 1
+            if sign * x >= near:
+                stopped = True   # state i is not in the path, and not checked yet
+                break
+            append((x, y))
+            # is_shot at state i (before the line, so only its speed test can decide)
+            if shot is None and vx * vx + vy * vy < 0.01 and i < 60:
+                shot = False
+        if shot is None:
+            if not stopped:   # state i was checked: on to the next one
+                x, y, vx, vy = x + vx, y + vy, vx * d, vy * d
+                i += 1
+            while i < 60:
+                if sign * x >= line:
+                    shot = abs(y) <= GOAL_HALF_WIDTH + 1.0
+                    break
+                if vx * vx + vy * vy < 0.01:
+                    shot = False
+                    break
+                x, y, vx, vy = x + vx, y + vy, vx * d, vy * d
+                i += 1
+            else:
+                shot = False
+        return out, shot
+
     def attacker_reach(self, path: list[tuple[float, float]]) -> int | None:
         """The first cycle an attacker (a fresh-enough sighting) reaches the ball's path (1 m/cycle)."""
         wm = self.wm
@@ -356,72 +444,118 @@ class Goalie(OpponentAgent):
         reach = prm["player_size"] + prm["ball_size"] + prm["kickable_margin"]
         best = None
         side, cycle, hypot = wm.side, wm.cycle, math.hypot
+        # a point missed by e metres: the next ones are missed too for (e - 1e-6) / inc cycles (the
+        # ball comes at most its present speed nearer a cycle, the attacker 1 m more)
+        ball = wm.ball
+        inc = 1.0 + math.hypot(ball.vx, ball.vy) * (1.0 + 1e-9) + 1e-9
+        if not prm["ball_decay"] <= 1.0:
+            inc = math.inf
+        size = len(path)
         for t in wm.players.values():   # wm.opponents(), without building the dict
             if t.side is None or t.side == side or cycle - t.seen > 10:
                 continue
             tx, ty = t.x, t.y
-            k = 0
-            for bx, by in path:
-                k += 1
-                if best is not None and k >= best:
-                    break   # this attacker can no longer come earlier than the best so far
-                if hypot(bx - tx, by - ty) - reach <= k:
-                    best = k
+            end = size if best is None else min(size, best - 1)   # only an earlier cycle can matter
+            i = 0
+            while i < end:
+                bx, by = path[i]
+                i += 1
+                miss = hypot(bx - tx, by - ty) - reach - i
+                if miss <= 0.0:
+                    best = i
                     break
+                miss -= 1e-6
+                if miss > 0.0:
+                    i += int(miss / inc)
         return best
 
-    def intercept_plan(self, path: list[tuple[float, float]], mover: Mover | None = None) -> Plan | None:
+    def dashing(self) -> Dashing:
+        self._dashing = dz = dashing(self.wm, self.p.power, self._dashing)
+        return dz
+
+    def intercept_plan(self, path: list[tuple[float, float]]) -> Plan | None:
         """The earliest cycle of ``path`` (inside the penalty area) I can reach within catch reach."""
         wm, p = self.wm, self.p
-        mv = mover or Mover(wm, p.power)
-        radius = wm.params["catchable_area_l"] * p.reach * PLAN_REACH
+        prm = wm.params
+        radius = prm["catchable_area_l"] * p.reach * PLAN_REACH
+        speed = math.hypot(wm.vx, wm.vy)
         # no plan covers more than the top speed a cycle (run_distance caps it; coasting decays), so
         # points farther than that are skipped without planning (same result, 3-4x fewer plans)
-        step = max(wm.params["player_speed_max"], mv.speed) + 0.01
-        wx, wy, sign, hypot = mv.x, mv.y, self.sign, math.hypot
+        step = max(prm["player_speed_max"], speed) + 0.01
+        # ... and from a point that far, the next ones are too as long as the excess lasts: the ball
+        # comes at most its present speed nearer a cycle (its speed only decays) while n * step grows by
+        # step, so they are jumped over (the 1e-6 margin is far above any rounding)
+        ball = wm.ball
+        inc = step + math.hypot(ball.vx, ball.vy) * (1.0 + 1e-9) + 1e-9
+        if not prm["ball_decay"] <= 1.0:
+            inc = math.inf   # a ball that speeds up: no jumps
+        wx, wy, sign, hypot = wm.x, wm.y, self.sign, math.hypot
         line = abs(self.goal_x)
         front = line - PENALTY_DEPTH
-        n = 0
-        for bx, by in path:
-            n += 1
+        dz = v_top = None
+        i, size = 0, len(path)
+        while i < size:
+            bx, by = path[i]
+            i += 1
+            n = i
             dx, dy = bx - wx, by - wy
             d = hypot(dx, dy)
             gap = d - radius
-            if gap > n * step:
+            reach = n * step
+            if gap > reach:
+                excess = gap - reach - 1e-6
+                if excess > 0.0:
+                    i += int(excess / inc)
                 continue
             sx = sign * bx
             if not (sx >= front and sx <= line and abs(by) <= PENALTY_HALF_WIDTH):   # in_penalty_area
                 continue
-            cmd = mv.plan(bx, by, n, radius, dx, dy, d, gap)
+            if dz is None:
+                dz, v_top = self.dashing(), start_bound(speed)
+            if beyond(dz, n, gap, speed, v_top):
+                continue
+            cmd = plan(dz, wm, speed, bx, by, n, radius, dx, dy, d, gap)
             if cmd is not False:
                 return Plan(n, bx, by, cmd)
         return None
 
     # ---------------------------------------------------------------- moving
-    def go_to(self, tx: float, ty: float, tolerance: float, mover: Mover | None = None) -> list | None:
+    def go_to(self, tx: float, ty: float, tolerance: float) -> list | None:
         """The quicker of a dash in the target's direction and turn-then-dash (None once there)."""
         wm = self.wm
-        d = math.hypot(tx - wm.x, ty - wm.y)
+        dx, dy = tx - wm.x, ty - wm.y
+        d = math.hypot(dx, dy)
         if d <= tolerance:
             return None
-        mv = mover or Mover(wm, self.p.power)
-        step = max(wm.params["player_speed_max"], mv.speed) + 0.01
+        dz = self.dashing()
+        speed = math.hypot(wm.vx, wm.vy)
+        step = max(wm.params["player_speed_max"], speed) + 0.01
         first = max(1, math.ceil((d - tolerance) / step))   # no plan gets there sooner (intercept_plan)
-        # reach_plan(wm, tx, ty, n, tolerance, power, keep=ball) for n = first.. 39: what does not
-        # depend on n is worked out once
+        # reach_plan(wm, tx, ty, n, tolerance, power, keep=ball) for n = first.. 39, the same
+        # arithmetic: what does not depend on n is worked out once, and the two runs
+        # run_distance(n, accel_a, v0_a) and run_distance(n - k, accel_b, v0_b) carry their sums on
+        # from one n to the next (s_*, v_* after m_* dashes)
         gap = d - tolerance
-        v_along, direction, rel = mv.aim(tx - wm.x, ty - wm.y, d)
-        decay, vmax = mv.decay, mv.vmax
-        accel_a, v0_a = round(mv.accel * mv.rate(rel), 4), round(v_along, 2)
-        k = turn_cycles(rel, mv.speed, mv.inertia, decay) if mv.keeps(direction) else 0
+        m = max(d, 1e-6)
+        vx, vy = wm.vx, wm.vy
+        v_along = vx * (dx / m) + vy * (dy / m)
+        direction = math.degrees(math.atan2(dy, dx))
+        rel = norm_deg(direction - wm.body)
+        decay, vmax = dz.decay, dz.vmax
+        accel_a = round(dz.accel * dash_dir_rate(rel, dz.side, dz.back), 4)
+        v0_a = round(v_along, 2)
+        ball = wm.ball
+        keeps = abs(norm_deg(wm.dir_to(ball.x, ball.y) - direction)) <= VIEW_KEEP
+        k = turn_cycles(rel, speed, dz.inertia, decay) if keeps else 0
         v0_b = round(v_along * decay ** k, 2) if k else 0.0
-        accel_b = mv.accel_r
-        # run_distance(n, accel_a, v0_a) and run_distance(n - k, accel_b, v0_b) for growing n: the
-        # same sums carried on from one n to the next (s_*, v_* after m_* dashes)
+        accel_b = dz.accel_r
+        coast = dz.coast
+        x, y, hypot = wm.x, wm.y, math.hypot
         s_a, v_a, m_a, s_b, v_b, m_b = 0.0, v0_a, 0, 0.0, v0_b, 0
         for n in range(first, 40):
-            if mv.coasts_within(tx, ty, n, tolerance):
-                return None
+            c = coast[n] if n < len(coast) else (1.0 - decay ** n) / (1.0 - decay)
+            if hypot(tx - (x + vx * c), ty - (y + vy * c)) - tolerance <= 0.0:
+                return None   # my velocity alone carries me there
             while m_a < n:
                 v_a += accel_a
                 if v_a > vmax:
@@ -430,7 +564,7 @@ class Goalie(OpponentAgent):
                 v_a *= decay
                 m_a += 1
             if s_a >= gap:
-                return ["dash", mv.power_r, round(rel, 1)]
+                return ["dash", dz.power_r, round(rel, 1)]
             if k:
                 while m_b < n - k:
                     v_b += accel_b
@@ -440,8 +574,8 @@ class Goalie(OpponentAgent):
                     v_b *= decay
                     m_b += 1
                 if s_b >= gap:
-                    return mv.turn_cmd(rel)
-        return ["dash", mv.power_r, round(rel, 1)]
+                    return turn_cmd(dz, rel, speed)
+        return ["dash", dz.power_r, round(rel, 1)]
 
     def face_ball(self, cmd: PlayerCmd, stance: float) -> None:
         """Turn so that the ball is ``stance`` degrees off the body (the nearer side) if far off."""
@@ -478,18 +612,16 @@ class Goalie(OpponentAgent):
             return
         speed = math.hypot(wm.ball.vx, wm.ball.vy)
         self.moving_for = self.moving_for + 1 if (speed > MOVING and wm.mode == "play_on") else 0
-        mv = Mover(wm, p.power)   # shared by the plans of this cycle
         guard_from = None
         if wm.mode == "play_on" and (self.moving_for > p.delay or speed <= MOVING):
-            path = self.path()
-            plan = self.intercept_plan(path, mv)
-            shot = speed > MOVING and self.is_shot()
+            path, shot = self.track(speed > MOVING)
+            plan = self.intercept_plan(path)
             if shot and plan is not None:
                 self.follow(cmd, plan)
                 return
             if shot:   # not reachable in time by the estimate: still throw itself at the path
                 cx, cy = min(path or [(wm.ball.x, wm.ball.y)], key=lambda b: math.hypot(b[0] - wm.x, b[1] - wm.y))
-                cmd.body = self.go_to(cx, cy, 0.2, mv)
+                cmd.body = self.go_to(cx, cy, tolerance=0.2)
                 return
             first = self.attacker_reach(path)
             if plan is not None and (first is None or plan.n < first):
@@ -498,7 +630,7 @@ class Goalie(OpponentAgent):
             if first is not None and speed > MOVING and first <= len(path):
                 guard_from = path[first - 1]   # guard against the shot from where it will be received
         gx, gy = self.guard_point(*(guard_from or (None, None)))
-        cmd.body = self.go_to(gx, gy, 0.5, mv)
+        cmd.body = self.go_to(gx, gy, tolerance=0.5)
         if cmd.body is None:
             self.face_ball(cmd, STANCE)
 
