@@ -113,21 +113,31 @@ def run_distance(dashes: int, accel: float, v0: float, decay: float, vmax: float
 
 def reaches(dashes: int, accel: float, v0: float, decay: float, vmax: float, gap: float,
             coast: list[float] = ()) -> bool:
-    """``run_distance(dashes, accel, v0, decay, vmax) >= gap``, stopping as soon as it is sure: with
-    accel, decay >= 0 and vmax > 0 a positive gap is passed only after a speed > 0, and from then on
-    every speed is >= 0, so the distance never falls back below it (the same partial sums, in the
-    same order, as run_distance).  ``coast``: :func:`coast_table` of ``decay``, for a quick "no"."""
+    """``run_distance(dashes, accel, v0, decay, vmax) >= gap``, without running the whole loop when
+    the answer is sure (``coast``: :func:`coast_table` of ``decay``):
+
+    * with accel, decay >= 0 and vmax > 0 a positive gap is passed only after a speed > 0, and from
+      then on every speed is >= 0, so the distance never falls back below it: the loop (the same
+      partial sums, in the same order, as run_distance) stops there;
+    * once the cap can no longer bind (the coming uncapped speeds go monotonically from v + accel
+      towards accel / (1 - decay), both below vmax), the m remaining dashes add exactly the closed
+      form ``accel/(1-decay) * (m - decay*c) + v*c`` (c = coast[m]); a total more than 1e-6 off the gap
+      (orders of magnitude above the rounding of either sum) decides, a near tie is stepped through."""
     if not (gap > 0.0 and accel >= 0.0 and 0.0 <= decay < 1.0 and vmax > 0.0):
         return run_distance(dashes, accel, v0, decay, vmax) >= gap
-    if 0 < dashes < len(coast):
-        # without the speed cap the distance is accel/(1-decay) * (n - decay*c) + v0*c with c = coast[n],
-        # an upper bound of run_distance (the cap only lowers the speeds); far enough below the gap
-        # (the margin is orders of magnitude above the rounding of either sum), it cannot reach
-        c = coast[dashes]
-        if accel / (1.0 - decay) * (dashes - decay * c) + v0 * c < gap - 1e-6:
-            return False
-    s, v = 0.0, v0
-    for _ in range(dashes):
+    s, v, m = 0.0, v0, dashes
+    top = vmax - 1e-9
+    vstar = accel / (1.0 - decay)
+    closed = vstar <= top and dashes < len(coast)
+    while m > 0:
+        if closed and v + accel <= top:
+            c = coast[m]
+            total = s + (vstar * (m - decay * c) + v * c)
+            if total < gap - 1e-6:
+                return False
+            if total > gap + 1e-6:
+                return True
+            closed = False   # a near tie: step by step
         v += accel
         if v > vmax:   # min(v + accel, vmax)
             v = vmax
@@ -135,6 +145,7 @@ def reaches(dashes: int, accel: float, v0: float, decay: float, vmax: float, gap
         if s >= gap:
             return True
         v *= decay
+        m -= 1
     return False
 
 
@@ -532,9 +543,7 @@ class Goalie(OpponentAgent):
         step = max(wm.params["player_speed_max"], speed) + 0.01
         first = max(1, math.ceil((d - tolerance) / step))   # no plan gets there sooner (intercept_plan)
         # reach_plan(wm, tx, ty, n, tolerance, power, keep=ball) for n = first.. 39, the same
-        # arithmetic: what does not depend on n is worked out once, and the two runs
-        # run_distance(n, accel_a, v0_a) and run_distance(n - k, accel_b, v0_b) carry their sums on
-        # from one n to the next (s_*, v_* after m_* dashes)
+        # arithmetic: what does not depend on n is worked out once
         gap = d - tolerance
         m = max(d, 1e-6)
         vx, vy = wm.vx, wm.vy
@@ -551,30 +560,14 @@ class Goalie(OpponentAgent):
         accel_b = dz.accel_r
         coast = dz.coast
         x, y, hypot = wm.x, wm.y, math.hypot
-        s_a, v_a, m_a, s_b, v_b, m_b = 0.0, v0_a, 0, 0.0, v0_b, 0
         for n in range(first, 40):
             c = coast[n] if n < len(coast) else (1.0 - decay ** n) / (1.0 - decay)
             if hypot(tx - (x + vx * c), ty - (y + vy * c)) - tolerance <= 0.0:
                 return None   # my velocity alone carries me there
-            while m_a < n:
-                v_a += accel_a
-                if v_a > vmax:
-                    v_a = vmax
-                s_a += v_a
-                v_a *= decay
-                m_a += 1
-            if s_a >= gap:
+            if reaches(n, accel_a, v0_a, decay, vmax, gap, coast):
                 return ["dash", dz.power_r, round(rel, 1)]
-            if k:
-                while m_b < n - k:
-                    v_b += accel_b
-                    if v_b > vmax:
-                        v_b = vmax
-                    s_b += v_b
-                    v_b *= decay
-                    m_b += 1
-                if s_b >= gap:
-                    return turn_cmd(dz, rel, speed)
+            if k and reaches(n - k, accel_b, v0_b, decay, vmax, gap, coast):
+                return turn_cmd(dz, rel, speed)
         return ["dash", dz.power_r, round(rel, 1)]
 
     def face_ball(self, cmd: PlayerCmd, stance: float) -> None:
@@ -600,7 +593,15 @@ class Goalie(OpponentAgent):
         if not wm.ball.known() or wm.ball_age() > 3:
             self.find_ball(cmd)
             return
-        ok, direction = catchable_now(wm, p.reach)
+        ball = wm.ball
+        prm = wm.params
+        # the catch rectangle lies within length + half width of me: farther, catchable_now says no
+        # (its u, v have u*u + v*v = d*d; the margins are far above the rounding)
+        near = prm["catchable_area_l"] * p.reach - CATCH_MARGIN_L + max(0.0, prm["catchable_area_w"] / 2.0)
+        if math.hypot(ball.x - wm.x, ball.y - wm.y) > near * (1.0 + 1e-9) + 1e-9:
+            ok = False
+        else:
+            ok, direction = catchable_now(wm, p.reach)
         if (ok and wm.ball_age() <= 1 and wm.mode == "play_on" and wm.cycle >= self.ban_until
                 and in_penalty_area(wm.ball.x, wm.ball.y, self.goal_x)):
             self.ban_until = wm.cycle + CATCH_BAN
