@@ -286,7 +286,10 @@ def beyond(dz: Dashing, n: int, gap: float, speed: float, v_top: float) -> bool:
 
 def turn_cmd(dz: Dashing, rel: float, speed: float) -> list:
     """["turn", round(skills.turn_moment(wm, rel), 1)], ``speed`` being mine."""
-    return ["turn", round(max(-180.0, min(180.0, rel * (1.0 + dz.inertia * speed))), 1)]
+    t = rel * (1.0 + dz.inertia * speed)
+    t = 180.0 if 180.0 < t else t      # min(180.0, t)
+    t = -180.0 if -180.0 > t else t    # max(-180.0, t)
+    return ["turn", round(t, 1)]
 
 
 def plan(dz: Dashing, wm: WorldModel, speed: float, tx: float, ty: float, n: int, radius: float,
@@ -298,7 +301,7 @@ def plan(dz: Dashing, wm: WorldModel, speed: float, tx: float, ty: float, n: int
     vx, vy = wm.vx, wm.vy
     if math.hypot(tx - (wm.x + vx * c), ty - (wm.y + vy * c)) - radius <= 0.0:
         return None
-    m = max(d, 1e-6)
+    m = 1e-6 if 1e-6 > d else d   # max(d, 1e-6)
     v_along = vx * (dx / m) + vy * (dy / m)
     direction = math.degrees(math.atan2(dy, dx))
     rel = direction - wm.body
@@ -417,24 +420,31 @@ class Goalie(OpponentAgent):
             shot = False   # stops short of the line: it moves at most |vx| / (1 - decay) along x
         out: list[tuple[float, float]] = []
         append = out.append
+        look = self.p.lookahead
         i, stopped = 0, False
-        for _ in range(self.p.lookahead):
+        for i in range(1, look + 1):  # noqa: B007  (i is read after the loop)
             x += vx
             y += vy
             vx *= d
             vy *= d
-            i += 1
             if sign * x >= near:
-                stopped = True   # state i is not in the path, and not checked yet
+                stopped = True   # state i is not in the path
                 break
             append((x, y))
-            # is_shot at state i (before the line, so only its speed test can decide)
-            if shot is None and vx * vx + vy * vy < 0.01 and i < 60:
-                shot = False
         if shot is None:
-            if not stopped:   # state i was checked: on to the next one
+            # the states 1.. of the path lie before the line, so of is_shot's tests only the speed
+            # one could have decided there, and the speed only decays: it did iff it does at the
+            # last of them
+            if look >= 60 or (0.0 <= d <= 1.0) is False:
+                return out, self.is_shot()
+            if not stopped:   # the path's states are 1..i
+                if i and vx * vx + vy * vy < 0.01:
+                    return out, False
                 x, y, vx, vy = x + vx, y + vy, vx * d, vy * d
                 i += 1
+            elif vx * vx + vy * vy < 0.01:
+                # state i (past the path) is slow, maybe state i - 1 was too: not known here
+                return out, self.is_shot()
             while i < 60:
                 if sign * x >= line:
                     shot = abs(y) <= GOAL_HALF_WIDTH + 1.0
@@ -448,8 +458,9 @@ class Goalie(OpponentAgent):
                 shot = False
         return out, shot
 
-    def attacker_reach(self, path: list[tuple[float, float]]) -> int | None:
-        """The first cycle an attacker (a fresh-enough sighting) reaches the ball's path (1 m/cycle)."""
+    def attacker_reach(self, path: list[tuple[float, float]], limit: int | None = None) -> int | None:
+        """The first cycle an attacker (a fresh-enough sighting) reaches the ball's path (1 m/cycle);
+        ``limit``: only cycles up to it (None when the first is later)."""
         wm = self.wm
         prm = wm.params
         reach = prm["player_size"] + prm["ball_size"] + prm["kickable_margin"]
@@ -461,7 +472,7 @@ class Goalie(OpponentAgent):
         inc = 1.0 + math.hypot(ball.vx, ball.vy) * (1.0 + 1e-9) + 1e-9
         if not prm["ball_decay"] <= 1.0:
             inc = math.inf
-        size = len(path)
+        size = len(path) if limit is None or limit > len(path) else limit
         for t in wm.players.values():   # wm.opponents(), without building the dict
             if t.side is None or t.side == side or cycle - t.seen > 10:
                 continue
@@ -492,7 +503,8 @@ class Goalie(OpponentAgent):
         speed = math.hypot(wm.vx, wm.vy)
         # no plan covers more than the top speed a cycle (run_distance caps it; coasting decays), so
         # points farther than that are skipped without planning (same result, 3-4x fewer plans)
-        step = max(prm["player_speed_max"], speed) + 0.01
+        vmax = prm["player_speed_max"]
+        step = (speed if speed > vmax else vmax) + 0.01   # max(vmax, speed) + 0.01
         # ... and from a point that far, the next ones are too as long as the excess lasts: the ball
         # comes at most its present speed nearer a cycle (its speed only decays) while n * step grows by
         # step, so they are jumped over (the 1e-6 margin is far above any rounding)
@@ -545,7 +557,7 @@ class Goalie(OpponentAgent):
         # reach_plan(wm, tx, ty, n, tolerance, power, keep=ball) for n = first.. 39, the same
         # arithmetic: what does not depend on n is worked out once
         gap = d - tolerance
-        m = max(d, 1e-6)
+        m = 1e-6 if 1e-6 > d else d   # max(d, 1e-6)
         vx, vy = wm.vx, wm.vy
         v_along = vx * (dx / m) + vy * (dy / m)
         direction = math.degrees(math.atan2(dy, dx))
@@ -593,6 +605,7 @@ class Goalie(OpponentAgent):
         if not wm.ball.known() or wm.ball_age() > 3:
             self.find_ball(cmd)
             return
+        age = wm.ball_age()
         ball = wm.ball
         prm = wm.params
         # the catch rectangle lies within length + half width of me: farther, catchable_now says no
@@ -602,12 +615,12 @@ class Goalie(OpponentAgent):
             ok = False
         else:
             ok, direction = catchable_now(wm, p.reach)
-        if (ok and wm.ball_age() <= 1 and wm.mode == "play_on" and wm.cycle >= self.ban_until
+        if (ok and age <= 1 and wm.mode == "play_on" and wm.cycle >= self.ban_until
                 and in_penalty_area(wm.ball.x, wm.ball.y, self.goal_x)):
             self.ban_until = wm.cycle + CATCH_BAN
             cmd.body = ["catch", round(direction, 1)]
             return
-        if wm.kickable() and wm.ball_age() <= 1 and wm.mode == "play_on":
+        if age <= 1 and wm.mode == "play_on" and wm.kickable():
             side = 1.0 if wm.ball.y >= 0 else -1.0
             cmd.body = skills.shoot(wm, self.goal_x - 30.0 * self.sign, 30.0 * side)
             return
@@ -624,7 +637,8 @@ class Goalie(OpponentAgent):
                 cx, cy = min(path or [(wm.ball.x, wm.ball.y)], key=lambda b: math.hypot(b[0] - wm.x, b[1] - wm.y))
                 cmd.body = self.go_to(cx, cy, tolerance=0.2)
                 return
-            first = self.attacker_reach(path)
+            # with a plan for cycle n only an attacker there by n matters (else it is taken)
+            first = self.attacker_reach(path, None if plan is None else plan.n)
             if plan is not None and (first is None or plan.n < first):
                 self.follow(cmd, plan)   # a pass (or a loose ball) it wins: come out and take it
                 return
