@@ -136,17 +136,23 @@ class Agent:
     def look(self, cmd: PlayerCmd, target: tuple[float, float] | None = None, max_age: int = 2) -> None:
         """Keep the head on the ball (or on ``target``) while it is fresh; scan when it is not."""
         wm = self.wm
-        if target is None and wm.ball.known() and wm.ball_age() <= max_age:
-            target = (wm.ball.x, wm.ball.y)
-        if target is not None and abs(wm.rel_dir_to(*target)) <= 90.0 + 25.0:
-            # head on the target; narrow view (a sighting every cycle) when it is near, else normal
-            cmd.neck = skills.look_at(wm, *target)
-            view = "narrow" if math.hypot(target[0] - wm.x, target[1] - wm.y) < self.narrow_within else "normal"
-            if wm.view != view:
-                cmd.view = view
-        else:
-            cmd.neck, cmd.view = skills.look_around(wm, self.scan)
-            self.scan += 1
+        if target is None:
+            ball = wm.ball
+            if ball.seen >= 0 and wm.cycle - ball.seen <= max_age:   # known and fresh (WorldModel.ball_age)
+                target = (ball.x, ball.y)
+        if target is not None:
+            tx, ty = target
+            rel = wm.rel_dir_to(tx, ty)
+            if abs(rel) <= 90.0 + 25.0:
+                # head on the target (skills.look_at, with the direction at hand); narrow view (a
+                # sighting every cycle) when it is near, else normal
+                cmd.neck = skills.neck_to(wm, rel)
+                view = "narrow" if math.hypot(tx - wm.x, ty - wm.y) < self.narrow_within else "normal"
+                if wm.view != view:
+                    cmd.view = view
+                return
+        cmd.neck, cmd.view = skills.look_around(wm, self.scan)
+        self.scan += 1
 
 
 class StrengthParams:

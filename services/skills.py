@@ -215,8 +215,10 @@ SCAN = (-90.0, 0.0, 90.0)
 
 def neck_to(wm: WorldModel, angle: float) -> float:
     """The turn_neck moment that sets the neck to ``angle`` degrees relative to the body."""
-    lo, hi = wm.params.get("minneckang", -90.0), wm.params.get("maxneckang", 90.0)
-    return round(max(lo, min(hi, angle)) - wm.neck, 2)
+    p = wm.params
+    lo, hi = p.get("minneckang", -90.0), p.get("maxneckang", 90.0)
+    a = hi if angle > hi else angle   # max(lo, min(hi, angle)) without the builtins' call cost
+    return round((lo if a < lo else a) - wm.neck, 2)
 
 
 def look_around(wm: WorldModel, step: int) -> tuple[float, str]:
