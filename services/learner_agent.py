@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from common.protocol import PlayerCmd
+from common.seeding import rng_from
 from services.agent import Agent
 from services.learning import CELL_CENTRES, Learner, Situation, get_experiment, is_goal_cell
 
@@ -222,7 +223,7 @@ class LearnerAgent(Agent):
         self.flush_say(cmd)
 
     def on_go(self, ev: dict, cmd: PlayerCmd) -> None:
-        rng = np.random.default_rng([self.seed, self.trial, ROLE_SEED[self.role], self.episode])
+        rng = rng_from(self.seed, self.trial, ROLE_SEED[self.role], self.episode)
         self.cell = self.learner.begin_episode(self.situation(), rng=rng)
         self.target = (float(CELL_CENTRES[self.cell, 0]), float(CELL_CENTRES[self.cell, 1]))
         self.on_target()

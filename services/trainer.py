@@ -49,6 +49,7 @@ from common.bus import bus_config_from_args, close_quietly, declare_token, open_
 from common.keys import id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
 from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from common.seeding import rng_from
 from services.episode import EpisodeJudge, sample_placement
 from services.learning import get_experiment
 from services.player_base import base_parser, check_run, join
@@ -67,12 +68,7 @@ _REPORT_FIELDS = tuple((pid, cellcol, tuple(f"{prefix}{j + 1}" for j in range(5)
 
 
 def episode_rng(seed: int, trial: int, episode: int) -> np.random.Generator:
-    words = [int(seed), int(trial), int(episode), 7]
-    if min(words) >= 0 and max(words) < 1 << 32:
-        # each value one uint32 word: the entropy SeedSequence makes of the list, without its
-        # per-item conversion (about 3 us of the 10 the generator costs)
-        return np.random.default_rng(np.array(words, dtype=np.uint32))
-    return np.random.default_rng(words)
+    return rng_from(seed, trial, episode, 7)
 
 
 def _fmt(v: Any) -> str:

@@ -36,9 +36,13 @@ U1_DIST_MARGIN = 2.0
 N_BASE = 4  # U1..U4, the heuristics that depend on one action only
 
 
-def _point(p, name: str) -> np.ndarray | None:
+def _point(p, name: str) -> np.ndarray | tuple[float, float] | None:
     if p is None:
         return None
+    if type(p) is tuple and len(p) == 2:   # the agents' usual (x, y) of floats: no array needed
+        x, y = p
+        if type(x) is float and type(y) is float and x - x == 0.0 and y - y == 0.0:
+            return p
     a = np.asarray(p, dtype=float).reshape(-1)
     if a.shape != (2,) or not np.all(np.isfinite(a)):
         raise ValueError(f"Situation.{name} must be a finite (x, y) pair, got {p!r}")
@@ -85,20 +89,23 @@ def _clip(u: np.ndarray) -> np.ndarray:
     return np.clip(u, U_MIN, U_MAX)
 
 
+def _targets(targets) -> np.ndarray:
+    return targets if targets is CELL_CENTRES else np.asarray(targets, dtype=float).reshape(-1, 2)
+
+
 def _nearest_opponent(opp: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """(n_targets, 2) position of the opponent nearest (Euclidean) to each target."""
     d = np.linalg.norm(targets[:, None, :] - opp[None, :, :], axis=2)
     return opp[np.argmin(d, axis=1)]
 
 
-def u1(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
-    """U1: 2.0 if the nearest opponent to the target is in the pass direction and not beyond reach."""
-    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
-    opp = s.opponents_array()
+# The _u* functions take what several heuristics share (the targets as an array, the opponents, the
+# opponent nearest to each target), so that base_matrix works each out once; u1..u4 are the same
+# arithmetic for one heuristic at a time.
+def _u1(kicker: tuple[float, float], targets: np.ndarray, opp: np.ndarray, near: np.ndarray | None) -> np.ndarray:
     if len(opp) == 0:
         return np.full(len(targets), U1_FREE)
-    kick = np.asarray(s.kicker)
-    near = _nearest_opponent(opp, targets)
+    kick = np.asarray(kicker)
     v_pass = targets - kick
     v_opp = near - kick
     d_k = np.linalg.norm(v_pass, axis=1)
@@ -110,35 +117,54 @@ def u1(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
     return np.where(blocked, U1_BLOCKED, U1_FREE)
 
 
-def u2(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
-    """U2: (-|X_G| - |Y_G| + 37.5) / 3.5 relative to the goal-mouth centre (52.5, 0), clipped."""
-    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+def _u2(targets: np.ndarray) -> np.ndarray:
     d = np.abs(targets - np.asarray(GOAL_MOUTH_CENTRE)).sum(axis=1)
     return _clip((-d + 37.5) / 3.5)
 
 
-def u3(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
-    """U3: (|X_O| + |Y_O|) / 5 to the opponent nearest to the target, clipped."""
-    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
-    opp = s.opponents_array()
+def _u3(targets: np.ndarray, opp: np.ndarray, near: np.ndarray | None) -> np.ndarray:
     if len(opp) == 0:
         return np.full(len(targets), U_MAX)
-    near = _nearest_opponent(opp, targets)
     return _clip(np.abs(targets - near).sum(axis=1) / 5.0)
+
+
+def _u4(receiver: tuple[float, float] | None, targets: np.ndarray) -> np.ndarray:
+    if receiver is None:
+        return np.zeros(len(targets))
+    d = np.abs(targets - np.asarray(receiver)).sum(axis=1)
+    return _clip((-d + 50.0) / 5.0)
+
+
+def _opponents_near(s: Situation, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    opp = s.opponents_array()
+    return opp, (_nearest_opponent(opp, targets) if len(opp) else None)
+
+
+def u1(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
+    """U1: 2.0 if the nearest opponent to the target is in the pass direction and not beyond reach."""
+    targets = _targets(targets)
+    return _u1(s.kicker, targets, *_opponents_near(s, targets))
+
+
+def u2(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
+    """U2: (-|X_G| - |Y_G| + 37.5) / 3.5 relative to the goal-mouth centre (52.5, 0), clipped."""
+    return _U2_CELLS.copy() if targets is CELL_CENTRES else _u2(_targets(targets))
+
+
+def u3(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
+    """U3: (|X_O| + |Y_O|) / 5 to the opponent nearest to the target, clipped."""
+    targets = _targets(targets)
+    return _u3(targets, *_opponents_near(s, targets))
 
 
 def u4(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
     """U4: (-|X_r| - |Y_r| + 50) / 5 to the receiver's current position, clipped (0 if unknown)."""
-    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
-    if s.receiver is None:
-        return np.zeros(len(targets))
-    d = np.abs(targets - np.asarray(s.receiver)).sum(axis=1)
-    return _clip((-d + 50.0) / 5.0)
+    return _u4(s.receiver, _targets(targets))
 
 
 def u5(other_target, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
     """U5: (-|X_KR| - |Y_KR| + 50) / 5 between each target and the teammate's (predicted) target."""
-    targets = np.asarray(targets, dtype=float).reshape(-1, 2)
+    targets = _targets(targets)
     o = np.asarray(other_target, dtype=float).reshape(2)
     d = np.abs(targets - o).sum(axis=1)
     return _clip((-d + 50.0) / 5.0)
@@ -149,9 +175,18 @@ def u5_pair(target_k, target_r) -> float:
     return float(u5(target_r, np.asarray(target_k, dtype=float).reshape(1, 2))[0])
 
 
+#: U2 of the 35 cells does not depend on the situation: worked out once
+_U2_CELLS = _u2(CELL_CENTRES)
+_U2_CELLS.flags.writeable = False
+
+
 BASE_HEURISTICS = (u1, u2, u3, u4)
 
 
 def base_matrix(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:
-    """(n_targets, 4) matrix with columns U1..U4 for the situation."""
-    return np.column_stack([h(s, targets) for h in BASE_HEURISTICS])
+    """(n_targets, 4) matrix with columns U1..U4 for the situation (the nearest opponents found once)."""
+    targets = _targets(targets)
+    opp, near = _opponents_near(s, targets)
+    u2_col = _U2_CELLS if targets is CELL_CENTRES else _u2(targets)
+    return np.column_stack([_u1(s.kicker, targets, opp, near), u2_col, _u3(targets, opp, near),
+                            _u4(s.receiver, targets)])
