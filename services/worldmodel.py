@@ -147,9 +147,11 @@ class WorldModel:
         if sense.full is not None:
             self._update_full(sense.full)
             return
-        self._update_ball(sense.ball, prev_cycle)
+        head = norm_deg(self.body + self.neck)   # the head direction the sightings are relative to
+        self._update_ball(sense.ball, prev_cycle, head)
+        update_player = self._update_player
         for p in sense.players:
-            self._update_player(p)
+            update_player(p, head)
 
     def _update_full(self, full: Any) -> None:
         b = full.ball
@@ -162,11 +164,7 @@ class WorldModel:
                 continue
             self.players[pid] = Tracked(p.x, p.y, p.vx, p.vy, self.cycle, p.side, p.unum, p.goalie, p.body)
 
-    def _rel_to_global(self, dist: float, direction: float) -> tuple[float, float, float]:
-        a = math.radians(self.head + direction)
-        return self.x + dist * math.cos(a), self.y + dist * math.sin(a), a
-
-    def _update_ball(self, b: Any, prev_cycle: int) -> None:
+    def _update_ball(self, b: Any, prev_cycle: int, head: float) -> None:
         decay = self.params["ball_decay"]
         ball = self.ball
         if b is None:
@@ -177,8 +175,9 @@ class WorldModel:
                     ball.vx *= decay
                     ball.vy *= decay
             return
-        dist, direction = b.dist, b.dir
-        bx, by, a = self._rel_to_global(dist, direction)
+        dist = b.dist
+        a = math.radians(head + b.dir)   # relative to the head -> global
+        bx, by = self.x + dist * math.cos(a), self.y + dist * math.sin(a)
         dist_chg, dir_chg = b.dist_chg, b.dir_chg
         if dist_chg is not None and dir_chg is not None:
             # relative radial + tangential velocity, then add our own velocity
@@ -200,8 +199,10 @@ class WorldModel:
             vx = vy = 0.0
         self.ball = Tracked(bx, by, vx, vy, self.cycle)
 
-    def _update_player(self, p: Any) -> None:
-        px, py, _ = self._rel_to_global(p.dist, p.dir)
+    def _update_player(self, p: Any, head: float) -> None:
+        dist = p.dist
+        a = math.radians(head + p.dir)   # relative to the head -> global
+        px, py = self.x + dist * math.cos(a), self.y + dist * math.sin(a)
         side, unum, goalie, body = p.side, p.unum, p.goalie, p.body
         if side is not None and unum is not None:
             pid = f"{side}{unum}"
