@@ -56,6 +56,7 @@ class GameResult:
 
 def make_agents(experiment: int, seed: int, trial: int, fullstate: bool,
                 strength: dict[str, float] | None = None) -> dict[str, Any]:
+    """The four players of a run; ``strength`` overrides the launcher's DEFAULT_STRENGTH per role."""
     s = {**DEFAULT_STRENGTH, **(strength or {})}
     return {"l1": Kicker("l", 1, experiment=experiment, seed=seed, trial=trial),
             "l2": Receiver("l", 2, experiment=experiment, seed=seed, trial=trial),
@@ -65,6 +66,7 @@ def make_agents(experiment: int, seed: int, trial: int, fullstate: bool,
 
 def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int = 0, fullstate: bool = False,
               server_seed: int = 7, max_cycles: int = 200_000, out: Path | None = None,
+              strength: dict[str, float] | None = None,
               clock: Callable[[], float] = time.perf_counter) -> GameResult:
     """Play ``episodes`` episodes of ``experiment`` in this process; see the module docstring."""
     values: dict[str, Any] = {"half_time": -1}
@@ -72,7 +74,7 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
         values["fullstate"] = True
     params = ServerParams(values)
     sim = Simulation(params, seed=server_seed)
-    agents = make_agents(experiment, seed, trial, fullstate)
+    agents = make_agents(experiment, seed, trial, fullstate, strength)
     server_params = params.as_dict()
     for pid, side, unum, role, goalie in ROSTER:
         sim.join(side, unum, role, goalie)

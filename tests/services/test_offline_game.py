@@ -16,12 +16,21 @@ import pytest
 from services.offline_game import ROLES, play_game
 
 EPISODES = 100
-#: (experiment, fullstate) -> digest, recorded at the commit that added this test
+#: (experiment, fullstate) -> digest at the launcher's default strengths, recorded at the commit that
+#: added this test
 GOLDEN = {
     (1, False): "6ea7deb963f8f717c753621503972d035cd3fe286bbcfec8d4c00656b77e656c",
     (2, True): "ac6de2d8d6c3429577a2cc5a9ed17870e1358bd9be5603cb3dd3434bed7d7342",
     (3, False): "454711c7d7da07ffe16ae4a131389b7c3828d6a7e49b4ac9aa0057bddc8a6efc",
     (4, False): "abc24c6b4934b0cc1e6d300804157989d1546f621b3c83ca8f0acc15b48ac1ce",
+}
+#: (experiment, fullstate, seed, defender strength, goalie strength) -> digest: the opponents' other
+#: strengths (other code paths: reaction delays, weaker dashes, shorter look-ahead); the same digests
+#: come out of the code of commit 9f8cf6c, before the speed work, with this harness
+GOLDEN_STRENGTHS = {
+    (4, False, 3, 0.3, 0.5): "ac6bd022e9d4c0b09948e567641d41ebfa753547ad3297c08cdf3c35b546e6fb",
+    (1, False, 3, 0.0, 0.0): "1003c06056fd001761258798305da92a657d3fdd83c5e1e9fd66a12dcf3dfc87",
+    (3, True, 5, 1.0, 0.8): "dd57615d528092b98cb416f16ea16774ee5ff90ad5595c28e1089798e74ee435",
 }
 
 
@@ -30,6 +39,14 @@ def test_game_sends_the_recorded_commands(experiment: int, fullstate: bool) -> N
     r = play_game(episodes=EPISODES, experiment=experiment, fullstate=fullstate, seed=3)
     assert r.episodes == EPISODES
     assert r.digest == GOLDEN[(experiment, fullstate)]
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN_STRENGTHS))
+def test_game_at_other_strengths_sends_the_recorded_commands(case: tuple) -> None:
+    experiment, fullstate, seed, defender, goalie = case
+    r = play_game(episodes=EPISODES, experiment=experiment, fullstate=fullstate, seed=seed,
+                  strength={"defender": defender, "goalie": goalie})
+    assert r.digest == GOLDEN_STRENGTHS[case]
 
 
 def test_game_is_deterministic_and_sensitive() -> None:
@@ -44,3 +61,6 @@ def test_game_is_deterministic_and_sensitive() -> None:
 if __name__ == "__main__":
     for (exp, fs) in sorted(GOLDEN):
         print(f"    ({exp}, {fs}): {play_game(episodes=EPISODES, experiment=exp, fullstate=fs, seed=3).digest!r},")
+    for (exp, fs, seed, d, g) in sorted(GOLDEN_STRENGTHS):
+        r = play_game(episodes=EPISODES, experiment=exp, fullstate=fs, seed=seed, strength={"defender": d, "goalie": g})
+        print(f"    ({exp}, {fs}, {seed}, {d}, {g}): {r.digest!r},")
