@@ -158,3 +158,36 @@ def test_direct_free_kicks_over_the_bus_are_mostly_saved(router, spawn, tmp_path
         # three of these start 7-9 m off the shot's line, out of reach (the in-simulation test above
         # is the finer measure); at least three quarters must be caught or blocked
         assert len(saved) >= 12, [(r["outcome"], r["by"], r["cycles"]) for r in got]
+
+
+def test_fast_planners_agree_with_their_reference_implementations():
+    """plan/reaches/track (the goalie's hot path) give exactly what reach_plan/run_distance/
+    path+is_shot (the readable references) give, over random states: a shortcut that changed a
+    decision would show here before it showed in a game."""
+    from services.goalie import dashing, plan, reaches, run_distance
+
+    rnd = random.Random(5)
+    g = Goalie("r", 1, 1.0)
+    wm = g.wm
+    dz = None
+    checked = 0
+    for _ in range(4000):
+        wm.x, wm.y = rnd.uniform(40.0, 52.0), rnd.uniform(-12.0, 12.0)
+        wm.body = rnd.uniform(-180.0, 180.0)
+        wm.vx, wm.vy = rnd.uniform(-0.6, 0.6), rnd.uniform(-0.6, 0.6)
+        wm.ball.x, wm.ball.y = rnd.uniform(20.0, 52.0), rnd.uniform(-20.0, 20.0)
+        wm.ball.vx, wm.ball.vy, wm.ball.seen = rnd.uniform(-3.0, 3.0), rnd.uniform(-2.0, 2.0), 0
+        tx, ty = rnd.uniform(40.0, 52.5), rnd.uniform(-10.0, 10.0)
+        n, radius, power = rnd.randint(1, 40), rnd.uniform(0.3, 1.5), rnd.choice((60.0, 85.0, 100.0))
+        dz = dashing(wm, power, dz)
+        dx, dy = tx - wm.x, ty - wm.y
+        d = math.hypot(dx, dy)
+        fast = plan(dz, wm, math.hypot(wm.vx, wm.vy), tx, ty, n, radius, dx, dy, d, d - radius)
+        assert fast == reach_plan(wm, tx, ty, n, radius, power, keep=(wm.ball.x, wm.ball.y))
+        for dashes in (0, 1, 5, 17, 40):
+            accel, v0, gap = rnd.uniform(0.0, 0.7), rnd.uniform(-0.5, 1.0), rnd.uniform(-1.0, 25.0)
+            assert reaches(dashes, accel, v0, 0.4, 1.05, gap, dz.coast) == (run_distance(dashes, accel, v0, 0.4, 1.05) >= gap)
+        assert g.track() == (g.path(), g.is_shot())
+        assert g.track(want_shot=False)[0] == g.path()
+        checked += 1
+    assert checked == 4000
