@@ -29,8 +29,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fullstate", action="store_true")
     ap.add_argument("--repeat", type=int, default=3)
     ns = ap.parse_args(argv)
+    if ns.episodes < 1 or ns.repeat < 1:
+        ap.error("--episodes and --repeat must be at least 1")
     best: dict[str, float] = {}
-    for i in range(max(1, ns.repeat)):
+    for i in range(ns.repeat):
         t0 = time.perf_counter()
         r = play_game(episodes=ns.episodes, experiment=ns.experiment, fullstate=ns.fullstate, seed=i)
         wall = time.perf_counter() - t0

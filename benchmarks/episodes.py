@@ -1,6 +1,6 @@
 """Episodes and cycles per second of one real training run, beside the bare lockstep rate.
 
-    python benchmarks/episodes.py [--episodes 300] [--topology embedded|router|peer] [--fullstate]
+    python benchmarks/episodes.py [--episodes 300] [--repeat N] [--topology embedded|router|peer] [--fullstate]
 
 Runs ``services.launcher.run_training`` (router/server/trainer/four players, each its own OS
 process on loopback) for a short experiment-1 run and prints the trainer's measured rates (from
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import tempfile
 import threading
@@ -113,15 +114,11 @@ class CpuSampler(threading.Thread):
         return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--episodes", type=int, default=300)
-    p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
-    p.add_argument("--fullstate", action="store_true")
-    p.add_argument("--lowlatency", action=argparse.BooleanOptionalAction, default=None)
-    p.add_argument("--lockstep-cycles", type=int, default=3000)
-    p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
-    ns = p.parse_args(argv)
+TARGET_CYCLES_PER_S = 1000.0   # issue 4: at least 1,000 cycles/s with the real agents
+
+
+def one_run(ns) -> tuple[float, float | None]:
+    """One training run and its trivial lockstep; prints both; returns (cycles/s, trivial cycles/s)."""
     with tempfile.TemporaryDirectory() as tmp:
         sampler = CpuSampler()
         sampler.start()
@@ -148,12 +145,42 @@ def main(argv: list[str] | None = None) -> int:
     for role, t in sorted(roles.items(), key=lambda kv: -kv[1]):
         print(f"  {role:24s} {1e6 * t / cycles:7.0f} us/cycle  ({t:6.1f} s)")
     print(f"  {'total':24s} {1e6 * total / cycles:7.0f} us/cycle")
-    rate, how = trivial_lockstep_rate(ns.lockstep_cycles, ns.topology)
+    rate, how = (None, "skipped (--lockstep-cycles 0)") if ns.lockstep_cycles <= 0 else \
+        trivial_lockstep_rate(ns.lockstep_cycles, ns.topology)
     if rate is None:
         print(f"trivial-client lockstep: not measured: {how}")
     else:
         print(f"trivial-client lockstep: {rate:.0f} cycles/s ({how}); real agents reach "
               f"{s['cycles_per_s'] / rate:.0%} of it")
+    return float(s["cycles_per_s"]), rate
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=300)
+    p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
+    p.add_argument("--fullstate", action="store_true")
+    p.add_argument("--lowlatency", action=argparse.BooleanOptionalAction, default=None)
+    p.add_argument("--lockstep-cycles", type=int, default=3000, help="trivial lockstep cycles per run (0: skip it)")
+    p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
+    p.add_argument("--repeat", type=int, default=1, metavar="N",
+                   help="N runs one after the other, then their range and median against the target")
+    ns = p.parse_args(argv)
+    if ns.episodes < 1 or ns.repeat < 1:
+        p.error("--episodes and --repeat must be at least 1")
+    rates = []
+    for i in range(ns.repeat):
+        if ns.repeat > 1:
+            print(f"-- run {i + 1}/{ns.repeat} ({time.strftime('%H:%M:%S')})", flush=True)
+        rates.append(one_run(ns))
+    if ns.repeat > 1:
+        real = sorted(r for r, _ in rates)
+        ratios = sorted(r / t for r, t in rates if t)
+        median = statistics.median(real)
+        hit = sum(r >= TARGET_CYCLES_PER_S for r in real)
+        print(f"{ns.repeat} runs: {real[0]:.0f}-{real[-1]:.0f} cycles/s, median {median:.0f}; "
+              f"{hit} of {ns.repeat} at or above the target {TARGET_CYCLES_PER_S:.0f}"
+              + (f"; real / trivial lockstep {ratios[0]:.0%}-{ratios[-1]:.0%}" if ratios else ""))
     return 0
 
 

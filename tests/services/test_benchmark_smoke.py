@@ -1,0 +1,37 @@
+"""benchmarks/episodes.py and benchmarks/agents.py run end to end and print their figures."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+from tests.conftest import REPO
+
+
+def _run(args: list[str], timeout: float) -> str:
+    p = subprocess.run([sys.executable, *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p.stdout
+
+
+def test_episodes_benchmark_repeats_and_sums_up_against_the_target() -> None:
+    out = _run(["benchmarks/episodes.py", "--episodes", "15", "--repeat", "2", "--lockstep-cycles", "0"], 240)
+    assert out.count("training run (embedded): 15 episodes") == 2
+    assert out.count("trivial-client lockstep: not measured: skipped") == 2
+    m = re.search(r"2 runs: (\d+)-(\d+) cycles/s, median (\d+); (\d) of 2 at or above the target 1000", out)
+    assert m, out
+    lo, hi, median = int(m[1]), int(m[2]), int(m[3])
+    assert 0 < lo <= median <= hi
+
+
+def test_episodes_benchmark_refuses_a_zero_repeat() -> None:
+    p = subprocess.run([sys.executable, "benchmarks/episodes.py", "--repeat", "0"], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2 and "--repeat must be at least 1" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_agents_benchmark_prints_every_role() -> None:
+    out = _run(["benchmarks/agents.py", "--episodes", "10", "--repeat", "1"], 120)
+    for role in ("trainer", "kicker", "receiver", "defender", "goalie", "total"):
+        assert re.search(rf"^  {role}\s+\d+\.\d$", out, re.M), (role, out)
