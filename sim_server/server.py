@@ -168,7 +168,11 @@ class SimServer:
         pid = self._key_ids.get(key)
         if pid is None:
             pid = id_from_key(key)
-            if pid is not None:  # only the (at most 22) valid ids are cached
+            # the one cmd subscriber hears fk/{run}/**/cmd: only a player's own cmd key counts
+            # (fk/{run}/player/l1/x/cmd is nobody's); only the (at most 22) valid keys are cached
+            if pid is not None and key != self.keys.cmd(pid):
+                pid = None
+            elif pid is not None:
                 self._key_ids[key] = pid
         self._store(pid, decode_player_cmd(sample.payload.to_bytes()))
 

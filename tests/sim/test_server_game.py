@@ -8,6 +8,7 @@ import queue
 import threading
 import time
 
+import msgpack
 import pytest
 
 from common.protocol import ErrorMsg, Sense
@@ -179,6 +180,10 @@ def test_bad_payloads_are_counted_and_the_lockstep_goes_on(game: Driver) -> None
     game.client.send_raw(keys.trainer_cmd, b"\x81\xa5cycle\xa3one")  # {"cycle": "one"}
     game.client.send_raw(keys.cmd("l1"), b"\x82\xa5cycle\x00\xa4body\x91\xa4tack")  # unknown command
     game.client.send_raw(keys.cmd("l9"), b"\x81\xa5cycle\x00")  # nobody joined as l9
+    # keys the server's one cmd subscriber (fk/{run}/**/cmd) hears but that are nobody's cmd key
+    dash = msgpack.packb({"cycle": game.look.cycle, "body": ["dash", 100.0]})
+    game.client.send_raw(f"{keys.cmd('l1')[:-4]}/extra/cmd", dash)
+    game.client.send_raw(f"{keys.root}/elsewhere/cmd", dash)
     game.client.send("l1", {"cycle": game.look.cycle - 1})  # late
     t = game.look.cycle
     for _ in range(3):
@@ -186,7 +191,7 @@ def test_bad_payloads_are_counted_and_the_lockstep_goes_on(game: Driver) -> None
     assert game.look.cycle == t + 3
     after = game.client.status()
     assert after.counters["malformed"] - before.counters["malformed"] == 3
-    assert after.counters["unjoined"] - before.counters["unjoined"] == 1
+    assert after.counters["unjoined"] - before.counters["unjoined"] == 3
     assert after.counters["late"] - before.counters["late"] == 1
     assert after.counters["timeouts"] == before.counters["timeouts"]
     assert set(after.participants) == {"trainer", "l1", "l2", "r1", "r2"}
