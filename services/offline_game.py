@@ -28,7 +28,7 @@ from typing import Any
 
 import msgpack
 
-from common.protocol import Look, Sense, TrainerCmd, decode, encode, unpack_map
+from common.protocol import InitReply, Look, Sense, TrainerCmd, decode, encode, unpack_map
 from services.defender import Defender
 from services.goalie import Goalie
 from services.kicker import Kicker
@@ -78,7 +78,7 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
     server_params = params.as_dict()
     for pid, side, unum, role, goalie in ROSTER:
         sim.join(side, unum, role, goalie)
-        agents[pid].on_joined(_Joined(server_params))
+        agents[pid].on_joined(InitReply(ok=True, id=pid, cycle=sim.cycle, server_params=server_params))
     pids = [r[0] for r in ROSTER]
     role_of = {r[0]: r[3] for r in ROSTER}
     with tempfile.TemporaryDirectory() as tmp:
@@ -122,7 +122,3 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
             h.update(line.encode())
     return GameResult(cycles=cycles, episodes=len(log), digest=h.hexdigest(), seconds=spent, rows=log)
 
-
-@dataclass
-class _Joined:
-    server_params: dict
