@@ -121,4 +121,3 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
         for line in log:
             h.update(line.encode())
     return GameResult(cycles=cycles, episodes=len(log), digest=h.hexdigest(), seconds=spent, rows=log)
-
