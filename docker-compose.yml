@@ -93,7 +93,7 @@ services:
     command:
       - python
       - -m
-      - services.kicker
+      - services.players.kicker
       - --run
       - ${FK_RUN:-run1}
       - --connect
@@ -112,7 +112,7 @@ services:
     command:
       - python
       - -m
-      - services.receiver
+      - services.players.receiver
       - --run
       - ${FK_RUN:-run1}
       - --connect
@@ -131,7 +131,7 @@ services:
     command:
       - python
       - -m
-      - services.defender
+      - services.players.defender
       - --run
       - ${FK_RUN:-run1}
       - --connect
@@ -146,7 +146,7 @@ services:
     command:
       - python
       - -m
-      - services.goalie
+      - services.players.goalie
       - --run
       - ${FK_RUN:-run1}
       - --connect

@@ -19,7 +19,7 @@
 #                   by service name (and the server's status queryable), then a timed stop
 #   down     podman-compose down -v (also on failure or timeout, from the EXIT trap)
 #
-# Usage: bash .ci/compose-check.sh [auto|full|smoke]     (auto, the default: full once services/trainer.py
+# Usage: bash .ci/compose-check.sh [auto|full|smoke]     (auto, the default: full once services/trainer/trainer.py
 #        exists, smoke before).  Safe to rerun; exits non-zero on any failure.
 # Environment: FK_EPISODES (20), FK_RUN (ci), FK_EXPERIMENT (1), FK_SEED (1), FK_TRIAL (0),
 #        FK_CI_CACHE (/var/cache/freekick-ci), FK_CI_PROJECT (freekick-ci), FK_CI_UP_TIMEOUT (300 s),
@@ -50,7 +50,7 @@ export DEBIAN_FRONTEND=noninteractive
 unset FK_DATA ZENOH_CONNECT   # the compose defaults (named volume, tcp/router:7447) are what is checked
 
 case "$MODE" in
-  auto) if [[ -f "$ROOT/services/trainer.py" ]]; then MODE=full; else MODE=smoke; fi ;;
+  auto) if [[ -f "$ROOT/services/trainer/trainer.py" ]]; then MODE=full; else MODE=smoke; fi ;;
   full|smoke) ;;
   *) echo "usage: $0 [auto|full|smoke]" >&2; exit 2 ;;
 esac
@@ -295,7 +295,7 @@ else
   begin compose
   SERVICES=(router)
   if [[ -f "$ROOT/sim_server/__main__.py" ]]; then SERVICES+=(server); fi
-  log "smoke mode (no services/trainer.py yet): up -d ${SERVICES[*]}"
+  log "smoke mode (no services/trainer/trainer.py yet): up -d ${SERVICES[*]}"
   timeout 300 "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" up --no-build -d "${SERVICES[@]}" >/dev/null
   NET=$(podman network ls --format '{{.Name}}' | grep -x "${PROJECT}_default")
   # A probe container in the project network: the router by service name (with open_session's

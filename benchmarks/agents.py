@@ -2,7 +2,7 @@
 
     python benchmarks/agents.py [--episodes 300] [--experiment 1] [--fullstate] [--repeat 3]
 
-Plays an in-process game (services/offline_game.py: the real trainer and agents on the server's
+Plays an in-process game (services/study/offline_game.py: the real trainer and agents on the server's
 Simulation, every message through the wire codecs) and prints, per role, the microseconds per cycle
 spent in ``decode(sense) -> act -> encode(cmd)`` (the trainer: ``decode(look) -> on_look -> encode``),
 the best of ``--repeat`` games.  In a real run each of these processes also pays zenoh's receive and
@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from services.offline_game import ROLES, play_game  # noqa: E402
+from services.study.offline_game import ROLES, play_game  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,7 +2,7 @@
 
     python benchmarks/episodes.py [--episodes 300] [--repeat N] [--topology embedded|router|peer] [--fullstate]
 
-Runs ``services.launcher.run_training`` (router/server/trainer/four players, each its own OS
+Runs ``services.study.launcher.run_training`` (router/server/trainer/four players, each its own OS
 process on loopback) for a short experiment-1 run and prints the trainer's measured rates (from
 the first episode's setup to the last verdict), then the trivial-client lockstep rate of
 ``benchmarks/lockstep.py`` measured in the same invocation, so the two numbers share the machine's
@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from services.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
+from services.study.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
 
 #: launcher topology -> the lockstep benchmark's name for the same bus layout
 LOCKSTEP_TOPOLOGY = {"embedded": "hosted", "router": "router", "peer": "peer"}

@@ -10,9 +10,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "router": ("common.router:main", "run a zenoh router in this process"),
     "server": ("sim_server.__main__:main", "run the simulation server"),
     "replay": ("sim_server.replay:main", "play back a recorded game log"),
-    "train": ("services.launcher:train_main", "one training run: router + server + trainer + 4 players"),
-    "reproduce": ("services.reproduce:main", "the paper's four experiments, figures and claims"),
-    "calibrate": ("services.reproduce:calibrate_main", "calibrate the opponents' strength"),
+    "train": ("services.study.launcher:train_main", "one training run: router + server + trainer + 4 players"),
+    "reproduce": ("services.study.reproduce:main", "the paper's four experiments, figures and claims"),
+    "calibrate": ("services.study.reproduce:calibrate_main", "calibrate the opponents' strength"),
 }
 
 

@@ -28,10 +28,10 @@ CONTRACT = {
     "router": ("common.router", {}),
     "server": ("sim_server", {}),
     "trainer": ("services.trainer", {}),
-    "kicker": ("services.kicker", {"--side": "l", "--unum": "1"}),
-    "receiver": ("services.receiver", {"--side": "l", "--unum": "2"}),
-    "defender": ("services.defender", {"--side": "r", "--unum": "2"}),
-    "goalie": ("services.goalie", {"--side": "r", "--unum": "1"}),
+    "kicker": ("services.players.kicker", {"--side": "l", "--unum": "1"}),
+    "receiver": ("services.players.receiver", {"--side": "l", "--unum": "2"}),
+    "defender": ("services.players.defender", {"--side": "r", "--unum": "2"}),
+    "goalie": ("services.players.goalie", {"--side": "r", "--unum": "1"}),
 }
 _VAR = re.compile(r"\$\{(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?::-(?P<default>[^}]*))?\}")
 

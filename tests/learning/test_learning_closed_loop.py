@@ -1,11 +1,11 @@
-"""Closed loop without the simulator: two Learners, placements from services.episode, a toy
+"""Closed loop without the simulator: two Learners, placements from services.trainer.episode, a toy
 outcome rule, weights said every 10 episodes.  Checks that the pieces fit together and learn."""
 
 import numpy as np
 
-from services.episode import sample_placement
 from services.learning import CELL_CENTRES, Learner
 from services.learning.heuristics import u1
+from services.trainer.episode import sample_placement
 
 
 def toy_episode(k, r, rng):

@@ -6,8 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from services import episode as E
 from services.learning.cells import CELL_CENTRES, cell_of, is_goal_cell, offside_line
+from services.trainer import episode as E
 
 try:  # the lead's message classes, when they are there
     from common.protocol import BallState, Event, Look, PlayerState

@@ -7,7 +7,7 @@ import numpy as np
 import sim_server.params as params_mod
 import sim_server.simulation as sim_mod
 from common.protocol import Look, PlayerCmd  # noqa: E402
-from services.episode import GOAL, OUT_OF_BOUNDS, EpisodeJudge, sample_placement  # noqa: E402
+from services.trainer.episode import GOAL, OUT_OF_BOUNDS, EpisodeJudge, sample_placement  # noqa: E402
 
 
 def play(placement, target, extra_moves=()):

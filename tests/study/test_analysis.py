@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.analysis import (
+from services.study.analysis import (
     block_means,
     ensemble_curve,
     evaluate_claims,
@@ -16,7 +16,7 @@ from services.analysis import (
     mean_ci,
     write_claims,
 )
-from services.figures import draw_all
+from services.study.figures import draw_all
 
 COLUMNS = ["experiment", "trial", "episode", "kicker_cell", "receiver_cell", "outcome", "pass", "shot", "reward",
            "cycles"] + [f"wk{j}" for j in range(1, 6)] + [f"wr{j}" for j in range(1, 6)]

@@ -5,7 +5,7 @@ centre or within ``CLOSE_RADIUS`` of itself - a pass to another cell is not chas
 agreement of the two learners' targets decides the pass - and shoots at once into the goal cell
 farthest from the goalie when it gets the ball.  It never dribbles.
 
-    python -m services.receiver --run R --connect tcp/127.0.0.1:7447 --side l --unum 2 --experiment N --seed S
+    python -m services.players.receiver --run R --connect tcp/127.0.0.1:7447 --side l --unum 2 --experiment N --seed S
            [--trial K] [--state FILE] [--init-weights W1,..,W5]
 """
 
@@ -14,11 +14,11 @@ from __future__ import annotations
 import math
 
 from common.protocol import PlayerCmd
-from services import skills
-from services.learner_agent import LearnerAgent
 from services.learning import CELL_CENTRES, GOAL_CELLS
-from services.player_base import main_for, run_player
-from services.worldmodel import norm_deg
+from services.players import skills
+from services.players.learning_player import LearnerAgent
+from services.players.process import main_for, run_player
+from services.players.world_model import norm_deg
 
 RECEIVE_RADIUS = 5.0   # metres: a pass whose interception point is this close to our cell is ours
 CLOSE_RADIUS = 3.0     # metres: a ball this close to us is ours wherever it was meant to go
@@ -79,8 +79,8 @@ class Receiver(LearnerAgent):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_player(Receiver, argv, "services.receiver", "The learning receiver of the free kick.")
+    return run_player(Receiver, argv, "services.players.receiver", "The learning receiver of the free kick.")
 
 
 if __name__ == "__main__":
-    main_for(Receiver, "services.receiver", "The learning receiver of the free kick.")
+    main_for(Receiver, "services.players.receiver", "The learning receiver of the free kick.")

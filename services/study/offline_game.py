@@ -6,7 +6,7 @@ This is a development tool, not a way to run the study (a run is separate proces
 
 * **a deterministic game**: no arrival order, no wall-clock joins, so a digest of every command the
   agents and the trainer send tells whether a change of their code changed their behaviour
-  (``tests/services/test_offline_game.py``);
+  (``tests/study/test_offline_game.py``);
 * **each role's Python cost per cycle, hot** (decode + decide + encode, no zenoh), which
   ``benchmarks/agents.py`` prints.
 
@@ -29,12 +29,12 @@ from typing import Any
 import msgpack
 
 from common.protocol import InitReply, Look, Sense, TrainerCmd, decode, encode, unpack_map
-from services.defender import Defender
-from services.goalie import Goalie
-from services.kicker import Kicker
-from services.launcher import DEFAULT_STRENGTH
-from services.receiver import Receiver
-from services.trainer import Trainer, TrainerConfig
+from services.players.defender import Defender
+from services.players.goalie import Goalie
+from services.players.kicker import Kicker
+from services.players.receiver import Receiver
+from services.study.launcher import DEFAULT_STRENGTH
+from services.trainer.trainer import Trainer, TrainerConfig
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
 from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode_trainer_cmd

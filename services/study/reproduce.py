@@ -27,7 +27,7 @@ from pathlib import Path
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
-from services.launcher import DEFAULT_STRENGTH, available_cpus
+from services.study.launcher import DEFAULT_STRENGTH, available_cpus
 
 DEFAULT_SEED = 2011
 BUSES = ("linked", "shared")
@@ -339,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
         if ns.report_only:
             if not (cfg.out / "episodes.csv").is_file():
                 raise UsageError(f"{cfg.out / 'episodes.csv'} does not exist: nothing to report")
-            from services.report import write_outputs
+            from services.study.report import write_outputs
 
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
@@ -379,7 +379,7 @@ def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True)
     if study.failed:
         print("[reproduce] failed trials: " + "; ".join(study.failed), file=sys.stderr)
     if figures and n:
-        from services.report import write_outputs
+        from services.study.report import write_outputs
 
         write_outputs(cfg, wall)
     print(f"[reproduce] {n} episodes in {cfg.out / 'episodes.csv'}; wall time {wall:.0f} s", file=sys.stderr)
@@ -466,7 +466,7 @@ def calibrate_main(argv: list[str] | None = None) -> int:
 
 
 def _calibration_rows(cfg: StudyConfig, defender: float, goalie: float) -> list[dict]:
-    from services.analysis import load_episodes
+    from services.study.analysis import load_episodes
 
     path = cfg.out / "episodes.csv"
     if not path.exists():

@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from services import skills
-from services.worldmodel import DEFAULT_PARAMS, Tracked, WorldModel
+from services.players import skills
+from services.players.world_model import DEFAULT_PARAMS, Tracked, WorldModel
 
 P = DEFAULT_PARAMS
 

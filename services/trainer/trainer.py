@@ -6,14 +6,14 @@ episode and tells the learners the outcome and the reward; logs one CSV row per 
 
 Episode n, cycle by cycle (the trainer answers every look with one trainer cmd):
 
-* look t: ``move`` ball and the four players (services.episode.sample_placement with a generator
+* look t: ``move`` ball and the four players (services.trainer.episode.sample_placement with a generator
   seeded by (seed, trial, n), so a resumed run places exactly the same), ``recover``,
   ``change_mode free_kick_l``, ``say {"ev": "setup", "ep": n, "exp": N, "trial": T}``;
 * look t + 1: the same moves again (the players' commands of the cycle the last episode ended
   in were sent before they knew, and the server applies them after the trainer's: a stale dash or
   turn would otherwise spoil the placement);
 * look t + setup_cycles: ``change_mode free_kick_l``, ``say {"ev": "go", "ep": n}``;
-* from the next look on, every look goes to services.episode.EpisodeJudge; on its verdict
+* from the next look on, every look goes to services.trainer.episode.EpisodeJudge; on its verdict
   ``say {"ev": "end", "ep": n, "outcome", "pass", "shot", "reward"}`` and, in the same cmd, the
   setup of episode n + 1 (the players hear both says in order in one sense).
 
@@ -50,9 +50,9 @@ from common.keys import id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
 from common.runtime import UsageError, run_cli, setup_logging, stop_event
 from common.seeding import rng_from
-from services.episode import EpisodeJudge, sample_placement
 from services.learning import get_experiment
-from services.player_base import base_parser, check_run, join
+from services.players.process import base_parser, check_run, join
+from services.trainer.episode import EpisodeJudge, sample_placement
 
 log = logging.getLogger("services.trainer")
 

@@ -16,8 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from services.analysis import BLOCK, Trial, block_means, ensemble_curve, window  # noqa: E402
 from services.learning.cells import CELL_BOUNDS, N_CELLS  # noqa: E402
+from services.study.analysis import BLOCK, Trial, block_means, ensemble_curve, window  # noqa: E402
 
 COLORS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:red"}
 METRICS = {

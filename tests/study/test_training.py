@@ -12,14 +12,14 @@ import time
 from common.bus import BusConfig, close_quietly, open_session
 from common.keys import Keys, id_from_key
 from common.protocol import PROTOCOL_VERSION, ErrorMsg, InitRequest, PlayerCmd, decode, unpack_map
-from services.kicker import Kicker
-from services.launcher import TrainingConfig, run_training
 from services.learning import encode_weights
 from services.learning.codec import max_error
-from services.player_base import PlayerLink, join
-from services.receiver import Receiver
-from services.trainer import COLUMNS
-from tests.services.scripted import ScriptedPlayer, players_on_bus
+from services.players.kicker import Kicker
+from services.players.process import PlayerLink, join
+from services.players.receiver import Receiver
+from services.study.launcher import TrainingConfig, run_training
+from services.trainer.trainer import COLUMNS
+from tests.players.scripted import ScriptedPlayer, players_on_bus
 
 OUTCOMES = {"GOAL", "CAPTURED_BY_DEFENSE", "OUT_OF_BOUNDS", "OUT_OF_TIME", "SHOT_MISSED", "SHOT_SAVED", "OFFSIDE"}
 REWARD = {(0, 0): -30.0, (1, 0): 5.0, (1, 1): 100.0}
@@ -222,15 +222,15 @@ def test_outcomes_of_scripted_situations_are_judged_right(router, spawn, tmp_pat
 def test_bad_input_to_the_commands_is_one_line_and_exit_2(spawn, tmp_path):
     cases = [
         ["-m", "services.trainer", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--episodes", "zero"],
-        ["-m", "services.kicker", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--experiment", "7"],
-        ["-m", "services.goalie", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--strength", "1.5"],
-        ["-m", "services.defender", "--run", "bad run", "--connect", "tcp/127.0.0.1:1"],
-        ["-m", "services.receiver", "--run", "x", "--connect", "nonsense"],
-        ["-m", "services.launcher", "--experiment", "5", "--out", str(tmp_path)],
-        ["-m", "services.launcher", "--topology", "mesh", "--out", str(tmp_path)],
-        ["-m", "services.launcher", "--episodes", "2", "--out", "/proc/no/such/dir"],
+        ["-m", "services.players.kicker", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--experiment", "7"],
+        ["-m", "services.players.goalie", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--strength", "1.5"],
+        ["-m", "services.players.defender", "--run", "bad run", "--connect", "tcp/127.0.0.1:1"],
+        ["-m", "services.players.receiver", "--run", "x", "--connect", "nonsense"],
+        ["-m", "services.study.launcher", "--experiment", "5", "--out", str(tmp_path)],
+        ["-m", "services.study.launcher", "--topology", "mesh", "--out", str(tmp_path)],
+        ["-m", "services.study.launcher", "--episodes", "2", "--out", "/proc/no/such/dir"],
         ["-m", "services.trainer", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--out", "/proc/no/such"],
-        ["-m", "services.kicker", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--init-weights", "1,2,3"],
+        ["-m", "services.players.kicker", "--run", "x", "--connect", "tcp/127.0.0.1:1", "--init-weights", "1,2,3"],
     ]
     for args in cases:
         p = spawn(*args)
@@ -242,7 +242,7 @@ def test_bad_input_to_the_commands_is_one_line_and_exit_2(spawn, tmp_path):
 
 def test_sigterm_stops_every_child_and_keeps_the_log(spawn, tmp_path):
     out = tmp_path / "sig"
-    p = spawn("-m", "services.launcher", "--episodes", "2000", "--out", str(out), "--progress", "0",
+    p = spawn("-m", "services.study.launcher", "--episodes", "2000", "--out", str(out), "--progress", "0",
               "--run-id", "tsig")
     csv_path = out / "episodes.csv"
     deadline = time.monotonic() + 60
@@ -309,7 +309,7 @@ def test_trainer_gives_up_when_the_players_do_not_join(router, spawn, tmp_path):
 def test_a_launcher_killed_hard_leaves_no_orphans(spawn, tmp_path):
     import signal
     import subprocess
-    p = spawn("-m", "services.launcher", "--episodes", "2000", "--out", str(tmp_path / "k"), "--progress", "0",
+    p = spawn("-m", "services.study.launcher", "--episodes", "2000", "--out", str(tmp_path / "k"), "--progress", "0",
               "--run-id", "tkill9")
     csv_path = tmp_path / "k" / "episodes.csv"
     deadline = time.monotonic() + 60
@@ -330,7 +330,7 @@ def test_run_linked_to_a_study_router_is_reachable_through_it_and_pinned(router,
     """``--uplink``: the run hosts its own router (its lockstep stays local) linked to ``router``;
     a client of ``router`` alone reaches the run's server; ``--cpu`` pins every process of the run."""
     from common.protocol import StatusReply
-    from services.launcher import available_cpus
+    from services.study.launcher import available_cpus
 
     cpu = max(available_cpus())
     out = tmp_path / "linked"

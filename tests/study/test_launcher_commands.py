@@ -2,7 +2,7 @@
 
 import pytest
 
-from services.launcher import LaunchError, TrainingConfig, commands
+from services.study.launcher import LaunchError, TrainingConfig, commands
 
 
 def test_embedded_topology_server_hosts_the_router_with_no_half_time():
@@ -46,7 +46,7 @@ def test_bad_configs_are_one_line_launch_errors(bad):
 
 def test_children_get_the_lean_zenoh_runtime_unless_the_user_sets_one(monkeypatch):
     from common.bus import LEAN_RUNTIME
-    from services.launcher import child_env
+    from services.study.launcher import child_env
 
     monkeypatch.delenv("ZENOH_RUNTIME", raising=False)
     assert child_env()["ZENOH_RUNTIME"] == LEAN_RUNTIME

@@ -1,7 +1,7 @@
 """The study's statistics: block curves with confidence bands and the paper's claims as tests.
 
 Input is the study's ``episodes.csv`` (columns of the training issue).  Everything here is pure:
-numbers in, numbers out; :mod:`services.figures` draws them and :mod:`services.reproduce` runs it.
+numbers in, numbers out; :mod:`services.study.figures` draws them and :mod:`services.study.reproduce` runs it.
 
 Conventions
 -----------

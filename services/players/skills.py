@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from services.worldmodel import WorldModel, norm_deg
+from services.players.world_model import WorldModel, norm_deg
 
 # ---------------------------------------------------------------------------- kicking
 

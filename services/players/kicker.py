@@ -2,16 +2,16 @@
 ball to its centre - a pass arriving with about ``PASS_END_SPEED``, or, for a goal cell, a shot as
 hard as possible (a collect kick first when the ball lies badly for a strong kick).
 
-    python -m services.kicker --run R --connect tcp/127.0.0.1:7447 --side l --unum 1 --experiment N --seed S
+    python -m services.players.kicker --run R --connect tcp/127.0.0.1:7447 --side l --unum 1 --experiment N --seed S
            [--trial K] [--state FILE] [--init-weights W1,..,W5]
 """
 
 from __future__ import annotations
 
 from common.protocol import PlayerCmd
-from services import skills
-from services.learner_agent import LearnerAgent
-from services.player_base import main_for, run_player
+from services.players import skills
+from services.players.learning_player import LearnerAgent
+from services.players.process import main_for, run_player
 
 PASS_END_SPEED = 0.8
 MAX_KICKS = 3
@@ -50,8 +50,8 @@ class Kicker(LearnerAgent):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_player(Kicker, argv, "services.kicker", "The learning kicker of the free kick.")
+    return run_player(Kicker, argv, "services.players.kicker", "The learning kicker of the free kick.")
 
 
 if __name__ == "__main__":
-    main_for(Kicker, "services.kicker", "The learning kicker of the free kick.")
+    main_for(Kicker, "services.players.kicker", "The learning kicker of the free kick.")

@@ -12,7 +12,7 @@ from common.protocol import (
     SelfState,
     Sense,
 )
-from services.worldmodel import WorldModel, norm_deg
+from services.players.world_model import WorldModel, norm_deg
 
 
 def me(x=0.0, y=0.0, body=0.0, neck=0.0, speed=0.0, speed_dir=0.0):

@@ -16,8 +16,8 @@ import math
 from typing import Any
 
 from common.protocol import InitReply, PlayerCmd
-from services import skills
-from services.worldmodel import WorldModel, merged_params
+from services.players import skills
+from services.players.world_model import WorldModel, merged_params
 
 IDLE, SETUP, PLAY = "idle", "setup", "play"
 NARROW_WITHIN = 20.0   # metres: track a target this close with the narrow view (seen every cycle)

@@ -42,8 +42,8 @@ import numpy as np
 
 from common.protocol import PlayerCmd
 from common.seeding import rng_from
-from services.agent import Agent
 from services.learning import CELL_CENTRES, Learner, Situation, get_experiment, is_goal_cell
+from services.players.agent import Agent
 
 log = logging.getLogger("services.learner")
 

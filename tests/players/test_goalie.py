@@ -9,12 +9,12 @@ import math
 import random
 
 from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
-from services import skills
-from services.goalie import Goalie, catchable_now, dash_dir_rate, reach_plan
-from services.worldmodel import WorldModel, merged_params
+from services.players import skills
+from services.players.goalie import Goalie, catchable_now, dash_dir_rate, reach_plan
+from services.players.world_model import WorldModel, merged_params
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
-from tests.services.scripted import ScriptedPlayer, players_on_bus
+from tests.players.scripted import ScriptedPlayer, players_on_bus
 
 GOAL_CELL_TARGETS = [(55.0, -4.5), (55.0, 0.0), (55.0, 4.5)]   # the kicker's goal-cell centres
 
@@ -164,7 +164,7 @@ def test_fast_planners_agree_with_their_reference_implementations():
     """plan/reaches/track (the goalie's hot path) give exactly what reach_plan/run_distance/
     path+is_shot (the readable references) give, over random states: a shortcut that changed a
     decision would show here before it showed in a game."""
-    from services.goalie import dashing, plan, reaches, run_distance
+    from services.players.goalie import dashing, plan, reaches, run_distance
 
     rnd = random.Random(5)
     g = Goalie("r", 1, 1.0)

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from services.analysis import evaluate_claims, load_episodes, mean_ci, per_trial, write_claims
-from services.figures import draw_all
+from services.study.analysis import evaluate_claims, load_episodes, mean_ci, per_trial, write_claims
+from services.study.figures import draw_all
 
 PAPER_NUMBERS = {1: ("42% -> 78%", "8% -> 32%"), 2: ("-", "slightly above Exp 1"), 3: ("30% -> 70%", "5% -> 15%"),
                  4: ("Exp 3 + 6 points", "about 2 x Exp 3")}
@@ -85,7 +85,7 @@ def write_outputs(cfg, wall_s: float) -> Path:
 
 
 def _weights_table(data) -> list[str]:
-    from services.analysis import final_weights
+    from services.study.analysis import final_weights
 
     rows = ["| exp | agent | w1 | w2 | w3 | w4 | w5 |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for exp, trials in sorted(data.items()):

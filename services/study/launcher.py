@@ -240,13 +240,13 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                     "--episodes", str(cfg.episodes), "--trial", str(cfg.trial), "--seed", str(cfg.seed),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
-        "kicker": ["-m", "services.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
+        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.jsonl")],
-        "receiver": ["-m", "services.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
+        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
                      "--state", str(out / "state_receiver.jsonl")],
-        "defender": ["-m", "services.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
+        "defender": ["-m", "services.players.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
                      "--strength", str(cfg.defender_strength)],
-        "goalie": ["-m", "services.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
+        "goalie": ["-m", "services.players.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
                    "--strength", str(cfg.goalie_strength)],
     }
     return cmds

@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from common.bus import BusConfig, close_quietly, open_session
 from common.keys import Keys
 from common.protocol import PROTOCOL_VERSION, InitRequest
-from services.player_base import PlayerLink, join
+from services.players.process import PlayerLink, join
 
 
 class ScriptedPlayer:

@@ -6,12 +6,12 @@ import math
 import pytest
 
 from common.protocol import Heard, InitReply, SeenBall, SeenPlayer, SelfState, Sense, say_problem
-from services.defender import Defender
-from services.goalie import Goalie
-from services.kicker import Kicker
-from services.learner_agent import parse_weights
 from services.learning import N_CELLS, encode_weights
-from services.receiver import Receiver
+from services.players.defender import Defender
+from services.players.goalie import Goalie
+from services.players.kicker import Kicker
+from services.players.learning_player import parse_weights
+from services.players.receiver import Receiver
 
 NEAR_BALL = SeenBall(0.5, 0.0)
 

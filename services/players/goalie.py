@@ -33,7 +33,7 @@ Everything comes from its own world model (noisy sightings; the ball's path is p
 * catch reach: it plans to be within, and tries to catch within, ``catchable_area_l * (0.6 +
   0.4 * strength)``.
 
-    python -m services.goalie --run R --connect tcp/127.0.0.1:7447 --side r --unum 1 [--strength X]
+    python -m services.players.goalie --run R --connect tcp/127.0.0.1:7447 --side r --unum 1 [--strength X]
 """
 
 from __future__ import annotations
@@ -42,10 +42,10 @@ import math
 from functools import lru_cache
 
 from common.protocol import PlayerCmd
-from services import skills
-from services.agent import OpponentAgent, StrengthParams
-from services.player_base import main_for
-from services.worldmodel import (
+from services.players import skills
+from services.players.agent import OpponentAgent, StrengthParams
+from services.players.process import main_for
+from services.players.world_model import (
     GOAL_HALF_WIDTH,
     PENALTY_DEPTH,
     PENALTY_HALF_WIDTH,
@@ -663,9 +663,9 @@ class Goalie(OpponentAgent):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from services.player_base import run_player
-    return run_player(Goalie, argv, "services.goalie", "The goalie: guards the goal, intercepts and catches.")
+    from services.players.process import run_player
+    return run_player(Goalie, argv, "services.players.goalie", "The goalie: guards the goal, intercepts and catches.")
 
 
 if __name__ == "__main__":
-    main_for(Goalie, "services.goalie", "The goalie: guards the goal, intercepts and catches.")
+    main_for(Goalie, "services.players.goalie", "The goalie: guards the goal, intercepts and catches.")

@@ -8,8 +8,8 @@ import math
 import pytest
 
 from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
-from services import skills
-from services.worldmodel import WorldModel, merged_params
+from services.players import skills
+from services.players.world_model import WorldModel, merged_params
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
 

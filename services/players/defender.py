@@ -4,7 +4,7 @@ Play, one decision a cycle from its own world model:
 
 * ball kickable: clear it (kick it hard away from the goal, towards the touch line);
 * once the free kick is taken (play_on: a pass under way, or a loose ball): run to the earliest
-  reachable point of the ball's decaying path (:func:`services.skills.intercept_point`), after a
+  reachable point of the ball's decaying path (:func:`services.players.skills.intercept_point`), after a
   reaction delay;
 * otherwise: mark the receiver - stand between the receiver and the ball, ``MARK_DIST`` metres
   from the receiver.
@@ -16,7 +16,7 @@ Play, one decision a cycle from its own world model:
 * interception look-ahead: ``4 + 46 * strength`` cycles of the ball's path are searched (a short
   look-ahead makes it chase the ball instead of cutting the pass off).
 
-    python -m services.defender --run R --connect tcp/127.0.0.1:7447 --side r --unum 2 [--strength X]
+    python -m services.players.defender --run R --connect tcp/127.0.0.1:7447 --side r --unum 2 [--strength X]
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from __future__ import annotations
 import math
 
 from common.protocol import PlayerCmd
-from services import skills
-from services.agent import OpponentAgent, StrengthParams
-from services.player_base import main_for
+from services.players import skills
+from services.players.agent import OpponentAgent, StrengthParams
+from services.players.process import main_for
 
 MARK_DIST = 2.0
 
@@ -85,9 +85,9 @@ class Defender(OpponentAgent):
 
 
 def main(argv: list[str] | None = None) -> int:
-    from services.player_base import run_player
-    return run_player(Defender, argv, "services.defender", "The defender: intercepts passes, marks the receiver.")
+    from services.players.process import run_player
+    return run_player(Defender, argv, "services.players.defender", "The defender: intercepts passes, marks the receiver.")
 
 
 if __name__ == "__main__":
-    main_for(Defender, "services.defender", "The defender: intercepts passes, marks the receiver.")
+    main_for(Defender, "services.players.defender", "The defender: intercepts passes, marks the receiver.")

@@ -1,10 +1,10 @@
 """Golden behaviour of the agents and the trainer: a deterministic in-process game
-(services/offline_game.py: the real roles on the server's Simulation, every message through the wire
+(services/study/offline_game.py: the real roles on the server's Simulation, every message through the wire
 codecs) must send the same commands, byte for byte, as the code it was recorded with.
 
 A speed change of the agents, the world model, the skills, the learners, the trainer or the codec
 must keep these digests.  A change of behaviour must record new ones (``python -m
-tests.services.test_offline_game`` prints them) and say why in its commit.  The bus itself is tested
+tests.study.test_offline_game`` prints them) and say why in its commit.  The bus itself is tested
 black-box elsewhere (test_training.py, test_agents.py); here it is left out on purpose, because the
 arrival order of a real lockstep makes a game irreproducible bit for bit.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.offline_game import ROLES, play_game
+from services.study.offline_game import ROLES, play_game
 
 EPISODES = 100
 #: (experiment, fullstate) -> digest at the launcher's default strengths, recorded at the commit that

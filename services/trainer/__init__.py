@@ -1,0 +1,1 @@
+"""The trainer (offline coach) process: episode placement, the judge, and the episode log."""
