@@ -23,7 +23,7 @@ COMPOSE = REPO / "docker-compose.yml"
 
 yaml = pytest.importorskip("ruamel.yaml", reason="ruamel.yaml comes with check-jsonschema (dev extra)")
 
-#: service -> (module, required "--flag value" pairs) from docs/TEAM-CONTRACT.md
+#: service -> (module, required "--flag value" pairs), as in the service table of docs/deployment.md
 CONTRACT = {
     "router": ("common.router", {}),
     "server": ("sim_server", {}),

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 ROLES = ("kicker", "receiver")
-#: player ids of the two learners in training (docs/TEAM-CONTRACT.md)
+#: player ids of the two learners in training (docs/services.md, "Roles and ids in training")
 DEFAULT_IDS = {"kicker": "l1", "receiver": "l2"}
 
 

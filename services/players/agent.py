@@ -1,5 +1,5 @@
 """The part of every player's logic that is not role specific: the world model and the episode
-events the trainer says (docs/TEAM-CONTRACT.md, "Episode conventions"):
+events the trainer says (docs/services.md, "The episode protocol over the trainer's say"):
 
 * ``{"ev": "setup", "ep": n, ...}``  players have been placed; look around
 * ``{"ev": "go", "ep": n}``            free_kick_l is set; choose your action now (t = 0)

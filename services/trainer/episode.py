@@ -199,7 +199,7 @@ class EpisodeResult:
     pass_cycle: int | None = None
 
     def end_message(self, episode: int) -> dict:
-        """The trainer's say for the learners (TEAM-CONTRACT episode conventions)."""
+        """The trainer's say for the learners (the end event of docs/services.md's episode protocol)."""
         return {"ev": "end", "ep": int(episode), "outcome": self.outcome, "pass": self.passed,
                 "shot": self.shot, "reward": self.reward}
 
