@@ -64,6 +64,9 @@ services:
       - --synch
       - --seed
       - ${FK_SEED:-1}
+      # hold at cycle 0 until the trainer and the four players have joined: a reproducible start
+      - --wait-for
+      - trainer,l1,l2,r1,r2
 
   trainer:
     <<: *freekick

@@ -18,7 +18,7 @@ import os
 import sys
 
 from common.bus import add_bus_arguments, bus_config_from_args, close_quietly, open_session
-from common.keys import check_run_id
+from common.keys import check_run_id, parse_player_id
 from common.runtime import UsageError, run_cli, setup_logging, stop_event
 from sim_server.params import ServerParams, load_config, parse_assignment
 
@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", default=None, help="JSON or TOML file of server parameters")
     p.add_argument("--param", metavar="NAME=VALUE", action="append", default=[],
                    help="override one server parameter (repeatable)")
+    p.add_argument("--wait-for", metavar="IDS", default="",
+                   help="comma-separated participants (trainer, l1, ..., r11) the run starts with: hold at "
+                        "cycle 0, drawing nothing, until every one of them has joined (a reproducible start)")
     p.add_argument("--max-cycles", type=int, default=None, help="stop after this many steps (benchmarks, tests)")
     p.add_argument("--log-level", default=None)
     add_bus_arguments(p)
@@ -75,6 +78,15 @@ def params_from_args(ns: argparse.Namespace) -> ServerParams:
     return params
 
 
+def parse_wait_for(text: str) -> frozenset[str]:
+    """``--wait-for trainer,l1,l2``: the ids, each ``trainer`` or a player id; ValueError naming a bad one."""
+    ids = frozenset(t.strip() for t in text.split(",") if t.strip())
+    for pid in sorted(ids):
+        if pid != "trainer" and parse_player_id(pid) is None:
+            raise ValueError(f"--wait-for: {pid!r} is neither 'trainer' nor a player id such as l1 or r2")
+    return ids
+
+
 def main(argv: list[str] | None = None) -> int:
     ns = build_parser().parse_args(argv)
 
@@ -84,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             check_run_id(ns.run)
             params = params_from_args(ns)
+            wait_for = parse_wait_for(ns.wait_for)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         if ns.max_cycles is not None and ns.max_cycles < 0:
@@ -97,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             from sim_server.server import SimServer
 
             try:
-                server = SimServer(session, ns.run, params, record=ns.record)
+                server = SimServer(session, ns.run, params, record=ns.record, wait_for=wait_for)
             except ValueError as exc:
                 raise UsageError(str(exc)) from None
             print(f"READY {ns.run}", flush=True)

@@ -51,7 +51,8 @@ class SimServer:
     """One run's simulation server on an open zenoh session."""
 
     def __init__(self, session: zenoh.Session, run: str, params: ServerParams,
-                 record: str | None = None, seed: int | None = None) -> None:
+                 record: str | None = None, seed: int | None = None,
+                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = ()) -> None:
         self.session = session
         self.keys = Keys(run)
         self.params = params
@@ -90,6 +91,11 @@ class SimServer:
         self._monitor_on = False
         self._recorder = GameRecorder(record, run, params) if record else None
         self._entities: list[Any] = []
+        #: the participants the run starts with (``--wait-for``): until every one of them has joined
+        #: and its token lives, the server holds at cycle 0 and draws nothing (a reproducible start)
+        self.wait_for = frozenset(wait_for)
+        self._holding = bool(self.wait_for)
+        self._start = threading.Event()
         self._declare()
 
     # ---- zenoh entities ----------------------------------------------------------------------
@@ -139,6 +145,7 @@ class SimServer:
             self._roster_version += 1
             if sample.kind == zenoh.SampleKind.PUT:
                 self.alive.add(pid)
+                self._check_start()
                 return
             self.alive.discard(pid)
             self.bound.discard(pid)
@@ -245,6 +252,7 @@ class SimServer:
         self._roster_version += 1
         self.bound.add(pid)
         self.counters["joins"] += 1
+        self._check_start()
         log.info("%s joined at cycle %d", pid, self.cycle)
         return InitReply(ok=True, id=pid, cycle=self.cycle, server_params=self.params.as_dict())
 
@@ -260,6 +268,38 @@ class SimServer:
             query.reply(self.keys.status, encode(self.status()))
         except Exception as exc:
             log.warning("status reply failed: %s", exc)
+
+    # ---- the start -----------------------------------------------------------------------------
+    def _check_start(self) -> None:
+        """Release the hold once every ``wait_for`` participant has joined and is alive (caller
+        holds the lock)."""
+        if self._holding and self.wait_for <= self.bound and self.wait_for <= self.alive:
+            self._start.set()
+
+    def _begin(self) -> None:
+        """End the hold: put the roster in a canonical order, so that the senses, the physics and
+        the noise draws do not depend on the order the participants happened to join in (caller
+        holds sim_lock)."""
+        with self.lock:
+            self._holding = False
+            self.joined.sort(key=lambda p: (p != TRAINER, p))
+            self._roster_version += 1
+        self.sim.canonical_order()
+        log.info("every participant of %s joined: the run starts at cycle %d", sorted(self.wait_for), self.cycle)
+
+    def _hold(self, stop: threading.Event) -> bool:
+        """Wait (bounded polls) until the roster is complete; False when stopped first."""
+        t0 = time.monotonic()
+        next_note = t0 + 10.0
+        while not stop.is_set():
+            if self._start.wait(_POLL_S):
+                return True
+            if time.monotonic() >= next_note:
+                with self.lock:
+                    missing = sorted(self.wait_for - (self.bound & self.alive))
+                log.warning("still waiting for %s after %.0f s", ", ".join(missing), time.monotonic() - t0)
+                next_note += 10.0
+        return False
 
     # ---- the loop ------------------------------------------------------------------------------
     def _check_ready(self) -> bool:
@@ -390,7 +430,11 @@ class SimServer:
         step_s = self.params.simulator_step / 1000.0
         timeout_s = self.params.synch_timeout_ms / 1000.0
         clock = time.perf_counter
+        if self._holding and not self._hold(stop):
+            return
         with self.sim_lock:
+            if self.wait_for:
+                self._begin()
             self._max_cycles, self._done = max_cycles, 0
             self._running = max_cycles is None or max_cycles > 0
             claim = self._publish() if self._running else False

@@ -77,6 +77,15 @@ class Simulation:
         self._players_wire = None
         return pl
 
+    def canonical_order(self) -> None:
+        """Order the players by id (l1, l2, ..., r1, ...), whatever order they joined in: every
+        per-player loop (physics, perception, hearing) then draws its noise in the same order."""
+        players = self.world.players
+        ordered = {pid: players[pid] for pid in sorted(players)}
+        players.clear()
+        players.update(ordered)
+        self._players_wire = None
+
     # ---- a step ----------------------------------------------------------------------------
     def begin_step(self) -> None:
         self.world.begin_step()

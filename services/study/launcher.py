@@ -231,7 +231,7 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     learner_bus = (learner_bus or bus) + ll
     server_bus, bus = server_bus + ll, bus + ll
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
-              "--param", "half_time=-1", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
+              "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
     learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial),
              *(["--frozen"] if cfg.frozen else [])]
     cmds = {

@@ -116,7 +116,9 @@ class Study:
 
     def __init__(self, cfg: StudyConfig, study_id: str | None = None) -> None:
         self.cfg = cfg
-        self.study_id = study_id or f"s{os.getpid()}"
+        # deterministic, so that the run column of episodes.csv replays too (every run has a router
+        # of its own, linked to this study's: two studies never share run ids on one bus)
+        self.study_id = study_id or f"s{cfg.seed}"
         self.runs_dir = cfg.out / "runs"
         self.lock = threading.Lock()
         self.running: dict[str, subprocess.Popen] = {}
