@@ -33,6 +33,18 @@ class JoinRefused(Exception):
     """Why an init request cannot be accepted (the reply's ``error``)."""
 
 
+def _capped(vx: float, vy: float, vmax: float) -> tuple[float, float]:
+    """(vx, vy) scaled down to length ``vmax`` when longer (the direction kept)."""
+    if abs(vx) <= vmax and abs(vy) <= vmax:
+        speed = math.hypot(vx, vy)
+        if speed <= vmax:
+            return vx, vy
+    big = max(abs(vx), abs(vy))   # scale first: hypot of 1e308s overflows to inf
+    ux, uy = vx / big, vy / big
+    k = vmax / math.hypot(ux, uy)
+    return ux * k, uy * k
+
+
 class Simulation:
     """World + referee + perception, and the rules of what a command does."""
 
@@ -116,11 +128,18 @@ class Simulation:
     def _trainer_move(self, target: str, x: float | None, y: float | None, body: float | None = None,
                       vx: float | None = None, vy: float | None = None) -> str | None:
         """``["move", id|"ball", x, y, body?, vx?, vy?]``: anything, anywhere, at any time."""
-        w = self.world
+        w, p = self.world, self.params
         if x is None or y is None:
             return "move needs x and y"
+        # any finite number is legal on the wire: keep what a move places inside the pitch and its
+        # margin, and its speed within the server's limit (a move of 1e308 once made NaN positions)
+        mx, my = p.pitch_length / 2.0 + p.pitch_margin, p.pitch_width / 2.0 + p.pitch_margin
+        x, y = physics.clamp(x, -mx, mx), physics.clamp(y, -my, my)
+        vx, vy = _capped(vx or 0.0, vy or 0.0, p.ball_speed_max if target == "ball" else p.player_speed_max)
+        if body is not None and not -360.0 <= body <= 360.0:
+            body = math.remainder(body, 360.0)
         if target == "ball":  # also takes the ball from a goalie holding it
-            physics.place_ball(w, x, y, vx or 0.0, vy or 0.0)
+            physics.place_ball(w, x, y, vx, vy)
             self._prev_ball = (x, y)  # a teleport is no goal and no out
             return None
         pl = w.players.get(target)
@@ -128,7 +147,7 @@ class Simulation:
             return f"move: no player {target} has joined"
         if w.ball.holder == target:  # a goalie moved by the trainer lets the ball go where it was
             w.ball.holder = None
-        physics.place_player(w, pl, x, y, body, vx or 0.0, vy or 0.0)
+        physics.place_player(w, pl, x, y, body, vx, vy)
         return None
 
     def player_cmd(self, pid: str, cmd: PlayerCmd) -> list[dict[str, Any]]:
