@@ -87,6 +87,9 @@ class Agent:
         elif kind == "end" and isinstance(ep, int):
             self.phase = IDLE
             self.on_end(ev, cmd)
+        elif kind == "abort" and isinstance(ep, int):
+            self.phase = IDLE
+            self.on_abort(ev, cmd)
         elif kind == "stop":
             self.phase = IDLE
             self.done = True
@@ -101,6 +104,9 @@ class Agent:
 
     def on_end(self, ev: dict, cmd: PlayerCmd) -> None:
         pass
+
+    def on_abort(self, ev: dict, cmd: PlayerCmd) -> None:
+        """The trainer gave the episode up (a participant or cycles were lost): it will be replayed."""
 
     def on_stop(self) -> None:
         pass

@@ -231,9 +231,18 @@ class LearnerAgent(Agent):
     def on_target(self) -> None:
         pass
 
+    def rewards(self) -> frozenset[float]:
+        """The paper's reward values, the only ones an end event may carry."""
+        c = self.learner.config
+        return frozenset((c.reward_pass_failed, c.reward_pass_only, c.reward_goal))
+
     def on_end(self, ev: dict, cmd: PlayerCmd) -> None:
         reward = ev.get("reward")
         if self.learner.decision is None or not isinstance(reward, (int, float)) or isinstance(reward, bool):
+            return
+        if ev.get("ep") != self.episode or float(reward) not in self.rewards():
+            # not the episode being played, or not one of the paper's rewards: no update from it
+            log.warning("%s: ignored an end event %r (episode %d)", self.role, ev, self.episode)
             return
         cell = self.learner.decision.cell
         if self.frozen:   # calibration runs: play with the initial weights, never update
@@ -246,6 +255,11 @@ class LearnerAgent(Agent):
                             "teammate": list(self.learner.teammate.weights),
                             "teammate_updates": self.learner.teammate.updates})
         self.save_state()
+
+    def on_abort(self, ev: dict, cmd: PlayerCmd) -> None:
+        if ev.get("ep") == self.episode:   # no update: the trainer sets the same episode up again
+            self.learner.decision = None
+            self.cell = self.target = None
 
     def on_heard(self, sender: str, msg) -> None:
         self.learner.hear_teammate(msg, sender)

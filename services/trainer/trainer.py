@@ -189,6 +189,16 @@ class Trainer:
         self.last_cycle = 0
         self.placement = None
         self.first_block: list[tuple[int, int]] = []
+        #: episodes given up (a participant or cycles lost mid-episode), by reason; each is set up
+        #: again with the same seed, so it never reaches the log as an outcome
+        self.aborted: Counter[str] = Counter()
+        self.replayed = 0
+        self._abort_pending = False
+        self.wait_since = time.monotonic()   # when the trainer began waiting for the four players
+        #: the players whose liveliness token lives (kept by TrainerLink); None without a bus: then
+        #: the players on the field count as present
+        self.alive: set[str] | None = None
+        self._roster_changed = False   # a token came or went since the last look
         for r in self.log.previous:   # resumed: count what is already done
             self._count(r.get("outcome", ""), int(r.get("pass") or 0), int(r.get("shot") or 0), resumed=True)
 
@@ -282,29 +292,77 @@ class Trainer:
             return cmds
         return cmds + self._setup_cmds(cycle)
 
+    def on_alive(self, pid: str, alive: bool) -> None:
+        """A player's liveliness token appeared or vanished (TrainerLink's thread)."""
+        if self.alive is None:
+            self.alive = set()
+        if alive:
+            self.alive.add(pid)
+        else:
+            self.alive.discard(pid)
+        self._roster_changed = True
+
+    def _lost(self, look: Look, previous: int) -> str | None:
+        """Why the episode in flight can no longer be judged, or None: a cycle the trainer never saw
+        (an outage, a timeout of its own answer) or a player missing from the field."""
+        if look.cycle != previous + 1:
+            return "cycles lost"
+        if not self._all_present(look):
+            return "player lost"
+        return None
+
+    def _all_present(self, look: Look) -> bool:
+        present = {p.id for p in look.players}
+        if self.alive is not None:   # a dead player's body stays on the field: its token tells
+            present &= self.alive
+        return all(p in present for p in PLAYERS)
+
+    def _abort(self, reason: str, cycle: int) -> list[list]:
+        """Give the episode up and wait to set it up again (same episode number, same seed)."""
+        log.warning("episode %d aborted at cycle %d (%s): it will be replayed", self.episode, cycle, reason)
+        self.aborted[reason] += 1
+        self._abort_pending = True
+        self.wait_since = time.monotonic()
+        self.state, self.state_cycle, self.judge = self.WAIT, cycle, None
+        return [["say", {"ev": "abort", "ep": self.episode}]]
+
     def on_look(self, look: Look) -> list[list]:
         cycle = look.cycle
+        previous = self.last_cycle
         if self.first_cycle is None:
-            self.first_cycle = cycle
+            self.first_cycle = previous = cycle - 1
         self.last_cycle = cycle
         if self.pending and self._flushable(cycle):
             self._flush_rows(cycle)
         state = self.state
         if state == self.PLAY:   # the common cycle: the judge, and nothing to send until its verdict
+            if cycle != previous + 1 or self._roster_changed:
+                self._roster_changed = False
+                reason = self._lost(look, previous)
+                if reason is not None:
+                    return self._abort(reason, cycle)
             result = self.judge.feed(look)
             if result is None:
                 return []
+            if result.cycles > self.cfg.max_cycles:   # never logged: the limit is the limit
+                return self._abort("over the cycle limit", cycle)
             return self._end(result, cycle)
         if state == self.WAIT:
-            present = {p.id for p in look.players}
-            if not all(p in present for p in PLAYERS):
+            if not self._all_present(look):
                 return []
+            if self._abort_pending:
+                self._abort_pending = False
+                self.replayed += 1
+                return self._setup_cmds(cycle)
             self.t_start, self.first_cycle = time.monotonic(), cycle
             if self.episode >= self.cfg.episodes:
                 self.state, self.state_cycle = self.STOPPING, cycle
                 return []
             return self._setup_cmds(cycle)
         if state == self.SETUP:
+            reason = self._lost(look, previous)
+            if reason is not None:
+                return self._abort(reason, cycle)
             if cycle - self.state_cycle < self.cfg.setup_cycles:
                 # the players' commands of the cycle the episode ended in (sent before they knew)
                 # acted after the placement: place everything again, exactly, once
@@ -352,7 +410,8 @@ class Trainer:
                 "start_episode": self.log.start_episode, "pass_rate": self.passes / total if total else 0.0,
                 "score_rate": self.goals / total if total else 0.0, "pass_rate_first50": p_first,
                 "score_rate_first50": s_first, "pass_rate_last50": p_last, "score_rate_last50": s_last,
-                "outcomes": dict(self.outcomes), "wall_s": dt,
+                "outcomes": dict(self.outcomes), "aborted": dict(self.aborted), "replayed": self.replayed,
+                "wall_s": dt,
                 "cycles": self.last_cycle - (self.first_cycle or 0), "cycles_per_s": self.cycles_per_s(),
                 "episodes_per_s": self.done_episodes / dt if dt > 0 else 0.0}
 
@@ -374,8 +433,15 @@ class TrainerLink:
         self.failures = 0
         self._token = declare_token(session, keys.alive_trainer)
         self._cmd = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
-        self._subs = [session.declare_subscriber(keys.report_all, self._on_report),
+        trainer.alive = set()
+        self._subs = [session.liveliness().declare_subscriber(keys.alive_all, self._on_alive, history=True),
+                      session.declare_subscriber(keys.report_all, self._on_report),
                       session.declare_subscriber(keys.look, self._on_look)]
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        pid = id_from_key(str(sample.key_expr))
+        if pid in PLAYERS:
+            self.trainer.on_alive(pid, sample.kind == zenoh.SampleKind.PUT)
 
     def _on_report(self, sample: zenoh.Sample) -> None:
         msg = unpack_map(sample.payload.to_bytes())
@@ -468,11 +534,12 @@ def main(argv: list[str] | None = None) -> int:
         try:
             link = TrainerLink(session, keys, trainer, stop)
             join(session, keys, InitRequest(PROTOCOL_VERSION, "trainer", role="trainer"), cfg.join_wait, stop)
-            joined_by = time.monotonic() + cfg.join_wait
+            trainer.wait_since = time.monotonic()
             while not stop.wait(0.05):
-                if trainer.state == Trainer.WAIT and time.monotonic() > joined_by:
-                    print(f"services.trainer: error: the four players did not join within {cfg.join_wait:g} s",
-                          file=sys.stderr)
+                if trainer.state == Trainer.WAIT and time.monotonic() - trainer.wait_since > cfg.join_wait:
+                    what = "come back" if trainer.aborted else "join"
+                    print(f"services.trainer: error: the four players did not {what} within {cfg.join_wait:g} s "
+                          f"(episode {trainer.episode} not played)", file=sys.stderr)
                     rc = 1
                     break
             if trainer.state == Trainer.DONE:
