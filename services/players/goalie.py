@@ -56,8 +56,6 @@ from services.players.world_model import (
 
 GUARD_DEPTH = 2.0   # metres out from the goal line
 STANCE = 90.0   # degrees between the body and the direction to the ball while guarding
-GOAL_AREA_DEPTH = 5.5
-GOAL_AREA_HALF_WIDTH = 9.16
 MOVING = 0.25
 CATCH_BAN = 5
 #: rcssserver 19 dash direction rates (server params the world model's defaults do not carry)
@@ -78,11 +76,6 @@ class GoalieParams(StrengthParams):
         super().__init__(strength, max_lookahead=30)
         self.reach = 0.6 + 0.4 * strength
         self.guard = GUARD_DEPTH
-
-
-def in_goal_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
-    sign = 1.0 if goal_x > 0 else -1.0
-    return sign * x >= abs(goal_x) - GOAL_AREA_DEPTH and abs(y) <= GOAL_AREA_HALF_WIDTH
 
 
 def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:

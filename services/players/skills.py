@@ -71,11 +71,6 @@ def _collect_kick(wm: WorldModel, vdx: float, vdy: float) -> list | None:
     return kick_with_velocity(wm, tx - wm.ball.x, ty - wm.ball.y)
 
 
-def kick_to(wm: WorldModel, tx: float, ty: float, end_speed: float = 0.6, two_step: bool = True) -> list:
-    """Kick the ball towards (tx, ty) so that it arrives there with about ``end_speed``."""
-    return plan_kick(wm, tx, ty, end_speed, two_step)[0]
-
-
 def plan_kick(wm: WorldModel, tx: float, ty: float, end_speed: float = 0.6,
               two_step: bool = True) -> tuple[list, bool]:
     """(kick command, final): the kick towards (tx, ty) arriving with about ``end_speed``.
@@ -135,23 +130,6 @@ def run_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.6, power: 
     if abs(rel) > angle_tol:
         return ["turn", round(turn_moment(wm, rel), 2)]
     return ["dash", round(power, 1), 0.0]
-
-
-def move_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.5, power: float = 100.0,
-            back_cone: float = 40.0, side_within: float = 4.0) -> list | None:
-    """Like :func:`run_to`, but without turning where a dash direction does: a target behind the
-    body is reached by a backward dash (direction 180, 0.7 of the effect), a near target off to
-    the side by a side dash (direction = its bearing; 0.4 of the effect at 90 degrees).  A goalie
-    standing sideways to the shot can so move either way at once."""
-    d = math.hypot(tx - wm.x, ty - wm.y)
-    if d <= tolerance:
-        return None
-    rel = wm.rel_dir_to(tx, ty)
-    if d < side_within:
-        return ["dash", round(power, 1), round(rel, 1)]   # any direction: slower to the side, but no turn
-    if abs(rel) >= 180.0 - back_cone:
-        return ["dash", round(power, 1), 180.0]
-    return run_to(wm, tx, ty, tolerance=tolerance, power=power, angle_tol=max(15.0, math.degrees(math.atan2(1.0, d))))
 
 
 def reach_cycles(wm: WorldModel, tx: float, ty: float, radius: float, speed: float = 1.0) -> float:
