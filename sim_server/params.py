@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -398,6 +399,20 @@ class ServerParams:
         if self.deterministic:
             for name in NOISE_PARAMS:
                 object.__setattr__(self, name, 0.0)
+
+    @classmethod
+    def from_reply(cls, server_params: Mapping[str, Any] | None) -> ServerParams:
+        """The parameters an init reply's ``server_params`` carries (the inverse of :meth:`as_dict`):
+        its value for every name of the table, the default for a name it lacks.  Names the table does
+        not know (a newer server's) are ignored; a value of the wrong type is a ValueError.  The values
+        are taken as they are (the server has already applied ``deterministic``)."""
+        self = cls.__new__(cls)
+        for name, value in DEFAULTS.items():
+            object.__setattr__(self, name, value)
+        for name, value in (server_params or {}).items():
+            if name in DEFAULTS:
+                object.__setattr__(self, name, coerce(name, value))
+        return self
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("ServerParams is read-only; build a new one with overrides")

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-GOAL_LINE_X = 52.5
-GOAL_MOUTH_HALF_WIDTH = 14.02 / 2.0
-GOAL_MOUTH_CENTRE = (GOAL_LINE_X, 0.0)
+from common.geometry import PITCH
+
+GOAL_MOUTH_CENTRE = (PITCH.half_length, 0.0)   # the goal line x = 52.5 of the table's default pitch
 
 N_COLUMNS = 4
 N_ROWS = 8
@@ -38,13 +38,13 @@ GOAL_CELL_WIDTH = 4.5
 def _build_bounds() -> np.ndarray:
     rows = []
     for c in range(N_COLUMNS):
-        x0 = GOAL_LINE_X - CELL_SIZE * N_COLUMNS + CELL_SIZE * c
+        x0 = PITCH.half_length - CELL_SIZE * N_COLUMNS + CELL_SIZE * c
         for r in range(N_ROWS):
             y0 = -20.0 + CELL_SIZE * r
             rows.append((x0, x0 + CELL_SIZE, y0, y0 + CELL_SIZE))
     for g in range(N_GOAL_CELLS):
         y0 = -1.5 * GOAL_CELL_WIDTH + GOAL_CELL_WIDTH * g
-        rows.append((GOAL_LINE_X, GOAL_LINE_X + GOAL_CELL_DEPTH, y0, y0 + GOAL_CELL_WIDTH))
+        rows.append((PITCH.half_length, PITCH.half_length + GOAL_CELL_DEPTH, y0, y0 + GOAL_CELL_WIDTH))
     out = np.array(rows, dtype=float)
     out.setflags(write=False)
     return out
@@ -89,7 +89,7 @@ def cell_of(x: float, y: float) -> int | None:
     for k in GOAL_CELLS + FIELD_CELLS:
         x0, x1, y0, y1 = b[k]
         top = y1 == (6.75 if is_goal_cell(k) else 20.0)
-        right = x1 == (GOAL_LINE_X + GOAL_CELL_DEPTH if is_goal_cell(k) else GOAL_LINE_X)
+        right = x1 == (PITCH.half_length + GOAL_CELL_DEPTH if is_goal_cell(k) else PITCH.half_length)
         if (x0 <= x < x1 or (right and x == x1)) and (y0 <= y < y1 or (top and y == y1)):
             return k
     return None

@@ -45,22 +45,12 @@ from common.protocol import PlayerCmd
 from services.players import skills
 from services.players.agent import OpponentAgent, StrengthParams
 from services.players.process import main_for
-from services.players.world_model import (
-    GOAL_HALF_WIDTH,
-    PENALTY_DEPTH,
-    PENALTY_HALF_WIDTH,
-    PITCH_HALF_LENGTH,
-    WorldModel,
-    norm_deg,
-)
+from services.players.world_model import WorldModel, norm_deg
 
 GUARD_DEPTH = 2.0   # metres out from the goal line
 STANCE = 90.0   # degrees between the body and the direction to the ball while guarding
 MOVING = 0.25
 CATCH_BAN = 5
-#: rcssserver 19 dash direction rates (server params the world model's defaults do not carry)
-SIDE_DASH_RATE = 0.4
-BACK_DASH_RATE = 0.7
 #: margins for the noisy ball position: the catch is tried this much inside the rectangle
 CATCH_MARGIN_L = 0.1
 CATCH_MARGIN_W = 0.05
@@ -78,12 +68,7 @@ class GoalieParams(StrengthParams):
         self.guard = GUARD_DEPTH
 
 
-def in_penalty_area(x: float, y: float, goal_x: float = PITCH_HALF_LENGTH) -> bool:
-    sign = 1.0 if goal_x > 0 else -1.0
-    return sign * x >= abs(goal_x) - PENALTY_DEPTH and sign * x <= abs(goal_x) and abs(y) <= PENALTY_HALF_WIDTH
-
-
-def dash_dir_rate(direction: float, side: float = SIDE_DASH_RATE, back: float = BACK_DASH_RATE) -> float:
+def dash_dir_rate(direction: float, side: float, back: float) -> float:
     """The dash's effect at ``direction`` degrees off the body (rcssserver 19: 1 ahead, ``side_dash_rate``
     0.4 at 90, ``back_dash_rate`` 0.7 back; the server's values come with the init reply)."""
     a = abs(direction)
@@ -160,8 +145,8 @@ def catchable_now(wm: WorldModel, reach: float) -> tuple[bool, float]:
     direction = max(-90.0, min(90.0, rel))
     off = math.radians(rel - direction)
     u, v = d * math.cos(off), d * math.sin(off)
-    length = p["catchable_area_l"] * reach - CATCH_MARGIN_L
-    ok = 0.0 <= u <= length and abs(v) <= p["catchable_area_w"] / 2.0 - CATCH_MARGIN_W
+    length = p.catchable_area_l * reach - CATCH_MARGIN_L
+    ok = 0.0 <= u <= length and abs(v) <= p.catchable_area_w / 2.0 - CATCH_MARGIN_W
     return ok, direction
 
 
@@ -181,7 +166,7 @@ def reach_plan(wm: WorldModel, tx: float, ty: float, n: int, radius: float, powe
     ``keep``: a point (the ball) that must stay within ``VIEW_KEEP`` degrees of the body after a
     turn, so that the head can still follow it."""
     p = wm.params
-    decay, vmax = p["player_decay"], p["player_speed_max"]
+    decay, vmax = p.player_decay, p.player_speed_max
     # where my current velocity carries me without a command
     coast = (1.0 - decay ** n) / (1.0 - decay)
     cx, cy = wm.x + wm.vx * coast, wm.y + wm.vy * coast
@@ -192,14 +177,14 @@ def reach_plan(wm: WorldModel, tx: float, ty: float, n: int, radius: float, powe
     ux, uy = (tx - wm.x) / max(d, 1e-6), (ty - wm.y) / max(d, 1e-6)
     v_along = wm.vx * ux + wm.vy * uy
     rel = wm.rel_dir_to(tx, ty)
-    accel = power * p["dash_power_rate"]
+    accel = power * p.dash_power_rate
     # plan A: dash now in the target's direction relative to the body
     gap = math.hypot(tx - wm.x, ty - wm.y) - radius
-    if run_distance(n, round(accel * dash_dir_rate(rel, p["side_dash_rate"], p["back_dash_rate"]), 4), round(v_along, 2), decay, vmax) >= gap:
+    if run_distance(n, round(accel * dash_dir_rate(rel, p.side_dash_rate, p.back_dash_rate), 4), round(v_along, 2), decay, vmax) >= gap:
         return ["dash", round(power, 1), round(rel, 1)]
     # plan B: turn to face it, then dash straight
     speed = math.hypot(wm.vx, wm.vy)
-    k = turn_cycles(rel, speed, p["inertia_moment"], decay)
+    k = turn_cycles(rel, speed, p.inertia_moment, decay)
     if keep is not None and abs(norm_deg(wm.dir_to(*keep) - wm.dir_to(tx, ty))) > VIEW_KEEP:
         return False
     if k and run_distance(n - k, round(accel, 4), round(v_along * decay ** k, 2), decay, vmax) >= gap:
@@ -246,8 +231,8 @@ class Dashing:
 def dashing(wm: WorldModel, power: float, last: Dashing | None = None) -> Dashing:
     """``last`` if it was made from the same parameters and power, else a new :class:`Dashing`."""
     p = wm.params
-    key = (p["player_decay"], p["player_speed_max"], p["dash_power_rate"], p["side_dash_rate"],
-           p["back_dash_rate"], p["inertia_moment"], power)
+    key = (p.player_decay, p.player_speed_max, p.dash_power_rate, p.side_dash_rate,
+           p.back_dash_rate, p.inertia_moment, power)
     return last if last is not None and last.key == key else Dashing(key)
 
 
@@ -331,40 +316,46 @@ class Goalie(OpponentAgent):
     def __init__(self, side: str, unum: int, strength: float = 1.0):
         super().__init__(side, unum)
         self.p = GoalieParams(strength)
-        self.goal_x = PITCH_HALF_LENGTH if side == "r" else -PITCH_HALF_LENGTH
-        self.sign = 1.0 if self.goal_x > 0 else -1.0
+        self.sign = 1.0 if side == "r" else -1.0   # the side of the goal it keeps: r's is at x > 0
         self.moving_for = 0
         self.ban_until = -1
         self._dashing: Dashing | None = None
 
     # ---------------------------------------------------------------- geometry
+    @property
+    def goal_x(self) -> float:
+        """x of the goal line it keeps (the pitch of its init reply)."""
+        return self.sign * self.wm.pitch.half_length
+
     def guard_point(self, bx: float | None = None, by: float | None = None) -> tuple[float, float]:
         """On the bisector of the angle the goal mouth makes at (bx, by) (default: the ball),
         ``GUARD_DEPTH`` metres out from the goal line (less when the ball is closer), inside the posts."""
         wm = self.wm
-        gx, sign = self.goal_x, self.sign
+        gx, sign, post = self.goal_x, self.sign, wm.pitch.goal_half_width
         bx = wm.ball.x if bx is None else bx
         by = wm.ball.y if by is None else by
-        a1 = math.atan2(-GOAL_HALF_WIDTH - by, gx - bx)
-        a2 = math.atan2(GOAL_HALF_WIDTH - by, gx - bx)
+        a1 = math.atan2(-post - by, gx - bx)
+        a2 = math.atan2(post - by, gx - bx)
         mid = math.atan2(math.sin(a1) + math.sin(a2), math.cos(a1) + math.cos(a2))
         depth = min(self.p.guard, max(0.5, abs(gx - bx) / 2.0))
         x = gx - sign * depth
         c = math.cos(mid)
         y = by + (x - bx) * math.tan(mid) if abs(c) > 1e-6 else 0.0
-        return x, max(-GOAL_HALF_WIDTH + 1.0, min(GOAL_HALF_WIDTH - 1.0, y))
+        return x, max(-post + 1.0, min(post - 1.0, y))
 
     def is_shot(self) -> bool:
         """The ball's predicted path crosses our goal line between the posts (plus a margin)."""
-        ball = self.wm.ball
+        wm = self.wm
+        ball = wm.ball
         x, y, vx, vy = ball.x, ball.y, ball.vx, ball.vy
         sign, line = self.sign, abs(self.goal_x)
         if sign * x < line and sign * vx <= 0.0:
             return False   # moving away from (or along) the goal line: x never gets nearer to it
-        decay = self.wm.params["ball_decay"]
+        decay = wm.params.ball_decay
+        mouth = wm.pitch.goal_half_width + 1.0
         for _ in range(60):
             if sign * x >= line:
-                return abs(y) <= GOAL_HALF_WIDTH + 1.0
+                return abs(y) <= mouth
             if vx * vx + vy * vy < 0.01:
                 return False
             x, y, vx, vy = x + vx, y + vy, vx * decay, vy * decay
@@ -375,7 +366,7 @@ class Goalie(OpponentAgent):
         world model's ``ball_path``, the same arithmetic, stopped at the line)."""
         ball = self.wm.ball
         x, y, vx, vy = ball.x, ball.y, ball.vx, ball.vy
-        d = self.wm.params["ball_decay"]
+        d = self.wm.params.ball_decay
         sign, line = self.sign, abs(self.goal_x) - 0.1
         out = []
         append = out.append
@@ -397,14 +388,15 @@ class Goalie(OpponentAgent):
         wm = self.wm
         ball = wm.ball
         x, y, vx, vy = ball.x, ball.y, ball.vx, ball.vy
-        d = wm.params["ball_decay"]
+        d = wm.params.ball_decay
         sign, line = self.sign, abs(self.goal_x)
         near = line - 0.1
+        mouth = wm.pitch.goal_half_width + 1.0
         shot = None   # is_shot's verdict once known; it checks the states 0..59 in turn
         if not want_shot:
             shot = False
         elif sign * x >= line:
-            shot = abs(y) <= GOAL_HALF_WIDTH + 1.0
+            shot = abs(y) <= mouth
         elif vx * vx + vy * vy < 0.01:
             shot = False
         elif sign * vx <= 0.0:
@@ -440,7 +432,7 @@ class Goalie(OpponentAgent):
                 return out, self.is_shot()
             while i < 60:
                 if sign * x >= line:
-                    shot = abs(y) <= GOAL_HALF_WIDTH + 1.0
+                    shot = abs(y) <= mouth
                     break
                 if vx * vx + vy * vy < 0.01:
                     shot = False
@@ -456,14 +448,14 @@ class Goalie(OpponentAgent):
         ``limit``: only cycles up to it (None when the first is later)."""
         wm = self.wm
         prm = wm.params
-        reach = prm["player_size"] + prm["ball_size"] + prm["kickable_margin"]
+        reach = wm.pitch.kickable
         best = None
         side, cycle, hypot = wm.side, wm.cycle, math.hypot
         # a point missed by e metres: the next ones are missed too for (e - 1e-6) / inc cycles (the
         # ball comes at most its present speed nearer a cycle, the attacker 1 m more)
         ball = wm.ball
         inc = 1.0 + math.hypot(ball.vx, ball.vy) * (1.0 + 1e-9) + 1e-9
-        if not prm["ball_decay"] <= 1.0:
+        if not prm.ball_decay <= 1.0:
             inc = math.inf
         size = len(path) if limit is None or limit > len(path) else limit
         for t in wm.players.values():   # wm.opponents(), without building the dict
@@ -492,22 +484,22 @@ class Goalie(OpponentAgent):
         """The earliest cycle of ``path`` (inside the penalty area) I can reach within catch reach."""
         wm, p = self.wm, self.p
         prm = wm.params
-        radius = prm["catchable_area_l"] * p.reach * PLAN_REACH
+        radius = prm.catchable_area_l * p.reach * PLAN_REACH
         speed = math.hypot(wm.vx, wm.vy)
         # no plan covers more than the top speed a cycle (run_distance caps it; coasting decays), so
         # points farther than that are skipped without planning (same result, 3-4x fewer plans)
-        vmax = prm["player_speed_max"]
+        vmax = prm.player_speed_max
         step = (speed if speed > vmax else vmax) + 0.01   # max(vmax, speed) + 0.01
         # ... and from a point that far, the next ones are too as long as the excess lasts: the ball
         # comes at most its present speed nearer a cycle (its speed only decays) while n * step grows by
         # step, so they are jumped over (the 1e-6 margin is far above any rounding)
         ball = wm.ball
         inc = step + math.hypot(ball.vx, ball.vy) * (1.0 + 1e-9) + 1e-9
-        if not prm["ball_decay"] <= 1.0:
+        if not prm.ball_decay <= 1.0:
             inc = math.inf   # a ball that speeds up: no jumps
         wx, wy, sign, hypot = wm.x, wm.y, self.sign, math.hypot
-        line = abs(self.goal_x)
-        front = line - PENALTY_DEPTH
+        area = wm.pitch.penalty_area
+        front, line, half_width = area.x_min, area.x_max, area.half_width
         dz = v_top = None
         i, size = 0, len(path)
         while i < size:
@@ -524,7 +516,7 @@ class Goalie(OpponentAgent):
                     i += int(excess / inc)
                 continue
             sx = sign * bx
-            if not (sx >= front and sx <= line and abs(by) <= PENALTY_HALF_WIDTH):   # in_penalty_area
+            if not (sx >= front and sx <= line and abs(by) <= half_width):   # area.contains(bx, by, sign)
                 continue
             if dz is None:
                 dz, v_top = self.dashing(), start_bound(speed)
@@ -545,7 +537,7 @@ class Goalie(OpponentAgent):
             return None
         dz = self.dashing()
         speed = math.hypot(wm.vx, wm.vy)
-        step = max(wm.params["player_speed_max"], speed) + 0.01
+        step = max(wm.params.player_speed_max, speed) + 0.01
         first = max(1, math.ceil((d - tolerance) / step))   # no plan gets there sooner (intercept_plan)
         # reach_plan(wm, tx, ty, n, tolerance, power, keep=ball) for n = first.. 39, the same
         # arithmetic: what does not depend on n is worked out once
@@ -603,13 +595,13 @@ class Goalie(OpponentAgent):
         prm = wm.params
         # the catch rectangle lies within length + half width of me: farther, catchable_now says no
         # (its u, v have u*u + v*v = d*d; the margins are far above the rounding)
-        near = prm["catchable_area_l"] * p.reach - CATCH_MARGIN_L + max(0.0, prm["catchable_area_w"] / 2.0)
+        near = prm.catchable_area_l * p.reach - CATCH_MARGIN_L + max(0.0, prm.catchable_area_w / 2.0)
         if math.hypot(ball.x - wm.x, ball.y - wm.y) > near * (1.0 + 1e-9) + 1e-9:
             ok = False
         else:
             ok, direction = catchable_now(wm, p.reach)
         if (ok and age <= 1 and wm.mode == "play_on" and wm.cycle >= self.ban_until
-                and in_penalty_area(wm.ball.x, wm.ball.y, self.goal_x)):
+                and wm.pitch.penalty_area.contains(wm.ball.x, wm.ball.y, self.sign)):
             self.ban_until = wm.cycle + CATCH_BAN
             cmd.body = ["catch", round(direction, 1)]
             return

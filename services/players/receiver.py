@@ -52,7 +52,7 @@ class Receiver(LearnerAgent):
         want = box if abs(norm_deg(box - first)) > 60.0 else norm_deg(first + 180.0)
         turn = norm_deg(want - wm.body)
         speed = math.hypot(wm.vx, wm.vy)
-        turned = max(-180.0, min(180.0, turn)) / (1.0 + wm.params["inertia_moment"] * speed)
+        turned = max(-180.0, min(180.0, turn)) / (1.0 + wm.params.inertia_moment * speed)
         cmd.body = ["turn", round(max(-180.0, min(180.0, turn)), 1)]
         cmd.neck = skills.neck_to(wm, norm_deg(turn - turned))
 
@@ -62,7 +62,7 @@ class Receiver(LearnerAgent):
         if self.target is None:
             return
         if wm.kickable() and wm.mode == "play_on":
-            gx, gy = skills.shoot_target(wm, 52.5, GOAL_TARGETS)
+            gx, gy = skills.shoot_target(wm, wm.pitch.half_length, GOAL_TARGETS)
             cmd.body = skills.shoot(wm, gx, gy)
             self.shots += 1
             return

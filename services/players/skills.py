@@ -27,9 +27,9 @@ def kick_rate(wm: WorldModel, bx: float | None = None, by: float | None = None) 
     p = wm.params
     bx = wm.ball.x if bx is None else bx
     by = wm.ball.y if by is None else by
-    dist_ball = max(0.0, math.hypot(bx - wm.x, by - wm.y) - p["player_size"] - p["ball_size"])
+    dist_ball = max(0.0, math.hypot(bx - wm.x, by - wm.y) - p.player_size - p.ball_size)
     dir_diff = abs(math.radians(wm.rel_dir_to(bx, by)))
-    return p["kick_power_rate"] * max(0.0, 1.0 - 0.25 * dir_diff / math.pi - 0.25 * dist_ball / p["kickable_margin"])
+    return p.kick_power_rate * max(0.0, 1.0 - 0.25 * dir_diff / math.pi - 0.25 * dist_ball / p.kickable_margin)
 
 
 def start_speed(dist: float, end_speed: float, decay: float) -> float:
@@ -42,9 +42,9 @@ def kick_with_velocity(wm: WorldModel, vdx: float, vdy: float) -> list:
     p = wm.params
     ax, ay = vdx - wm.ball.vx, vdy - wm.ball.vy
     acc = math.hypot(ax, ay)
-    acc = min(acc, p["ball_accel_max"])
+    acc = min(acc, p.ball_accel_max)
     rate = kick_rate(wm)
-    power = p["maxpower"] if rate <= 1e-9 else min(p["maxpower"], acc / rate)
+    power = p.maxpower if rate <= 1e-9 else min(p.maxpower, acc / rate)
     direction = norm_deg(math.degrees(math.atan2(ay, ax)) - wm.body)
     return ["kick", round(power, 2), round(direction, 2)]
 
@@ -57,14 +57,14 @@ def _collect_kick(wm: WorldModel, vdx: float, vdy: float) -> list | None:
     if speed > 0.3:
         return None
     need = math.hypot(vdx - wm.ball.vx, vdy - wm.ball.vy)
-    now = kick_rate(wm) * p["maxpower"]
-    if now >= 0.87 * min(need, p["ball_accel_max"]):
+    now = kick_rate(wm) * p.maxpower
+    if now >= 0.87 * min(need, p.ball_accel_max):
         return None
     b = math.radians(wm.body)
-    r = p["player_size"] + p["ball_size"] + 0.12
+    r = p.player_size + p.ball_size + 0.12
     tx, ty = wm.x + r * math.cos(b), wm.y + r * math.sin(b)
-    later = kick_rate(wm, tx, ty) * p["maxpower"]
-    decay = p["ball_decay"]
+    later = kick_rate(wm, tx, ty) * p.maxpower
+    decay = p.ball_decay
     rvx, rvy = (tx - wm.ball.x) * decay, (ty - wm.ball.y) * decay   # residual velocity after the move
     if later - math.hypot(vdx - rvx, vdy - rvy) <= now - need + 0.25:
         return None
@@ -81,7 +81,7 @@ def plan_kick(wm: WorldModel, tx: float, ty: float, end_speed: float = 0.6,
     """
     p = wm.params
     d = math.hypot(tx - wm.ball.x, ty - wm.ball.y)
-    v0 = p["ball_speed_max"] if end_speed is None else min(p["ball_speed_max"], start_speed(d, end_speed, p["ball_decay"]))
+    v0 = p.ball_speed_max if end_speed is None else min(p.ball_speed_max, start_speed(d, end_speed, p.ball_decay))
     a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
     vdx, vdy = v0 * math.cos(a), v0 * math.sin(a)
     if two_step:
@@ -105,7 +105,7 @@ def shoot(wm: WorldModel, tx: float, ty: float) -> list:
     """Kick as hard as possible towards (tx, ty)."""
     p = wm.params
     a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
-    v = p["ball_speed_max"]
+    v = p.ball_speed_max
     return kick_with_velocity(wm, v * math.cos(a), v * math.sin(a))
 
 
@@ -115,7 +115,7 @@ def shoot(wm: WorldModel, tx: float, ty: float) -> list:
 def turn_moment(wm: WorldModel, angle: float) -> float:
     """Turn moment that turns the body by ``angle`` degrees at the current speed (clipped to +-180)."""
     speed = math.hypot(wm.vx, wm.vy)
-    return max(-180.0, min(180.0, angle * (1.0 + wm.params["inertia_moment"] * speed)))
+    return max(-180.0, min(180.0, angle * (1.0 + wm.params.inertia_moment * speed)))
 
 
 def run_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.6, power: float = 100.0,
@@ -152,10 +152,10 @@ def intercept_point(wm: WorldModel, horizon: int = 50, speed: float = 1.0, looka
     """
     p = wm.params
     if radius is None:
-        radius = p["player_size"] + p["ball_size"] + p["kickable_margin"] - 0.15
+        radius = wm.pitch.kickable - 0.15
     n_max = horizon if lookahead is None else max(1, min(horizon, lookahead))
     x, y, inv = wm.x, wm.y, 1.0 / max(speed, 1e-3)
-    decay = p["ball_decay"]
+    decay = p.ball_decay
     bx, by, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
     for n in range(1, n_max + 1):   # the ball's path, one cycle at a time (pos += v; v *= decay)
         bx += vx
@@ -194,7 +194,7 @@ SCAN = (-90.0, 0.0, 90.0)
 def neck_to(wm: WorldModel, angle: float) -> float:
     """The turn_neck moment that sets the neck to ``angle`` degrees relative to the body."""
     p = wm.params
-    lo, hi = p.get("minneckang", -90.0), p.get("maxneckang", 90.0)
+    lo, hi = p.minneckang, p.maxneckang
     a = hi if angle > hi else angle   # max(lo, min(hi, angle)) without the builtins' call cost
     return round((lo if a < lo else a) - wm.neck, 2)
 

@@ -18,50 +18,21 @@ validated types and finiteness), nothing else.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from common.geometry import norm_deg  # noqa: F401  (re-exported: the players import it from here)
+from common.geometry import Pitch, norm_deg
+from sim_server.params import ServerParams
 
-#: rcssserver defaults the world model and the skills need; the init reply's server_params override them.
-DEFAULT_PARAMS: dict[str, float] = {
-    "ball_decay": 0.94,
-    "ball_speed_max": 3.0,
-    "ball_accel_max": 2.7,
-    "ball_size": 0.085,
-    "player_size": 0.3,
-    "player_decay": 0.4,
-    "player_speed_max": 1.05,
-    "player_accel_max": 1.0,
-    "dash_power_rate": 0.006,
-    "side_dash_rate": 0.4,
-    "back_dash_rate": 0.7,
-    "inertia_moment": 5.0,
-    "kickable_margin": 0.7,
-    "kick_power_rate": 0.027,
-    "maxpower": 100.0,
-    "catchable_area_l": 1.2,
-    "catchable_area_w": 1.0,
-    "visible_angle": 90.0,
-    "maxneckang": 90.0,
-    "minneckang": -90.0,
-}
-
-PITCH_HALF_LENGTH = 52.5
-PITCH_HALF_WIDTH = 34.0
-GOAL_HALF_WIDTH = 7.01
-PENALTY_DEPTH = 16.5
-PENALTY_HALF_WIDTH = 20.16
+#: the parameter table's defaults: a world model's parameters until its init reply has come
+TABLE_DEFAULTS = ServerParams()
 
 
-
-def merged_params(server_params: dict | None) -> dict[str, float]:
-    """DEFAULT_PARAMS overridden by the numeric values of an init reply's server_params."""
-    p = dict(DEFAULT_PARAMS)
-    for k, v in (server_params or {}).items():
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and k in p:
-            p[k] = float(v)
-    return p
+def merged_params(server_params: Mapping[str, Any] | None) -> ServerParams:
+    """The server parameters a player plays with: the init reply's ``server_params`` where it has a
+    value, the table's default (sim_server/params.py) where it has none (:meth:`ServerParams.from_reply`)."""
+    return ServerParams.from_reply(server_params)
 
 
 @dataclass
@@ -89,7 +60,8 @@ class WorldModel:
     Parameters
     ----------
     side, unum : the player's own side (``"l"``/``"r"``) and uniform number.
-    params : server parameters (see :func:`merged_params`).
+    params : the server's parameters (:func:`merged_params` of the init reply; the table's defaults
+        until then), read by name as in rcssserver's table: ``wm.params.ball_decay``.
 
     Attributes
     ----------
@@ -103,7 +75,7 @@ class WorldModel:
 
     side: str = "l"
     unum: int = 1
-    params: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PARAMS))
+    params: ServerParams = TABLE_DEFAULTS
     cycle: int = -1
     mode: str = ""
     x: float = 0.0
@@ -118,6 +90,7 @@ class WorldModel:
     players: dict[str, Tracked] = field(default_factory=dict)
     heard: list = field(default_factory=list)   # common.protocol.Heard of the last sense, own echo excluded
     _anon: int = 0
+    _pitch: tuple[ServerParams, Pitch] | None = field(default=None, repr=False)
 
     @property
     def my_id(self) -> str:
@@ -126,6 +99,14 @@ class WorldModel:
     @property
     def head(self) -> float:
         return norm_deg(self.body + self.neck)
+
+    @property
+    def pitch(self) -> Pitch:
+        """The pitch of :attr:`params` (worked out again only when ``params`` is replaced)."""
+        cached = self._pitch
+        if cached is None or cached[0] is not self.params:
+            cached = self._pitch = (self.params, Pitch.from_params(self.params))
+        return cached[1]
 
     # ------------------------------------------------------------------ update
     def update(self, sense: Any) -> None:
@@ -165,7 +146,7 @@ class WorldModel:
             self.players[pid] = Tracked(p.x, p.y, p.vx, p.vy, self.cycle, p.side, p.unum, p.goalie, p.body)
 
     def _update_ball(self, b: Any, prev_cycle: int, head: float) -> None:
-        decay = self.params["ball_decay"]
+        decay = self.params.ball_decay
         ball = self.ball
         if b is None:
             if ball.known():   # extrapolate along the decaying path
@@ -212,7 +193,7 @@ class WorldModel:
         old = self.players.get(pid)
         vx = vy = 0.0
         if old is not None and old.seen == self.cycle - 1:
-            decay = self.params["player_decay"]
+            decay = self.params.player_decay
             vx, vy = (px - old.x) * decay, (py - old.y) * decay
         self.players[pid] = Tracked(px, py, vx, vy, self.cycle,
                                     side if side is not None else (old.side if old else None),
@@ -258,12 +239,11 @@ class WorldModel:
 
     def kickable(self) -> bool:
         """The believed ball is in my kickable area (an unseen, extrapolated ball needs a margin)."""
-        p = self.params
         if not self.ball.known():
             return False
         age = self.ball_age()
         margin = 0.0 if age == 0 else 0.25 * age
-        return self.ball_dist() <= p["player_size"] + p["ball_size"] + p["kickable_margin"] - margin
+        return self.ball_dist() <= self.pitch.kickable - margin
 
     def dir_to(self, tx: float, ty: float) -> float:
         """Global direction from me to a point, degrees."""
@@ -298,7 +278,7 @@ class WorldModel:
 
     def ball_path(self, n: int) -> list[tuple[float, float]]:
         """Predicted ball positions after 1..n cycles (no noise)."""
-        d = self.params["ball_decay"]
+        d = self.params.ball_decay
         x, y, vx, vy = self.ball.x, self.ball.y, self.ball.vx, self.ball.vy
         out = []
         for _ in range(n):

@@ -48,21 +48,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from common.geometry import PITCH, Area
 from common.protocol import Look
 from services.learning.cells import CELL_BOUNDS, FIELD_CELLS, cell_of, offside_line
 from services.learning.experiments import DEFAULT_CONFIG, LearningConfig
 
-# ---- geometry (rcssserver defaults) ------------------------------------------------------------
-FIELD_HALF_LENGTH = 52.5
-FIELD_HALF_WIDTH = 34.0
-GOAL_HALF_WIDTH = 14.02 / 2.0
-BALL_SIZE = 0.085
-KICKABLE = 1.085  # player_size + ball_size + kickable_margin
-FREE_KICK_X = 52.5 - 24.0  # 28.5
+# ---- geometry (the pitch of the server parameter table's defaults, common.geometry.PITCH) --------
+KICKABLE = PITCH.kickable  # the judge's "touch" distance: player_size + ball_size + kickable_margin
+FREE_KICK_X = PITCH.half_length - 24.0  # 28.5
 BALL_Y_RANGE = (-20.0, 20.0)
 KICKER_BEHIND = 0.5
-GOAL_AREA = ((47.0, 52.5), 9.16)  # (x range, |y| max)
-PENALTY_AREA = ((36.0, 52.5), 20.16)
 CLEAR_RADIUS = 9.5  # 9.15 + player_size 0.3, rounded up
 MIN_SEPARATION = 1.0
 TURNOVER_CYCLES = 2
@@ -127,8 +122,9 @@ _FIELD_BOUNDS = {k: tuple(float(v) for v in CELL_BOUNDS[k]) for k in FIELD_CELLS
 _ELIGIBLE: dict[tuple[int, ...], np.ndarray] = {}
 
 
-def _uniform_box(rng, xr, ymax) -> tuple[float, float]:
-    return float(rng.uniform(*xr)), float(rng.uniform(-ymax, ymax))
+def _uniform_box(rng, area: Area) -> tuple[float, float]:
+    """A point uniform in ``area`` (of the goal at x > 0): x first, then y."""
+    return float(rng.uniform(area.x_min, area.x_max)), float(rng.uniform(-area.half_width, area.half_width))
 
 
 def _far(p, others, d) -> bool:
@@ -141,11 +137,11 @@ def sample_placement(rng: np.random.Generator, ball_y_range: tuple[float, float]
     ball = (FREE_KICK_X, float(rng.uniform(*ball_y_range)))
     l1 = (ball[0] - KICKER_BEHIND, ball[1])
     for _ in range(max_tries):
-        r1 = _uniform_box(rng, *GOAL_AREA)
+        r1 = _uniform_box(rng, PITCH.goal_area)
         if _far(r1, [l1], MIN_SEPARATION):
             break
     for _ in range(max_tries):
-        r2 = _uniform_box(rng, *PENALTY_AREA)
+        r2 = _uniform_box(rng, PITCH.penalty_area)
         if math.dist(r2, ball) >= CLEAR_RADIUS and _far(r2, [l1, r1], MIN_SEPARATION):
             break
     else:  # pragma: no cover - the penalty area is far larger than the excluded circle
@@ -219,8 +215,8 @@ def _player_id(p) -> str | None:
 
 _OUT_MODES = ("goal_kick_", "corner_kick_", "kick_in_")
 _NEUTRAL_MODES = {"play_on", "free_kick_l", "before_kick_off", "offside_r"}
-_GOAL_LINE_OUT = FIELD_HALF_LENGTH + BALL_SIZE   # the whole ball over the goal line
-_TOUCH_OUT = FIELD_HALF_WIDTH + BALL_SIZE        # ... or over a touch line
+_GOAL_LINE_OUT = PITCH.half_length + PITCH.ball_size   # the whole ball over the goal line
+_TOUCH_OUT = PITCH.half_width + PITCH.ball_size        # ... or over a touch line
 
 
 class _Ev(NamedTuple):   # a generic look's event, as the judge reads it
@@ -368,7 +364,7 @@ class EpisodeJudge:
         # 3. ball position: a goal between the posts, or out of HFO's half field
         # (out means entirely over a line, as the referee's rule: by more than the ball's radius)
         if bx < 0 or bx > _GOAL_LINE_OUT or by_ > _TOUCH_OUT or by_ < -_TOUCH_OUT:
-            if bx > _GOAL_LINE_OUT and abs(by_) < GOAL_HALF_WIDTH:
+            if bx > _GOAL_LINE_OUT and abs(by_) < PITCH.goal_half_width:
                 return self._finish(GOAL)
             return self._finish(OUT_OF_BOUNDS)
 

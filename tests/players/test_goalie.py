@@ -83,8 +83,10 @@ def test_the_strongest_goalie_stops_most_direct_free_kicks_and_strength_weakens_
 
 
 def test_dash_rates_and_the_two_reach_plans():
-    assert dash_dir_rate(0.0) == 1.0 and abs(dash_dir_rate(90.0) - 0.4) < 1e-9 and abs(dash_dir_rate(180.0) - 0.7) < 1e-9
     wm = WorldModel("r", 1)
+    side, back = wm.params.side_dash_rate, wm.params.back_dash_rate   # rcssserver 19: 0.4, 0.7
+    assert dash_dir_rate(0.0, side, back) == 1.0
+    assert abs(dash_dir_rate(90.0, side, back) - 0.4) < 1e-9 and abs(dash_dir_rate(180.0, side, back) - 0.7) < 1e-9
     wm.x, wm.y, wm.body = 50.0, 0.0, 180.0
     # 1 m straight ahead: dash now
     assert reach_plan(wm, 48.5, 0.0, 3, 0.5, 100.0)[0] == "dash"

@@ -6,9 +6,9 @@ import math
 import pytest
 
 from services.players import skills
-from services.players.world_model import DEFAULT_PARAMS, Tracked, WorldModel
+from services.players.world_model import TABLE_DEFAULTS, Tracked, WorldModel
 
-P = DEFAULT_PARAMS
+P = TABLE_DEFAULTS
 
 
 def model(x=0.0, y=0.0, body=0.0, ball=(0.5, 0.0), bv=(0.0, 0.0)):
@@ -24,25 +24,25 @@ def apply_kick(wm, cmd):
     name, power, direction = cmd
     assert name == "kick" and 0 <= power <= 100 and -180 <= direction <= 180
     bx, by = wm.ball.x, wm.ball.y
-    dist_ball = math.hypot(bx - wm.x, by - wm.y) - P["player_size"] - P["ball_size"]
+    dist_ball = math.hypot(bx - wm.x, by - wm.y) - P.player_size - P.ball_size
     dir_diff = abs(math.radians(wm.rel_dir_to(bx, by)))
-    eff = power * P["kick_power_rate"] * (1 - 0.25 * dir_diff / math.pi - 0.25 * dist_ball / P["kickable_margin"])
+    eff = power * P.kick_power_rate * (1 - 0.25 * dir_diff / math.pi - 0.25 * dist_ball / P.kickable_margin)
     a = math.radians(wm.body + direction)
     ax, ay = eff * math.cos(a), eff * math.sin(a)
     acc = math.hypot(ax, ay)
-    if acc > P["ball_accel_max"]:
-        ax, ay = ax * P["ball_accel_max"] / acc, ay * P["ball_accel_max"] / acc
+    if acc > P.ball_accel_max:
+        ax, ay = ax * P.ball_accel_max / acc, ay * P.ball_accel_max / acc
     vx, vy = wm.ball.vx + ax, wm.ball.vy + ay
     sp = math.hypot(vx, vy)
-    if sp > P["ball_speed_max"]:
-        vx, vy = vx * P["ball_speed_max"] / sp, vy * P["ball_speed_max"] / sp
+    if sp > P.ball_speed_max:
+        vx, vy = vx * P.ball_speed_max / sp, vy * P.ball_speed_max / sp
     return vx, vy
 
 
 def roll_until(x, y, vx, vy, speed):
     while math.hypot(vx, vy) > speed:
         x, y = x + vx, y + vy
-        vx, vy = vx * P["ball_decay"], vy * P["ball_decay"]
+        vx, vy = vx * P.ball_decay, vy * P.ball_decay
     return x, y
 
 
@@ -52,7 +52,7 @@ def test_pass_arrives_at_target_with_end_speed(target):
     cmd, final = skills.plan_kick(wm, *target, end_speed=0.8)
     vx, vy = apply_kick(wm, cmd)
     if not final:   # collect kick: the ball moved in front of the body; kick again next cycle
-        wm.ball = Tracked(wm.ball.x + vx, wm.ball.y + vy, vx * P["ball_decay"], vy * P["ball_decay"], 1)
+        wm.ball = Tracked(wm.ball.x + vx, wm.ball.y + vy, vx * P.ball_decay, vy * P.ball_decay, 1)
         assert wm.kickable()
         cmd, final = skills.plan_kick(wm, *target, end_speed=0.8, two_step=False)
         vx, vy = apply_kick(wm, cmd)
@@ -88,16 +88,16 @@ def simulate_run(wm, tx, ty, cycles):
         if cmd is None:
             return n - 1
         if cmd[0] == "turn":
-            wm.body += cmd[1] / (1 + P["inertia_moment"] * math.hypot(vx, vy))
+            wm.body += cmd[1] / (1 + P.inertia_moment * math.hypot(vx, vy))
         else:
-            acc = cmd[1] * P["dash_power_rate"]
+            acc = cmd[1] * P.dash_power_rate
             vx += acc * math.cos(math.radians(wm.body))
             vy += acc * math.sin(math.radians(wm.body))
             sp = math.hypot(vx, vy)
-            if sp > P["player_speed_max"]:
-                vx, vy = vx * P["player_speed_max"] / sp, vy * P["player_speed_max"] / sp
+            if sp > P.player_speed_max:
+                vx, vy = vx * P.player_speed_max / sp, vy * P.player_speed_max / sp
         wm.x, wm.y = wm.x + vx, wm.y + vy
-        vx, vy = vx * P["player_decay"], vy * P["player_decay"]
+        vx, vy = vx * P.player_decay, vy * P.player_decay
         wm.vx, wm.vy = vx, vy
         if math.hypot(tx - wm.x, ty - wm.y) <= 0.5:
             return n
@@ -116,11 +116,11 @@ def test_intercept_point_is_earliest_reachable_on_the_path():
     n, ix, iy = skills.intercept_point(wm)
     path = wm.ball_path(n)
     assert (ix, iy) == path[-1]
-    assert skills.reach_cycles(wm, ix, iy, P["player_size"] + P["ball_size"] + P["kickable_margin"] - 0.15) <= n
+    assert skills.reach_cycles(wm, ix, iy, P.player_size + P.ball_size + P.kickable_margin - 0.15) <= n
     # one cycle earlier is not reachable
     if n > 1:
         px, py = path[-2]
-        assert skills.reach_cycles(wm, px, py, P["player_size"] + P["ball_size"] + P["kickable_margin"] - 0.15) > n - 1
+        assert skills.reach_cycles(wm, px, py, P.player_size + P.ball_size + P.kickable_margin - 0.15) > n - 1
     # a short look-ahead returns a point no farther along than the look-ahead
     n2, _, _ = skills.intercept_point(wm, lookahead=3)
     assert n2 <= 3

@@ -2,17 +2,24 @@
 
 import math
 
+import pytest
+
+from common.geometry import PITCH
 from common.protocol import (
     BallState,
     FullState,
     Heard,
+    InitReply,
     PlayerState,
     SeenBall,
     SeenPlayer,
     SelfState,
     Sense,
+    decode,
+    encode,
 )
-from services.players.world_model import WorldModel, norm_deg
+from services.players.world_model import Tracked, WorldModel, merged_params, norm_deg
+from sim_server.params import ServerParams
 
 
 def me(x=0.0, y=0.0, body=0.0, neck=0.0, speed=0.0, speed_dir=0.0):
@@ -119,3 +126,33 @@ def test_far_teammate_seen_without_number_is_found_and_merged_when_identified():
     # seen again closer with its number: the anonymous track is absorbed, one track remains
     wm.update(Sense(cycle=2, mode="play_on", me=me(), players=[SeenPlayer(False, 29.0, 0.0, side="l", unum=2)]))
     assert list(wm.players) == ["l2"]
+
+
+def test_parameters_and_pitch_come_from_the_init_reply_else_from_the_table():
+    """The world model plays with the server's parameters as its init reply carries them (the
+    table's names), the table's default only for a name the reply lacks; its pitch follows them."""
+    wm = WorldModel("l", 1)
+    assert wm.params.ball_decay == 0.94 and wm.pitch == PITCH   # before the init reply: the table
+    assert (PITCH.half_length, PITCH.goal_half_width, PITCH.kickable) == (52.5, 7.01, 1.085)
+    assert (PITCH.penalty_area.x_min, PITCH.penalty_area.half_width) == (36.0, 20.16)
+    assert (PITCH.goal_area.x_min, PITCH.goal_area.half_width) == (47.0, 9.16)
+    reply = InitReply(True, "l1", 0, {"ball_decay": 0.9, "pitch_length": 100.0, "kickable_margin": 1.0,
+                                      "some_newer_parameter": 3})
+    wm.params = merged_params(decode(encode(reply), InitReply).server_params)
+    assert wm.params.ball_decay == 0.9 and wm.params.player_decay == 0.4   # the reply's; the table's
+    assert wm.pitch.half_length == 50.0 and wm.pitch.penalty_area.x_min == 50.0 - 16.5
+    assert wm.pitch.kickable == 0.3 + 0.085 + 1.0
+    wm.ball = Tracked(1.3, 0.0, 0.0, 0.0, seen=0)
+    wm.cycle = 0
+    assert wm.kickable()   # 1.3 m: inside the reply's kickable distance 1.385, outside the table's 1.085
+    # the whole table as the server sends it comes back unchanged
+    full = ServerParams({"ball_decay": 0.8, "deterministic": True}).as_dict()
+    assert merged_params(full).as_dict() == full
+    with pytest.raises(ValueError, match="ball_decay"):
+        merged_params({"ball_decay": "fast"})
+
+
+def test_penalty_area_of_either_goal():
+    area = PITCH.penalty_area
+    assert area.contains(36.0, 20.16) and area.contains(52.5, -20.16) and not area.contains(52.6, 0.0)
+    assert not area.contains(-40.0, 0.0) and area.contains(-40.0, 0.0, sign=-1.0)
