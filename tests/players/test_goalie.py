@@ -10,10 +10,21 @@ import random
 
 from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
 from services.players import skills
-from services.players.goalie import Goalie, catchable_now, dash_dir_rate, reach_plan
+from services.players.goalie import PLAN_REACH, Goalie, catchable_now
+from services.players.goalie_planning import (
+    Aim,
+    dash_dir_rate,
+    dashing,
+    intercept,
+    plan,
+    reaches,
+    run_distance,
+)
 from services.players.world_model import WorldModel, merged_params
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
+from tests.players import goalie_reference as ref
+from tests.players.goalie_reference import reach_plan
 from tests.players.scripted import ScriptedPlayer, players_on_bus
 
 GOAL_CELL_TARGETS = [(55.0, -4.5), (55.0, 0.0), (55.0, 4.5)]   # the kicker's goal-cell centres
@@ -163,14 +174,14 @@ def test_direct_free_kicks_over_the_bus_are_mostly_saved(router, spawn, tmp_path
 
 
 def test_fast_planners_agree_with_their_reference_implementations():
-    """plan/reaches/track (the goalie's hot path) give exactly what reach_plan/run_distance/
-    path+is_shot (the readable references) give, over random states: a shortcut that changed a
-    decision would show here before it showed in a game."""
-    from services.players.goalie import dashing, plan, reaches, run_distance
-
+    """plan/reaches/intercept/go_to/track (the goalie's hot path, services/players/goalie_planning.py)
+    give exactly what reach_plan/run_distance and the plain loops of tests/players/goalie_reference.py
+    give, over random states: a shortcut that changed a decision would show here before it showed
+    in a game."""
     rnd = random.Random(5)
     g = Goalie("r", 1, 1.0)
     wm = g.wm
+    area = wm.pitch.penalty_area
     dz = None
     checked = 0
     for _ in range(4000):
@@ -184,12 +195,42 @@ def test_fast_planners_agree_with_their_reference_implementations():
         dz = dashing(wm, power, dz)
         dx, dy = tx - wm.x, ty - wm.y
         d = math.hypot(dx, dy)
-        fast = plan(dz, wm, math.hypot(wm.vx, wm.vy), tx, ty, n, radius, dx, dy, d, d - radius)
+        fast = plan(dz, wm, math.hypot(wm.vx, wm.vy), Aim(dz, wm, tx, ty, dx, dy, d), n, radius, d - radius)
         assert fast == reach_plan(wm, tx, ty, n, radius, power, keep=(wm.ball.x, wm.ball.y))
         for dashes in (0, 1, 5, 17, 40):
             accel, v0, gap = rnd.uniform(0.0, 0.7), rnd.uniform(-0.5, 1.0), rnd.uniform(-1.0, 25.0)
             assert reaches(dashes, accel, v0, 0.4, 1.05, gap, dz.coast) == (run_distance(dashes, accel, v0, 0.4, 1.05) >= gap)
-        assert g.track() == (g.path(), g.is_shot())
-        assert g.track(want_shot=False)[0] == g.path()
+        assert g.track() == (ref.path(g), g.is_shot())
+        assert g.track(want_shot=False)[0] == ref.path(g)
+        path = ref.path(g)
+        a, b = intercept(dz, wm, path, radius, area, g.sign), ref.intercept(wm, path, radius, power, area, g.sign)
+        assert (a is None and b is None) or (a.n, a.x, a.y, a.cmd) == (b.n, b.x, b.y, b.cmd)
+        g.p.power = power
+        tolerance = rnd.choice((0.2, 0.5, radius))
+        assert g.go_to(tx, ty, tolerance) == ref.approach(wm, tx, ty, tolerance, power)
         checked += 1
     assert checked == 4000
+
+
+def test_the_goalie_plans_to_its_catch_reach_inside_its_penalty_area():
+    g = Goalie("r", 1, 1.0)
+    wm = g.wm
+    wm.x, wm.y, wm.body = 50.0, 0.0, 180.0
+    wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy, wm.ball.seen = 40.0, 0.0, 1.0, 0.0, 0
+    path, shot = g.track()
+    got = g.intercept_plan(path)
+    radius = wm.params.catchable_area_l * g.p.reach * PLAN_REACH
+    want = ref.intercept(wm, path, radius, g.p.power, wm.pitch.penalty_area, g.sign)
+    assert shot and got is not None and (got.n, got.x, got.y, got.cmd) == (want.n, want.x, want.y, want.cmd)
+    g.wm.ball.x = 30.0   # the path's first points lie outside the penalty area (x < 36): not planned for
+    path, _ = g.track()
+    got = g.intercept_plan(path)
+    assert got is not None and got.x >= wm.pitch.penalty_area.x_min
+
+
+def test_the_goalie_keeps_the_goal_of_the_pitch_its_init_reply_describes():
+    g = Goalie("r", 1)
+    assert g.goal_x == 52.5
+    g.on_joined(InitReply(True, "r1", 0, {"pitch_length": 100.0, "penalty_area_length": 15.0}))
+    assert g.goal_x == 50.0 and g.wm.pitch.penalty_area.x_min == 35.0
+    assert Goalie("l", 1).goal_x == -52.5
