@@ -8,6 +8,7 @@ import json
 import math
 import random
 
+from common.geometry import PITCH
 from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
 from services.players import skills
 from services.players.goalie import PLAN_REACH, Goalie, catchable_now
@@ -46,7 +47,8 @@ def direct_shot(seed: int, strength: float) -> str:
     sim.join("l", 1, "kicker")
     sim.join("r", 1, "goalie", goalie=True)
     ball = (28.5, rng.uniform(-20.0, 20.0))
-    g = (rng.uniform(47.0, 52.5), rng.uniform(-9.16, 9.16))
+    area = PITCH.goal_area
+    g = (rng.uniform(area.x_min, area.x_max), rng.uniform(-area.half_width, area.half_width))
     target = rng.choice(GOAL_CELL_TARGETS)
     sim.begin_step()
     sim.trainer_cmds([["move", "ball", ball[0], ball[1], 0.0, 0.0, 0.0], ["move", "l1", ball[0] - 0.5, ball[1], 0.0],

@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from common.geometry import PITCH
 from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
 from services.players import skills
 from services.players.world_model import WorldModel, merged_params
@@ -79,7 +80,7 @@ def test_run_to_gets_there_and_intercept_reaches_a_rolling_ball():
     for n in range(40):
         step(sim, wm, lambda wm: skills.intercept(wm))
         pl, b = sim.world.players["l1"], sim.world.ball
-        if math.hypot(pl.x - b.x, pl.y - b.y) <= 1.085:
+        if math.hypot(pl.x - b.x, pl.y - b.y) <= PITCH.kickable:
             got = n
             break
     # the ball starts twice as fast as a player can run: it is caught once it has slowed down
