@@ -234,6 +234,11 @@ class _Pl(NamedTuple):   # a generic look's player
     y: float
 
 
+class _End(NamedTuple):  # one step's decision: the HFO-style end and who decided it (a tuple, so truthy)
+    end: str
+    by: str | None = None
+
+
 class EpisodeJudge:
     """Decides one episode from the trainer's looks (feed one look per cycle).
 
@@ -322,58 +327,81 @@ class EpisodeJudge:
              for p in _get(look, "players", None) or ()])
 
     def _judge(self, cycle: int, mode: str, bx: float, by_: float, events, players) -> EpisodeResult | None:
-        """One look: ``events`` items have .type/.by, ``players`` items .id/.x/.y (list order kept)."""
+        """One look: ``events`` items have .type/.by, ``players`` items .id/.x/.y (list order kept).
+
+        The steps, in this order, each deciding the episode or passing on to the next: the events of
+        the step into this look, the play mode, the ball's position, who is at the ball, the time.
+        """
+        self._advance_clock(cycle)
+        decided = (self._end_by_events(events, mode, bx)
+                   or self._end_by_play_mode(mode, bx)
+                   or self._end_by_ball_position(bx, by_)
+                   or self._end_by_who_is_at_the_ball(players, bx, by_)
+                   or self._end_by_time())
+        return None if decided is None else self._finish(decided.end, decided.by)
+
+    def _advance_clock(self, cycle: int) -> None:
+        """The first look fed is t = 0; ``elapsed`` never runs backwards below 0."""
         if self.start_cycle is None:
             self.start_cycle = cycle
         elapsed = cycle - self.start_cycle
         self.elapsed = elapsed if elapsed > 0 else 0
 
-        # 1. events of the step into this look, in order (a goal/out is checked after the touches)
-        if events:
-            goal_by, out_seen = None, False
-            goal_seen = False
-            for ev in events:
-                et, who = ev.type, ev.by
-                if et == "kick":
-                    if who == self.receiver:
-                        self._receive()
-                    elif who == self.kicker:
-                        self.kicked = True
-                    elif self._is_opponent(who):
-                        return self._finish(CAPTURED_BY_DEFENSE, who)
-                elif et == "catch":
-                    if who is None or self._is_opponent(who):
-                        return self._finish(CAPTURED_BY_DEFENSE, who)
-                elif et == "offside":
-                    return self._finish(OFFSIDE, who)
-                elif et == "goal":
-                    goal_seen, goal_by = True, who
-                elif et == "out":
-                    out_seen = True
-            if goal_seen or mode == "goal_l":
-                if mode == "goal_r" or bx < 0:
-                    return self._finish(OUT_OF_BOUNDS, goal_by)
-                return self._finish(GOAL, goal_by)
-            if out_seen:
-                return self._finish(OUT_OF_BOUNDS)
+    def _end_by_events(self, events, mode: str, bx: float) -> _End | None:
+        """The events of the step into this look, in order: a touch by the receiver is the reception;
+        an opponent's kick or catch, or an offside, ends it at once; a goal or out is checked after
+        all the touches (a goal event or goal_l with the ball on the wrong side is out of bounds)."""
+        if not events:
+            return None
+        goal_by, goal_seen, out_seen = None, False, False
+        for ev in events:
+            et, who = ev.type, ev.by
+            if et == "kick":
+                if who == self.receiver:
+                    self._receive()
+                elif who == self.kicker:
+                    self.kicked = True
+                elif self._is_opponent(who):
+                    return _End(CAPTURED_BY_DEFENSE, who)
+            elif et == "catch":
+                if who is None or self._is_opponent(who):
+                    return _End(CAPTURED_BY_DEFENSE, who)
+            elif et == "offside":
+                return _End(OFFSIDE, who)
+            elif et == "goal":
+                goal_seen, goal_by = True, who
+            elif et == "out":
+                out_seen = True
+        if goal_seen or mode == "goal_l":
+            return _End(OUT_OF_BOUNDS if mode == "goal_r" or bx < 0 else GOAL, goal_by)
+        if out_seen:
+            return _End(OUT_OF_BOUNDS)
+        return None
 
-        # 2. play mode (the common modes are neutral: one set lookup)
-        if mode not in _NEUTRAL_MODES:
-            if mode == "goal_l":   # without a goal event (the events' check above does the same)
-                return self._finish(OUT_OF_BOUNDS if bx < 0 else GOAL)
-            end = self._mode_end(mode)
-            if end is not None:
-                return self._finish(end)
+    def _end_by_play_mode(self, mode: str, bx: float) -> _End | None:
+        """The play mode (the common modes are neutral: one set lookup); goal_l without a goal event
+        is judged as the events' step judges it."""
+        if mode in _NEUTRAL_MODES:
+            return None
+        if mode == "goal_l":
+            return _End(OUT_OF_BOUNDS if bx < 0 else GOAL)
+        end = self._mode_end(mode)
+        return None if end is None else _End(end)
 
-        # 3. ball position: a goal between the posts, or out of HFO's half field
-        # (out means entirely over a line, as the referee's rule: by more than the ball's radius)
+    @staticmethod
+    def _end_by_ball_position(bx: float, by_: float) -> _End | None:
+        """The ball entirely behind the goal line between the posts is a goal; entirely over a line of
+        HFO's half field (by more than the ball's radius, the referee's rule) is out of bounds."""
         if bx < 0 or bx > _GOAL_LINE_OUT or by_ > _TOUCH_OUT or by_ < -_TOUCH_OUT:
             if bx > _GOAL_LINE_OUT and abs(by_) < GOAL_HALF_WIDTH:
-                return self._finish(GOAL)
-            return self._finish(OUT_OF_BOUNDS)
+                return _End(GOAL)
+            return _End(OUT_OF_BOUNDS)
+        return None
 
-        # 4. who is at the ball: reception, or a capture by the defence (2 consecutive looks)
-        # (|dx| or |dy| beyond the kickable distance is beyond it: hypot is only needed near the ball)
+    def _end_by_who_is_at_the_ball(self, players, bx: float, by_: float) -> _End | None:
+        """The receiver within the kickable distance receives the pass; an opponent within it while no
+        attacker is, on TURNOVER_CYCLES consecutive looks, captures the ball (HFO's TURNOVER_TIME)."""
+        # |dx| or |dy| beyond the kickable distance is beyond it: hypot is only needed near the ball
         opp_near, att_near = None, False
         k = self.kickable
         for p in players:
@@ -391,14 +419,12 @@ class EpisodeJudge:
                 att_near = True
             elif opp_near is None and self._is_opponent(pid):
                 opp_near = pid
-        if opp_near is not None and not att_near:
-            self._near_count += 1
-            if self._near_count >= TURNOVER_CYCLES:
-                return self._finish(CAPTURED_BY_DEFENSE, opp_near)
-        else:
+        if opp_near is None or att_near:
             self._near_count = 0
+            return None
+        self._near_count += 1
+        return _End(CAPTURED_BY_DEFENSE, opp_near) if self._near_count >= TURNOVER_CYCLES else None
 
-        # 5. time
-        if self.elapsed >= self.max_cycles:
-            return self._finish(OUT_OF_TIME)
-        return None
+    def _end_by_time(self) -> _End | None:
+        """max_cycles after t = 0 the episode is out of time."""
+        return _End(OUT_OF_TIME) if self.elapsed >= self.max_cycles else None
