@@ -16,6 +16,8 @@ See docs/featsel.md for the full description with a worked example.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
 from sklearn.base import BaseEstimator
@@ -52,6 +54,51 @@ def _adjacency(n: int, i: np.ndarray, j: np.ndarray, mse: np.ndarray):
     return adj.indptr.astype(np.int64), adj.indices.astype(np.int64), adj.data
 
 
+@dataclass(frozen=True)
+class _SimilarityGraph:
+    """The similar pairs among the features not excluded, as removal_order's three rules read them."""
+
+    n: int
+    i: np.ndarray          # the pairs (int64), both members not excluded
+    j: np.ndarray
+    mse: np.ndarray
+    alive: np.ndarray      # bool, the features not excluded (a rule that marks removals copies it)
+    indptr: np.ndarray     # CSR adjacency: the partners of f are dst[indptr[f]:indptr[f + 1]] ...
+    dst: np.ndarray
+    w: np.ndarray          # ... at MSE w[indptr[f]:indptr[f + 1]]
+    counters: np.ndarray   # the initial similarity counters (number of similar partners)
+    msesum: np.ndarray     # the sum of each feature's MSE to its partners
+
+    @classmethod
+    def build(cls, n: int, i, j, mse, exclude) -> _SimilarityGraph | None:
+        """The graph, or None when no similar pair is left once ``exclude`` is applied."""
+        i = np.asarray(i, dtype=np.int64)
+        j = np.asarray(j, dtype=np.int64)
+        mse = np.asarray(mse, dtype=np.float64)
+        alive = np.ones(n, dtype=bool)
+        if exclude is not None:
+            alive &= ~np.asarray(exclude, dtype=bool)
+            live_pair = alive[i] & alive[j]
+            i, j, mse = i[live_pair], j[live_pair], mse[live_pair]
+        if len(i) == 0:
+            return None
+        indptr, dst, w = _adjacency(n, i, j, mse)
+        msesum = np.bincount(np.concatenate([i, j]), weights=np.concatenate([mse, mse]), minlength=n)
+        return cls(n=n, i=i, j=j, mse=mse, alive=alive, indptr=indptr, dst=dst, w=w,
+                   counters=np.diff(indptr), msesum=msesum)
+
+    def partners(self, f: int) -> np.ndarray:
+        return self.dst[self.indptr[f]:self.indptr[f + 1]]
+
+    def partner_mse(self, f: int) -> np.ndarray:
+        return self.w[self.indptr[f]:self.indptr[f + 1]]
+
+    def static_order(self, tie_break: str) -> np.ndarray:
+        """The features with a similar partner by their initial counters (see _static_order)."""
+        return _static_order(np.flatnonzero(self.alive & (self.counters > 0)), self.counters, self.msesum,
+                             tie_break)
+
+
 def _static_order(candidates: np.ndarray, counters: np.ndarray, msesum: np.ndarray, tie_break: str):
     """Candidates sorted by removal priority: higher counter first, then the tie-break."""
     c = counters[candidates]
@@ -65,7 +112,7 @@ def _static_order(candidates: np.ndarray, counters: np.ndarray, msesum: np.ndarr
     return candidates[np.lexsort(keys)]
 
 
-def _recount_order(counters, alive, indptr, dst, i, j, *, last: bool):
+def _recount_order(g: _SimilarityGraph, *, last: bool) -> np.ndarray:
     """The ``'recount'`` removal order with tie-break ``'last'`` (or ``'first'``), by rounds.
 
     Same result as "repeatedly remove the last (first) feature with the most kept partners":
@@ -75,7 +122,8 @@ def _recount_order(counters, alive, indptr, dst, i, j, *, last: bool):
     kept partner (a matching): the round removes the later (earlier) member of every kept pair,
     all at once.
     """
-    live = np.where(alive, counters, -1)
+    i, j = g.i, g.j
+    live = np.where(g.alive, g.counters, -1)
     removed: list[np.ndarray] = []
     while True:
         top = int(live.max())
@@ -94,7 +142,7 @@ def _recount_order(counters, alive, indptr, dst, i, j, *, last: bool):
             if live[f] != top:
                 continue
             done.append(f)
-            live[dst[indptr[f]:indptr[f + 1]]] -= 1
+            live[g.partners(f)] -= 1
             live[f] = -1
         removed.append(np.asarray(done, dtype=np.int64))
     return np.concatenate(removed).astype(np.int64) if removed else np.empty(0, dtype=np.int64)
@@ -158,70 +206,67 @@ def removal_order(n_features: int, i, j, mse, *, rule: str = "recount", tie_brea
         raise ValueError(f"unknown removal rule {rule!r}; expected one of {', '.join(REMOVAL_RULES)}")
     if tie_break not in TIE_BREAKS:
         raise ValueError(f"unknown tie_break {tie_break!r}; expected one of {', '.join(TIE_BREAKS)}")
-    i = np.asarray(i, dtype=np.int64)
-    j = np.asarray(j, dtype=np.int64)
-    mse = np.asarray(mse, dtype=np.float64)
-    alive = np.ones(n_features, dtype=bool)
-    if exclude is not None:
-        alive &= ~np.asarray(exclude, dtype=bool)
-        live_pair = alive[i] & alive[j]
-        i, j, mse = i[live_pair], j[live_pair], mse[live_pair]
-    if len(i) == 0:
+    graph = _SimilarityGraph.build(n_features, i, j, mse, exclude)
+    if graph is None:
         return np.empty(0, dtype=np.int64)
-    indptr, dst, w = _adjacency(n_features, i, j, mse)
-    counters = np.diff(indptr)
-    msesum = np.bincount(np.concatenate([i, j]), weights=np.concatenate([mse, mse]), minlength=n_features)
-    removed: list[int] = []
-
-    if rule == "recount" and tie_break != "closest":
-        return _recount_order(counters, alive, indptr, dst, i, j, last=tie_break == "last")
-
     if rule == "recount":
-        # live[f] = number of kept similar partners of a kept f, negative once f is removed
-        live = counters.copy()
-        live[~alive] = -1
-        ms = msesum.copy()
-        rev = live[::-1]
-        while True:
-            if tie_break == "last":
-                f = n_features - 1 - int(np.argmax(rev))  # the last of the maxima
-            else:
-                f = int(np.argmax(live))  # the first of the maxima
-            top = live[f]
-            if top <= 0:
-                break
-            if tie_break == "closest":
-                cands = np.flatnonzero(live == top)
-                if len(cands) > 1:
-                    # smallest sum of MSE to the kept partners (equal counters: smallest mean); sums
-                    # within 1e-9 (relative) count as equal, so subtraction round-off cannot decide
-                    m = ms[cands]
-                    f = int(cands[np.flatnonzero(m <= m.min() + 1e-9 * (abs(m.min()) + 1e-300))[-1]])
-            alive[f] = False
-            removed.append(f)
-            nb = dst[indptr[f]:indptr[f + 1]]
-            live[nb] -= 1
-            live[f] = -1
-            if tie_break == "closest":
-                ms[nb] -= w[indptr[f]:indptr[f + 1]]
-        return np.asarray(removed, dtype=np.int64)
-
-    order = _static_order(np.flatnonzero(alive & (counters > 0)), counters, msesum, tie_break)
+        return _recount_removals(graph, tie_break)
     if rule == "static":
-        cnt = counters.copy()
-        for f in order:
-            if cnt[f] > 0:
-                alive[f] = False
-                removed.append(int(f))
-                cnt[dst[indptr[f]:indptr[f + 1]]] -= 1
-        return np.asarray(removed, dtype=np.int64)
+        return _static_removals(graph, tie_break)
+    return _pairwise_removals(graph, tie_break)
 
-    # pairwise: pairs from the most similar (smallest MSE, then (i, j)); a pair whose members are
-    # both still kept loses the member with the higher initial counter (tie-break as above)
-    rank = np.full(n_features, n_features, dtype=np.int64)
+
+def _recount_removals(g: _SimilarityGraph, tie_break: str) -> np.ndarray:
+    """``'recount'``: repeatedly remove the kept feature with the most kept similar partners."""
+    if tie_break != "closest":
+        return _recount_order(g, last=tie_break == "last")
+    # live[f] = number of kept similar partners of a kept f, negative once f is removed;
+    # ms[f] = the sum of its MSE to the kept partners
+    live = g.counters.copy()
+    live[~g.alive] = -1
+    ms = g.msesum.copy()
+    removed: list[int] = []
+    while True:
+        top = live.max()
+        if top <= 0:
+            break
+        cands = np.flatnonzero(live == top)
+        f = int(cands[0])
+        if len(cands) > 1:
+            # smallest sum of MSE to the kept partners (equal counters: smallest mean); sums
+            # within 1e-9 (relative) count as equal, so subtraction round-off cannot decide
+            m = ms[cands]
+            f = int(cands[np.flatnonzero(m <= m.min() + 1e-9 * (abs(m.min()) + 1e-300))[-1]])
+        removed.append(f)
+        nb = g.partners(f)
+        live[nb] -= 1
+        live[f] = -1
+        ms[nb] -= g.partner_mse(f)
+    return np.asarray(removed, dtype=np.int64)
+
+
+def _static_removals(g: _SimilarityGraph, tie_break: str) -> np.ndarray:
+    """``'static'``: visit the features once by their initial counters; remove one that still has a
+    kept similar partner."""
+    cnt = g.counters.copy()
+    removed: list[int] = []
+    for f in g.static_order(tie_break):
+        if cnt[f] > 0:
+            removed.append(int(f))
+            cnt[g.partners(f)] -= 1
+    return np.asarray(removed, dtype=np.int64)
+
+
+def _pairwise_removals(g: _SimilarityGraph, tie_break: str) -> np.ndarray:
+    """``'pairwise'``: pairs from the most similar (smallest MSE, then (i, j)); a pair whose members are
+    both still kept loses the member with the higher initial counter (the static order's tie-break)."""
+    order = g.static_order(tie_break)
+    rank = np.full(g.n, g.n, dtype=np.int64)
     rank[order] = np.arange(len(order))
-    for k in np.lexsort((j, i, mse)):
-        a, b = i[k], j[k]
+    alive = g.alive.copy()
+    removed: list[int] = []
+    for k in np.lexsort((g.j, g.i, g.mse)):
+        a, b = g.i[k], g.j[k]
         if alive[a] and alive[b]:
             f = int(a if rank[a] < rank[b] else b)
             alive[f] = False
