@@ -18,7 +18,9 @@ from __future__ import annotations
 import csv
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -94,10 +96,27 @@ def block_means(values: np.ndarray, block: int = BLOCK) -> np.ndarray:
     return np.nanmean(values[: nb * block].reshape(nb, block), axis=1)
 
 
-def mean_ci(samples: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
-    """Mean and the two-sided t-interval of independent samples (NaN-free); a single sample has no width."""
+def mean_ci(samples: np.ndarray, level: float = 0.95, *,
+            versus: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Mean and the two-sided t-interval of independent samples (NaN dropped); a single sample has no width.
+
+    With ``versus``: the difference of the means ``samples - versus`` and its Welch t-interval (two
+    independent groups, unequal variances); without two samples in each group it has no interval (NaN).
+    """
     x = np.asarray(samples, dtype=float)
     x = x[np.isfinite(x)]
+    if versus is not None:
+        y = np.asarray(versus, dtype=float)
+        y = y[np.isfinite(y)]
+        if len(x) == 0 or len(y) == 0:
+            return math.nan, math.nan, math.nan
+        d = float(np.mean(x)) - float(np.mean(y))
+        if len(x) < 2 or len(y) < 2:
+            return d, math.nan, math.nan
+        if np.std(x) == 0 and np.std(y) == 0:
+            return d, d, d
+        ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(level)
+        return d, float(ci.low), float(ci.high)
     if len(x) == 0:
         return math.nan, math.nan, math.nan
     m = float(np.mean(x))
@@ -165,6 +184,8 @@ def final_weights(trials: list[Trial], role: str, which: str = "end") -> np.ndar
 # --------------------------------------------------------------------------------------
 @dataclass
 class Claim:
+    """One claims.csv row: a claim's id, the paper's value or words, ours with its 95% CI, the test, p, verdict."""
+
     claim: str
     paper: str
     ours: float
@@ -173,7 +194,6 @@ class Claim:
     test: str
     p_value: float
     verdict: str
-    note: str = ""
 
     def row(self) -> dict:
         def f(v: float) -> str:
@@ -183,6 +203,189 @@ class Claim:
                 "ci_high": f(self.ci_high), "test": self.test, "p_value": f(self.p_value), "verdict": self.verdict}
 
 
+# ---- what a claim measures: per-trial samples of one experiment ----------------------------------
+Studies = dict[int, list[Trial]]   # {experiment: trials}, as load_episodes returns
+
+
+@dataclass(frozen=True)
+class Rate:
+    """Per-trial mean of ``metric`` ("passed", "scored", "reward") over the ``which`` window."""
+
+    exp: int
+    metric: str
+    which: str
+
+    def __call__(self, e: Studies) -> np.ndarray:
+        return per_trial(e[self.exp], self.metric, self.which)
+
+
+@dataclass(frozen=True)
+class FinalWeight:
+    """Per-trial mean weight ``w{index + 1}`` of ``role`` over the ``which`` window."""
+
+    exp: int
+    role: str
+    index: int
+    which: str = "end"
+
+    def __call__(self, e: Studies) -> np.ndarray:
+        return final_weights(e[self.exp], self.role, self.which)[:, self.index]
+
+
+def _normalised(w: np.ndarray, cols: list[int]) -> np.ndarray:
+    sub = w[:, cols]
+    s = np.nansum(np.abs(sub), axis=1, keepdims=True)
+    return sub / np.where(s == 0, 1, s)
+
+
+@dataclass(frozen=True)
+class WeightRatioDistance:
+    """Per trial: L1 distance between the kicker's and the receiver's normalised w1..w4 over ``which``."""
+
+    exp: int
+    which: str
+
+    def __call__(self, e: Studies) -> np.ndarray:
+        cols = [0, 1, 2, 3]
+        k, r = final_weights(e[self.exp], "kicker", self.which), final_weights(e[self.exp], "receiver", self.which)
+        return np.nansum(np.abs(_normalised(k, cols) - _normalised(r, cols)), axis=1)
+
+
+@dataclass(frozen=True)
+class TargetGap:
+    """Per trial: mean distance (m) between the kicker's and the receiver's target cell centres."""
+
+    exp: int
+    which: str
+
+    def __call__(self, e: Studies) -> np.ndarray:
+        return np.array([self._gap(tr) for tr in e[self.exp]])
+
+    def _gap(self, tr: Trial) -> float:
+        w = window(tr.n, self.which)
+        k, r = tr.kicker_cell[w], tr.receiver_cell[w]
+        ok = np.isfinite(k) & np.isfinite(r)
+        if not ok.any():
+            return math.nan
+        ck, cr = CELL_CENTRES[k[ok].astype(int)], CELL_CENTRES[r[ok].astype(int)]
+        return float(np.mean(np.hypot(*(ck - cr).T)))
+
+
+@dataclass(frozen=True)
+class ReceiverW4Largest:
+    """Per trial: 1 when the receiver's final w4 is the largest of its (used) w1..w4, else 0."""
+
+    exp: int
+
+    def __call__(self, e: Studies) -> np.ndarray:
+        rw = final_weights(e[self.exp], "receiver")  # the receiver uses U2 U3 U4 U5 in Exp 4
+        return np.array([1.0 if np.nanargmax(np.where(np.isfinite(r[:4]), r[:4], -np.inf)) == 3 else 0.0
+                         for r in rw])
+
+
+# ---- the paper's claims -------------------------------------------------------------------------
+CLAIM_TESTS = ("level", "ratio", "difference", "direction", "share")
+
+
+@dataclass(frozen=True)
+class PaperClaim:
+    """One claim of the PAPER file's "Reported results" and the test our data put it to.
+
+    test : "level" -- the paper's rate ``value`` lies within our CI of ``measure`` widened by the
+           tolerance (:func:`level_tolerance`, or evaluate_claims' ``tol``);
+           "ratio" -- our ratio of means ``measure / versus`` (bootstrap CI) holds the paper's factor
+           ``value`` and the numerator is significantly larger;
+           "difference" -- our difference of means ``measure - versus`` (Welch t-interval) holds the
+           paper's ``value`` and is significantly positive;
+           "direction" -- ``measure`` is significantly larger than ``versus`` (one-sided t-test);
+           "share" -- the share of trials with ``measure`` = 1 is significantly above chance ``value``.
+    paired : ``measure`` and ``versus`` are the same trials (paired t-test) or two experiments (Welch).
+    method : what is compared, the start of claims.csv's ``test`` column.
+    """
+
+    id: str
+    text: str
+    test: str
+    measure: Callable[[Studies], np.ndarray]
+    versus: Callable[[Studies], np.ndarray] | None = None
+    value: float | None = None
+    paired: bool = True
+    method: str = ""
+
+    def __post_init__(self) -> None:
+        if self.test not in CLAIM_TESTS:
+            raise ValueError(f"claim {self.id}: unknown test {self.test!r}; expected one of {', '.join(CLAIM_TESTS)}")
+        if (self.versus is None) != (self.test in ("level", "share")):
+            raise ValueError(f"claim {self.id}: a {self.test} test {'takes no' if self.versus else 'needs a'} versus")
+        if self.value is None and self.test not in ("direction",):
+            raise ValueError(f"claim {self.id}: a {self.test} test needs the paper's value")
+
+    @property
+    def experiments(self) -> tuple[int, ...]:
+        """The experiments the claim needs (it is skipped unless all of them were run)."""
+        return tuple(sorted({m.exp for m in (self.measure, self.versus) if m is not None}))
+
+    @property
+    def paper(self) -> str:
+        """The claims.csv ``paper`` column: the paper's number, or its words when it gives none."""
+        if self.test == "level":
+            return f"{self.value:g}"
+        if self.test == "ratio":
+            return f"x{self.value:g}"
+        if self.test == "difference":
+            return f"{self.value:+g}"
+        return self.text
+
+
+def _rise(exp: int, passing: tuple[float, float], scoring: tuple[float, float], gain: float) -> tuple:
+    """The paper's "pass rises from a to b, score from c to d (x gain)" claims of one experiment."""
+    out = []
+    for metric, label, name, (start, end) in (("passed", "pass", "pass", passing),
+                                              ("scored", "score", "scoring", scoring)):
+        out.append(PaperClaim(f"exp{exp}_{label}_start", f"Exp {exp}: the {name} rate starts near {start:.0%}",
+                              "level", Rate(exp, metric, "start"), value=start, method="first block"))
+        out.append(PaperClaim(f"exp{exp}_{label}_end", f"Exp {exp}: the {name} rate ends near {end:.0%}",
+                              "level", Rate(exp, metric, "end"), value=end, method="last 250 episodes"))
+    out.append(PaperClaim(f"exp{exp}_score_gain", f"Exp {exp}: the scoring rate grows x{gain:g}", "ratio",
+                          Rate(exp, "scored", "end"), Rate(exp, "scored", "start"), value=gain,
+                          method=f"Exp{exp} end/start scoring rate"))
+    return tuple(out)
+
+
+#: every claim, in claims.csv's order
+CLAIMS: tuple[PaperClaim, ...] = (
+    *_rise(1, passing=(0.42, 0.78), scoring=(0.08, 0.32), gain=4.0),
+    PaperClaim("exp1_weight_ratios_converge", "kicker/receiver weight ratios approach each other", "direction",
+               WeightRatioDistance(1, "start"), WeightRatioDistance(1, "end"),
+               method="L1 distance of normalised w1..w4 (kicker vs receiver) falls from start to end"),
+    PaperClaim("exp2_kicker_w5_exceeds_receiver_w5", "kicker w5 >> receiver w5", "direction",
+               FinalWeight(2, "kicker", 4), FinalWeight(2, "receiver", 4), method="final w5 kicker - receiver"),
+    PaperClaim("exp2_score_above_exp1", "slightly higher than Exp 1", "direction",
+               Rate(2, "scored", "comp"), Rate(1, "scored", "comp"), paired=False,
+               method="scoring rate over the last 500 episodes, Exp2 - Exp1"),
+    *_rise(3, passing=(0.30, 0.70), scoring=(0.05, 0.15), gain=3.0),
+    PaperClaim("exp4_pass_above_exp3", "Exp 4 passes 6 points more often than Exp 3", "difference",
+               Rate(4, "passed", "comp"), Rate(3, "passed", "comp"), value=0.06, paired=False,
+               method="pass rate over the last 500 episodes, Exp4 - Exp3"),
+    PaperClaim("exp4_score_vs_exp3", "Exp 4 scores twice as often as Exp 3", "ratio",
+               Rate(4, "scored", "comp"), Rate(3, "scored", "comp"), value=2.0, paired=False,
+               method="Exp4/Exp3 scoring rate, last 500"),
+    PaperClaim("exp4_reward_vs_exp3", "Exp 4 earns three times Exp 3's expected reward", "ratio",
+               Rate(4, "reward", "comp"), Rate(3, "reward", "comp"), value=3.0, paired=False,
+               method="Exp4/Exp3 expected reward, last 500"),
+    PaperClaim("exp4_receiver_w4_dominates", "receiver's U4 weight dominates (master)", "share",
+               ReceiverW4Largest(4), value=1 / 3,
+               method="fraction of trials whose final receiver w4 is the largest of its w2..w4"),
+    PaperClaim("exp4_kicker_w5_grows", "kicker's interaction weight grows (servant)", "direction",
+               FinalWeight(4, "kicker", 4, "end"), FinalWeight(4, "kicker", 4, "start"),
+               method="kicker w5 end - start"),
+    PaperClaim("exp4_kicker_passes_where_receiver_runs", "the kicker passes to where the receiver is", "direction",
+               TargetGap(4, "start"), TargetGap(4, "end"),
+               method="distance (m) between the kicker's and the receiver's target cells falls from start to end"),
+)
+
+
+# ---- the tests ----------------------------------------------------------------------------------
 def _one_sided_paired(a: np.ndarray, b: np.ndarray) -> float:
     """p-value of H1: mean(a - b) > 0 (paired t-test; sign-free cases handled)."""
     d = np.asarray(a, float) - np.asarray(b, float)
@@ -205,33 +408,41 @@ def _one_sided_welch(a: np.ndarray, b: np.ndarray) -> float:
     return float(stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue)
 
 
+def _one_sided(c: PaperClaim, a: np.ndarray, b: np.ndarray) -> float:
+    return _one_sided_paired(a, b) if c.paired else _one_sided_welch(a, b)
+
+
 def level_tolerance(paper_value: float) -> float:
     """How far outside our CI a paper's rate may lie and still count as reproduced: a quarter of the
     paper's value, at least 3 and at most 10 percentage points (8% -> 3 points, 42% -> 10 points)."""
     return min(0.10, max(0.03, 0.25 * abs(paper_value)))
 
 
-def _level_claim(name: str, paper_value: float, samples: np.ndarray, tol: float | None, what: str) -> Claim:
-    """A level claim ("starts near 42%"): reproduced when the paper's value is within our CI widened by ``tol``."""
-    tol = level_tolerance(paper_value) if tol is None else tol
+def _level(c: PaperClaim, samples: np.ndarray, _versus: None, tol: float | None) -> Claim:
+    """Reproduced when the paper's value is within our CI widened by the tolerance and the CI is no
+    wider than it (inconclusive when wider)."""
+    tol = level_tolerance(c.value) if tol is None else tol
     m, lo, hi = mean_ci(samples)
     if not math.isfinite(m):
-        return Claim(name, f"{paper_value:g}", m, lo, hi, "no data", math.nan, "inconclusive")
-    inside = lo - tol <= paper_value <= hi + tol
-    p = float(stats.ttest_1samp(samples, paper_value).pvalue) if len(samples) > 1 and np.std(samples) > 0 else math.nan
+        return Claim(c.id, c.paper, m, lo, hi, "no data", math.nan, "inconclusive")
+    inside = lo - tol <= c.value <= hi + tol
+    p = float(stats.ttest_1samp(samples, c.value).pvalue) if len(samples) > 1 and np.std(samples) > 0 else math.nan
     if not inside:
         verdict = "not reproduced"
     elif (hi - lo) / 2 > tol:
         verdict = "inconclusive"  # our interval is too wide to say anything
     else:
         verdict = "reproduced"
-    return Claim(name, f"{paper_value:g}", m, lo, hi,
-                 f"{what}: paper value within our 95% CI +/- {tol:g}, CI half-width <= {tol:g} "
+    return Claim(c.id, c.paper, m, lo, hi,
+                 f"{c.method}: paper value within our 95% CI +/- {tol:g}, CI half-width <= {tol:g} "
                  "(t-test vs paper value for p)", p, verdict)
 
 
-def _direction_claim(name: str, paper: str, ours: np.ndarray, p: float, test: str) -> Claim:
-    m, lo, hi = mean_ci(ours)
+def _direction(c: PaperClaim, a: np.ndarray, b: np.ndarray, _tol: float | None) -> Claim:
+    """Reproduced when the one-sided test gives p < ALPHA, not reproduced when p > 1 - ALPHA; the
+    reported effect is a - b (paired) or a - mean(b) (two experiments)."""
+    m, lo, hi = mean_ci(a - b if c.paired else a - np.nanmean(b))
+    p = _one_sided(c, a, b)
     if not math.isfinite(p):
         verdict = "inconclusive"
     elif p < ALPHA:
@@ -240,30 +451,47 @@ def _direction_claim(name: str, paper: str, ours: np.ndarray, p: float, test: st
         verdict = "not reproduced"
     else:
         verdict = "inconclusive"
-    return Claim(name, paper, m, lo, hi, test, p, verdict)
+    return Claim(c.id, c.paper, m, lo, hi, f"{c.method}; {'paired' if c.paired else 'Welch'} t-test", p, verdict)
 
 
-def _ratio_claim(name: str, paper_ratio: float, num: np.ndarray, den: np.ndarray, test: str,
-                 paired: bool) -> Claim:
-    """A ratio claim ("x4"): the ratio of means with a bootstrap CI over trials; verdict on the CI."""
+def _ratio(c: PaperClaim, num: np.ndarray, den: np.ndarray, _tol: float | None) -> Claim:
+    """The ratio of means with a bootstrap CI over trials; the verdict on the CI (:func:`_interval_verdict`)."""
     num, den = np.asarray(num, float), np.asarray(den, float)
     rng = np.random.default_rng(0)
     ratio = float(np.nanmean(num) / np.nanmean(den)) if np.nanmean(den) > 0 else math.inf
     boots = []
     for _ in range(2000):
         i = rng.integers(0, len(num), len(num))
-        j = i if paired else rng.integers(0, len(den), len(den))
+        j = i if c.paired else rng.integers(0, len(den), len(den))
         d = np.nanmean(den[j])
         boots.append(np.nanmean(num[i]) / d if d > 0 else np.inf)
     boots = np.array(boots)
     finite = boots[np.isfinite(boots)]
     lo, hi = (np.percentile(finite, [2.5, 97.5]) if len(finite) > 10 else (math.nan, math.nan))
-    p = _one_sided_paired(num, den) if paired else _one_sided_welch(num, den)
-    verdict = _interval_verdict(lo, hi, paper_ratio, p)
-    test += " (ratio of means, bootstrap 95% CI over trials; p: one-sided t-test that the numerator is larger)"
+    p = _one_sided(c, num, den)
+    test = c.method + " (ratio of means, bootstrap 95% CI over trials; p: one-sided t-test that the numerator is larger)"
     if not np.nanmean(den) > 0:
         test += "; the ratio is undefined: the denominator's mean is not positive"
-    return Claim(name, f"x{paper_ratio:g}", ratio, float(lo), float(hi), test, p, verdict)
+    return Claim(c.id, c.paper, ratio, float(lo), float(hi), test, p, _interval_verdict(lo, hi, c.value, p))
+
+
+def _difference(c: PaperClaim, a: np.ndarray, b: np.ndarray, _tol: float | None) -> Claim:
+    """The difference of means with its Welch t-interval; the verdict on the CI (:func:`_interval_verdict`)."""
+    diff, lo, hi = mean_ci(a, versus=b)
+    p = _one_sided(c, a, b)
+    return Claim(c.id, c.paper, diff, lo, hi, f"{c.method} (Welch 95% CI; Welch t-test)", p,
+                 _interval_verdict(lo, hi, c.value, p))
+
+
+def _share(c: PaperClaim, hits: np.ndarray, _versus: None, _tol: float | None) -> Claim:
+    """The share of trials with a hit, its Clopper-Pearson CI, and a binomial test against chance."""
+    k, n = int(hits.sum()), len(hits)
+    p = float(stats.binomtest(k, n, c.value, alternative="greater").pvalue)
+    ci = stats.binomtest(k, n).proportion_ci()
+    verdict = "reproduced" if p < ALPHA else "not reproduced" if k / n <= c.value else "inconclusive"
+    return Claim(c.id, c.paper, k / n, ci.low, ci.high,
+                 f"{c.method} (Clopper-Pearson CI); binomial test vs {Fraction(c.value).limit_denominator(100)}",
+                 p, verdict)
 
 
 def _interval_verdict(lo: float, hi: float, paper_value: float, p_direction: float) -> str:
@@ -276,107 +504,17 @@ def _interval_verdict(lo: float, hi: float, paper_value: float, p_direction: flo
     return "reproduced" if math.isfinite(p_direction) and p_direction < ALPHA else "inconclusive"
 
 
-def _normalised(w: np.ndarray, cols: list[int]) -> np.ndarray:
-    sub = w[:, cols]
-    s = np.nansum(np.abs(sub), axis=1, keepdims=True)
-    return sub / np.where(s == 0, 1, s)
+#: each test: (claim, measure's samples, versus' samples or None, the level tolerance override) -> Claim
+_TESTS = {"level": _level, "ratio": _ratio, "difference": _difference, "direction": _direction, "share": _share}
 
 
-def _rise_claims(exp: int, t: list[Trial], passing: tuple[float, float], scoring: tuple[float, float],
-                 gain: float, tol: float | None) -> list[Claim]:
-    """The paper's "pass rises from a to b, score from c to d (x gain)" claims of one experiment."""
-    out = []
-    for metric, label, (start, end) in (("passed", "pass", passing), ("scored", "score", scoring)):
-        out.append(_level_claim(f"exp{exp}_{label}_start", start, per_trial(t, metric, "start"), tol, "first block"))
-        out.append(_level_claim(f"exp{exp}_{label}_end", end, per_trial(t, metric, "end"), tol, "last 250 episodes"))
-    out.append(_ratio_claim(f"exp{exp}_score_gain", gain, per_trial(t, "scored", "end"),
-                            per_trial(t, "scored", "start"), f"Exp{exp} end/start scoring rate", paired=True))
-    return out
+def evaluate_claims(data: Studies, tol: float | None = None) -> list[Claim]:
+    """Every claim of :data:`CLAIMS` whose experiments were run, as a row with its test and verdict.
 
-
-def evaluate_claims(data: dict[int, list[Trial]], tol: float | None = None) -> list[Claim]:
-    """Every claim of the PAPER file's "Reported results" as a row with a stated test and verdict."""
-    claims: list[Claim] = []
+    ``tol`` replaces :func:`level_tolerance` for the level claims."""
     e = {k: v for k, v in data.items() if v}
-
-    def have(*exps: int) -> bool:
-        return all(x in e for x in exps)
-
-    if have(1):
-        t = e[1]
-        claims += _rise_claims(1, t, (0.42, 0.78), (0.08, 0.32), 4.0, tol)
-        # weight ratios approach each other: L1 distance of normalised U1..U4 weight vectors, start vs end
-        ks, ke = final_weights(t, "kicker", "start"), final_weights(t, "kicker", "end")
-        rs, re_ = final_weights(t, "receiver", "start"), final_weights(t, "receiver", "end")
-        cols = [0, 1, 2, 3]
-        d_start = np.nansum(np.abs(_normalised(ks, cols) - _normalised(rs, cols)), axis=1)
-        d_end = np.nansum(np.abs(_normalised(ke, cols) - _normalised(re_, cols)), axis=1)
-        claims.append(_direction_claim(
-            "exp1_weight_ratios_converge", "kicker/receiver weight ratios approach each other", d_start - d_end,
-            _one_sided_paired(d_start, d_end),
-            "L1 distance of normalised w1..w4 (kicker vs receiver) falls from start to end; paired t-test"))
-    if have(2):
-        t = e[2]
-        k5, r5 = final_weights(t, "kicker")[:, 4], final_weights(t, "receiver")[:, 4]
-        claims.append(_direction_claim("exp2_kicker_w5_exceeds_receiver_w5", "kicker w5 >> receiver w5", k5 - r5,
-                                       _one_sided_paired(k5, r5), "final w5 kicker - receiver; paired t-test"))
-    if have(1, 2):
-        a, b = per_trial(e[2], "scored", "comp"), per_trial(e[1], "scored", "comp")
-        claims.append(_direction_claim("exp2_score_above_exp1", "slightly higher than Exp 1",
-                                       a - np.nanmean(b), _one_sided_welch(a, b),
-                                       "scoring rate over the last 500 episodes, Exp2 - Exp1; Welch t-test"))
-    if have(3):
-        t = e[3]
-        claims += _rise_claims(3, t, (0.30, 0.70), (0.05, 0.15), 3.0, tol)
-    if have(3, 4):
-        p4, p3 = per_trial(e[4], "passed", "comp"), per_trial(e[3], "passed", "comp")
-        m4, lo4, hi4 = mean_ci(p4)
-        diff = m4 - float(np.nanmean(p3))
-        pval = _one_sided_welch(p4, p3)
-        se = math.sqrt(np.nanvar(p4, ddof=1) / max(1, len(p4)) + np.nanvar(p3, ddof=1) / max(1, len(p3))) \
-            if len(p4) > 1 and len(p3) > 1 else math.nan
-        lo, hi = (diff - 1.96 * se, diff + 1.96 * se) if math.isfinite(se) else (math.nan, math.nan)
-        verdict = _interval_verdict(lo, hi, 0.06, pval)
-        claims.append(Claim("exp4_pass_above_exp3", "+0.06", diff, lo, hi,
-                            "pass rate over the last 500 episodes, Exp4 - Exp3 (normal 95% CI; Welch t-test)",
-                            pval, verdict))
-        claims.append(_ratio_claim("exp4_score_vs_exp3", 2.0, per_trial(e[4], "scored", "comp"),
-                                   per_trial(e[3], "scored", "comp"), "Exp4/Exp3 scoring rate, last 500", False))
-        claims.append(_ratio_claim("exp4_reward_vs_exp3", 3.0, per_trial(e[4], "reward", "comp"),
-                                   per_trial(e[3], "reward", "comp"), "Exp4/Exp3 expected reward, last 500", False))
-    if have(4):
-        t = e[4]
-        rw = final_weights(t, "receiver")  # receiver uses U2 U3 U4 U5 in Exp 4
-        dominant = np.array([1.0 if np.nanargmax(np.where(np.isfinite(r[:4]), r[:4], -np.inf)) == 3 else 0.0
-                             for r in rw])
-        k = int(dominant.sum())
-        p = float(stats.binomtest(k, len(dominant), 1 / 3, alternative="greater").pvalue)
-        ci = stats.binomtest(k, len(dominant)).proportion_ci()
-        claims.append(Claim("exp4_receiver_w4_dominates", "receiver's U4 weight dominates (master)",
-                            k / len(dominant), ci.low, ci.high, "fraction of trials whose final receiver w4 is the "
-                            "largest of its w2..w4 (Clopper-Pearson CI); binomial test vs 1/3", p,
-                            "reproduced" if p < ALPHA else "not reproduced" if k / len(dominant) <= 1 / 3
-                            else "inconclusive"))
-        k5s, k5e = final_weights(t, "kicker", "start")[:, 4], final_weights(t, "kicker", "end")[:, 4]
-        claims.append(_direction_claim("exp4_kicker_w5_grows", "kicker's interaction weight grows (servant)",
-                                       k5e - k5s, _one_sided_paired(k5e, k5s), "kicker w5 end - start; paired t-test"))
-        def gap(tr: Trial, which: str) -> float:
-            """Mean distance (m) between the kicker's and the receiver's target cell centres."""
-            w = window(tr.n, which)
-            k, r = tr.kicker_cell[w], tr.receiver_cell[w]
-            ok = np.isfinite(k) & np.isfinite(r)
-            if not ok.any():
-                return math.nan
-            ck, cr = CELL_CENTRES[k[ok].astype(int)], CELL_CENTRES[r[ok].astype(int)]
-            return float(np.mean(np.hypot(*(ck - cr).T)))
-
-        g_s = np.array([gap(tr, "start") for tr in t])
-        g_e = np.array([gap(tr, "end") for tr in t])
-        claims.append(_direction_claim("exp4_kicker_passes_where_receiver_runs", "the kicker passes to where the "
-                                       "receiver is", g_s - g_e, _one_sided_paired(g_s, g_e),
-                                       "distance (m) between the kicker's and the receiver's target cells falls "
-                                       "from start to end; paired t-test"))
-    return claims
+    return [_TESTS[c.test](c, c.measure(e), None if c.versus is None else c.versus(e), tol)
+            for c in CLAIMS if all(x in e for x in c.experiments)]
 
 
 def write_claims(claims: list[Claim], path: Path) -> None:

@@ -7,8 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from services.study.analysis import (
+    CLAIMS,
+    PaperClaim,
+    Rate,
     block_means,
     ensemble_curve,
     evaluate_claims,
@@ -99,3 +103,22 @@ def test_partial_studies_give_their_claims_only(tmp_path, exps):
     data = {k: v for k, v in load_episodes(synth(tmp_path / "a.csv", n=100, trials=2)).items() if k in exps}
     names = {c.claim for c in evaluate_claims(data)}
     assert all(any(n.startswith(f"exp{e}") for e in exps) for n in names)
+
+
+def test_claims_table_ids_are_unique_and_tests_are_checked():
+    ids = [c.id for c in CLAIMS]
+    assert len(ids) == len(set(ids)) == 19
+    assert {c.experiments for c in CLAIMS} == {(1,), (2,), (1, 2), (3,), (3, 4), (4,)}
+    with pytest.raises(ValueError, match="unknown test"):
+        PaperClaim("x", "x", "greater", Rate(1, "passed", "end"), value=0.5)
+    with pytest.raises(ValueError, match="needs a versus"):
+        PaperClaim("x", "x", "ratio", Rate(1, "passed", "end"), value=2.0)
+
+
+def test_difference_ci_is_welch_t_interval():
+    a, b = np.array([0.5, 0.6, 0.7, 0.65]), np.array([0.3, 0.35, 0.2])
+    d, lo, hi = mean_ci(a, versus=b)
+    ci = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert d == pytest.approx(a.mean() - b.mean()) and (lo, hi) == (ci.low, ci.high)
+    assert mean_ci(np.array([1.0, 1.0]), versus=np.array([0.5, 0.5])) == (0.5, 0.5, 0.5)
+    assert np.isnan(mean_ci(np.array([1.0]), versus=b)[1])
