@@ -35,12 +35,12 @@ class Keys:
     >>> k = Keys("demo")
     >>> k.sense("l1")
     'fk/demo/player/l1/sense'
-    >>> k.cmd_all
-    'fk/demo/player/*/cmd'
+    >>> k.cmd_every
+    'fk/demo/**/cmd'
     """
 
     __slots__ = ("run", "root", "init", "status", "look", "trainer_cmd", "monitor", "alive_trainer",
-                 "alive_all", "cmd_all", "cmd_every", "report_all")
+                 "alive_all", "cmd_every", "report_all")
 
     def __init__(self, run: str) -> None:
         self.run = check_run_id(run)
@@ -52,7 +52,6 @@ class Keys:
         self.monitor = f"{self.root}/monitor"
         self.alive_trainer = f"{self.root}/alive/trainer"
         self.alive_all = f"{self.root}/alive/*"
-        self.cmd_all = f"{self.root}/player/*/cmd"
         #: every participant's cmd, the players' and the trainer's: the server's one cmd subscriber
         self.cmd_every = f"{self.root}/**/cmd"
         #: extension: learners' logging-only reports to the trainer (docs/protocol-extensions.md)

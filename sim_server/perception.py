@@ -34,11 +34,6 @@ _EPS = 1e-10
 _hypot, _atan2, _log, _exp = math.hypot, math.atan2, math.log, math.exp
 
 
-def quantize(x: float, step: float) -> float:
-    """rcssserver's ``rint(x / step) * step``."""
-    return round(x / step) * step
-
-
 def quantize_dist(d: float, qstep: float) -> float:
     """``q(exp(q(ln d, qstep)), 0.1)``: the observed distance of a ball or player."""
     return round(round(math.exp(round(math.log(d + _EPS) / qstep) * qstep) / 0.1) * 0.1, 1)

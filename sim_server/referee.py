@@ -26,7 +26,6 @@ OFFSIDE_RESTARTS = ("free_kick", "indirect_free_kick", "kick_off")
 STOPPAGES = ("goal", "offside", "foul_charge", "foul_push", "foul_multiple_attack", "foul_ballout",
              "back_pass", "free_kick_fault", "catch_fault", "illegal_defense")
 
-_RESTART_MODES = {f"{m}_{s}" for m in (*KICK_RESTARTS, "goal_kick") for s in "lr"}
 _STOPPAGE_MODES = {f"{m}_{s}" for m in STOPPAGES for s in "lr"}
 _NO_KICK_MODES = _STOPPAGE_MODES | {"before_kick_off", "time_over", "first_half_over", "pause", "human_judge"}
 

@@ -162,9 +162,7 @@ class SimServer:
         else:
             self._on_player_cmd(sample, key)
 
-    def _on_player_cmd(self, sample: zenoh.Sample, key: str | None = None) -> None:
-        if key is None:
-            key = str(sample.key_expr)
+    def _on_player_cmd(self, sample: zenoh.Sample, key: str) -> None:
         pid = self._key_ids.get(key)
         if pid is None:
             pid = id_from_key(key)
@@ -175,9 +173,6 @@ class SimServer:
             elif pid is not None:
                 self._key_ids[key] = pid
         self._store(pid, decode_player_cmd(sample.payload.to_bytes()))
-
-    def _on_trainer_cmd(self, sample: zenoh.Sample) -> None:
-        self._store(TRAINER, decode_trainer_cmd(sample.payload.to_bytes()))
 
     def _store(self, pid: str | None, msg: Any) -> None:
         claim = False

@@ -33,7 +33,6 @@ U1_BLOCKED = 2.0
 U1_FREE = 10.0
 U1_ANGLE_DEG = 15.0
 U1_DIST_MARGIN = 2.0
-N_BASE = 4  # U1..U4, the heuristics that depend on one action only
 
 
 def _point(p, name: str) -> np.ndarray | tuple[float, float] | None:
@@ -178,9 +177,6 @@ def u5_pair(target_k, target_r) -> float:
 #: U2 of the 35 cells does not depend on the situation: worked out once
 _U2_CELLS = _u2(CELL_CENTRES)
 _U2_CELLS.flags.writeable = False
-
-
-BASE_HEURISTICS = (u1, u2, u3, u4)
 
 
 def base_matrix(s: Situation, targets: np.ndarray = CELL_CENTRES) -> np.ndarray:

@@ -54,7 +54,7 @@ class GameResult:
     rows: list[str] = field(default_factory=list)              # episodes.csv lines (without the header)
 
 
-def make_agents(experiment: int, seed: int, trial: int, fullstate: bool,
+def make_agents(experiment: int, seed: int, trial: int,
                 strength: dict[str, float] | None = None) -> dict[str, Any]:
     """The four players of a run; ``strength`` overrides the launcher's DEFAULT_STRENGTH per role."""
     s = {**DEFAULT_STRENGTH, **(strength or {})}
@@ -74,7 +74,7 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
         values["fullstate"] = True
     params = ServerParams(values)
     sim = Simulation(params, seed=server_seed)
-    agents = make_agents(experiment, seed, trial, fullstate, strength)
+    agents = make_agents(experiment, seed, trial, strength)
     server_params = params.as_dict()
     for pid, side, unum, role, goalie in ROSTER:
         sim.join(side, unum, role, goalie)

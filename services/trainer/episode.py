@@ -266,7 +266,6 @@ class EpisodeJudge:
         self.elapsed = 0
         self.passed = False
         self.pass_cycle: int | None = None
-        self.kicked = False  # the kicker has kicked (the pass or shot is under way)
         self._near_count = 0
         self.result: EpisodeResult | None = None
 
@@ -359,9 +358,7 @@ class EpisodeJudge:
             if et == "kick":
                 if who == self.receiver:
                     self._receive()
-                elif who == self.kicker:
-                    self.kicked = True
-                elif self._is_opponent(who):
+                elif who != self.kicker and self._is_opponent(who):
                     return _End(CAPTURED_BY_DEFENSE, who)
             elif et == "catch":
                 if who is None or self._is_opponent(who):

@@ -61,8 +61,9 @@ def _server(**params) -> SimServer:
 
 
 def _answer(s: SimServer, cycle: int) -> None:
-    s._on_player_cmd(_Sample("fk/loop/player/l1/cmd", msgpack.packb({"cycle": cycle, "body": ["dash", 50.0]})))
-    s._on_trainer_cmd(_Sample("fk/loop/trainer/cmd", msgpack.packb({"cycle": cycle, "cmds": []})))
+    # through the server's one cmd subscriber, as the bus delivers them
+    s._on_cmd(_Sample("fk/loop/player/l1/cmd", msgpack.packb({"cycle": cycle, "body": ["dash", 50.0]})))
+    s._on_cmd(_Sample("fk/loop/trainer/cmd", msgpack.packb({"cycle": cycle, "cmds": []})))
 
 
 def _start(s: SimServer, **kwargs) -> tuple[threading.Event, threading.Thread, list]:
