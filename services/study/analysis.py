@@ -18,10 +18,10 @@ from __future__ import annotations
 import csv
 import math
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 from scipy import stats
@@ -207,6 +207,14 @@ class Claim:
 Studies = dict[int, list[Trial]]   # {experiment: trials}, as load_episodes returns
 
 
+class Measure(Protocol):
+    """Per-trial samples of experiment ``exp`` (one value per trial)."""
+
+    exp: int
+
+    def __call__(self, e: Studies) -> np.ndarray: ...
+
+
 @dataclass(frozen=True)
 class Rate:
     """Per-trial mean of ``metric`` ("passed", "scored", "reward") over the ``which`` window."""
@@ -306,8 +314,8 @@ class PaperClaim:
     id: str
     text: str
     test: str
-    measure: Callable[[Studies], np.ndarray]
-    versus: Callable[[Studies], np.ndarray] | None = None
+    measure: Measure
+    versus: Measure | None = None
     value: float | None = None
     paired: bool = True
     method: str = ""
