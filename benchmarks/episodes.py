@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from services.run_config import RunConfig  # noqa: E402
 from services.study.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
 
 #: launcher topology -> the lockstep benchmark's name for the same bus layout
@@ -124,9 +125,9 @@ def one_run(ns) -> tuple[float, float | None]:
         sampler.start()
         own0 = os.times()
         t0 = time.monotonic()
-        out = run_training(TrainingConfig(experiment=1, episodes=ns.episodes, out=Path(tmp), topology=ns.topology,
-                                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, progress=0, run_id="bench", timeout=600,
-                                          cpu=ns.cpu))
+        run = RunConfig(experiment=1, episodes=ns.episodes, fullstate=ns.fullstate)
+        out = run_training(TrainingConfig(run, out=Path(tmp), topology=ns.topology, lowlatency=ns.lowlatency,
+                                          progress=0, run_id="bench", timeout=600, cpu=ns.cpu))
         wall = time.monotonic() - t0
         own1 = os.times()
         sampler.stop.set()

@@ -6,13 +6,12 @@ the launcher (:func:`start_router`).  Prints ``READY <endpoints>`` on stdout onc
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import zenoh
 
 from common.bus import BusConfig, close_quietly, open_session
-from common.runtime import run_cli, setup_logging, stop_event
+from common.runtime import ArgumentParser, run_cli, setup_logging, stop_event
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
@@ -26,7 +25,7 @@ def start_router(listen: list[str], connect: list[str] | None = None, multicast:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="freekick router", description="Run a zenoh router in this process.")
+    parser = ArgumentParser(prog="freekick router", description="Run a zenoh router in this process.")
     parser.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
                         help=f"endpoint to listen on (repeatable; default {DEFAULT_LISTEN})")
     parser.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
@@ -34,9 +33,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--multicast-scouting", action="store_true", help="enable multicast scouting")
     parser.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport")
     parser.add_argument("--log-level", default=None)
-    ns = parser.parse_args(argv)
 
     def run() -> int:
+        ns = parser.parse_args(argv)
         setup_logging("router", ns.log_level)
         stop = stop_event()
         listen = ns.listen or [DEFAULT_LISTEN]

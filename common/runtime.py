@@ -1,7 +1,15 @@
-"""Process plumbing shared by every service: logging, stop signals, CLI error handling."""
+"""Process plumbing shared by every service: logging, stop signals, and the one CLI error path.
+
+The CLI error path: every command (``freekick ...``, ``featsel ...``, each ``python -m`` entry
+point) parses with :class:`ArgumentParser` and runs its body under :func:`run_cli`.  Bad input of
+any kind (an unknown flag, a bad value, a :class:`UsageError` raised by the command, such as
+``services.run_config.ConfigError``) is printed as one line ``prog: error: message`` on stderr
+and the command exits with code 2: no usage dump, no traceback.
+"""
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import signal
@@ -39,16 +47,52 @@ def stop_event() -> threading.Event:
 
 
 class UsageError(Exception):
-    """Bad input given by the user; printed as one line, exit code 2."""
+    """Bad input given by the user; printed as one line, exit code 2.
+
+    ``prog`` names the (sub)command the error is about when it is not the one ``run_cli`` runs
+    (an argparse subcommand such as ``featsel select``).
+    """
+
+    def __init__(self, message: object, prog: str | None = None) -> None:
+        super().__init__(message)
+        self.prog = prog
 
 
-def run_cli(prog: str, main: Callable[[], int | None]) -> int:
-    """Run ``main`` and turn user-facing errors into one line on stderr and exit code 2."""
+def error_line(prog: str, message: object) -> str:
+    """The one error format of every command: ``prog: error: message``, on one line."""
+    return f"{prog}: error: {' '.join(str(message).split())}"
+
+
+def print_error(prog: str, message: object) -> None:
+    print(error_line(prog, message), file=sys.stderr)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse whose errors raise :class:`UsageError` instead of printing the usage and exiting.
+
+    Parse inside :func:`run_cli` (it prints the one line and returns 2).  Subparsers made by
+    ``add_subparsers`` are of this class too (argparse's default ``parser_class``).
+    """
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(message, prog=self.prog)
+
+
+def run_cli(prog: str, main: Callable[[], int | None],
+            errors: tuple[type[BaseException], ...] = ()) -> int:
+    """Run ``main`` and turn user-facing errors into one line on stderr and exit code 2.
+
+    User-facing errors: :class:`UsageError` (and subclasses), :class:`common.bus.BusError`, and the
+    command's own ``errors``.  ``--help`` still prints the help and exits 0 (argparse's SystemExit).
+    """
     try:
         rc = main()
         return 0 if rc is None else int(rc)
-    except (BusError, UsageError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+    except UsageError as exc:
+        print_error(exc.prog or prog, exc)
+        return 2
+    except (BusError, *errors) as exc:
+        print_error(prog, exc)
         return 2
     except KeyboardInterrupt:
         return 130

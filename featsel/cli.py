@@ -18,7 +18,9 @@ standard error.
 
 Subcommand convention (also for featsel.evaluate): every subparser sets
 ``func=<callable(args) -> int>`` with ``set_defaults``; the return value is the
-exit code.  Bad input: one line ``featsel: <problem>`` on stderr and exit 2.
+exit code.  Bad input: one line ``featsel: error: <problem>`` (``featsel select: error: ...``
+for a bad flag of ``select``) on stderr and exit 2, through the one CLI error path of every
+command (:mod:`common.runtime`).
 """
 
 from __future__ import annotations
@@ -30,16 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from common.runtime import ArgumentParser, UsageError, run_cli
 from featsel.errors import FeatselInputError
 
 __all__ = ["main", "build_parser"]
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit 2) instead of usage + message."""
-
-    def error(self, message):  # noqa: D401 - argparse API
-        self.exit(2, f"{self.prog}: {message}\n")
 
 
 def _keep_value(text: str):
@@ -166,8 +162,8 @@ def build_parser(with_evaluate: bool = True) -> argparse.ArgumentParser:
     ``sweep`` report that they are unavailable.  ``with_evaluate=False`` skips it
     (``main`` does so for ``featsel select ...`` to start faster).
     """
-    parser = _Parser(prog="featsel", description="Distribution-based unsupervised feature selection.")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    parser = ArgumentParser(prog="featsel", description="Distribution-based unsupervised feature selection.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
     sel = sub.add_parser("select", help="select features of a CSV/ARFF file",
@@ -206,31 +202,27 @@ def build_parser(with_evaluate: bool = True) -> argparse.ArgumentParser:
 
 
 def _unavailable(name: str, reason: str) -> int:
-    print(f"featsel: the {name} subcommand is unavailable ({reason})", file=sys.stderr)
-    return 2
+    raise UsageError(f"the {name} subcommand is unavailable ({reason})")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the ``featsel`` CLI; returns the exit code."""
+    """Run the ``featsel`` CLI; returns the exit code (2 with one line on stderr for bad input)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(with_evaluate=not (argv and argv[0] == "select"))
-    try:
+
+    def run() -> int:
+        parser = build_parser(with_evaluate=not (argv and argv[0] == "select"))
         args, extra = parser.parse_known_args(argv)
         if extra and not getattr(args, "_accepts_extra", False):
             parser.error(f"unrecognized arguments: {' '.join(extra)}")
-    except SystemExit as stop:  # argparse: --help (0) or a one-line usage error (2)
-        return stop.code if isinstance(stop.code, int) else 2
-    try:
-        return int(args.func(args) or 0)
-    except (FeatselInputError, ValueError) as err:
-        msg = " ".join(str(err).split()) or type(err).__name__
-        print(f"featsel: {msg}", file=sys.stderr)
-        return 2
-    except OSError as err:
-        print(f"featsel: {err.filename or ''}: {err.strerror or err}".replace(": :", ":"), file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+        try:
+            return int(args.func(args) or 0)
+        except ValueError as err:   # FeatselInputError, and the input checks of numpy and scikit-learn
+            raise UsageError(str(err) or type(err).__name__) from None
+        except OSError as err:
+            reason = err.strerror or str(err)
+            raise UsageError(f"{err.filename}: {reason}" if err.filename else reason) from None
+
+    return run_cli("featsel", run)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 
 Every problem with a file, a column or a parameter that the user can fix is
 raised as :class:`FeatselInputError`.  Its message is one line that names the
-problem; the ``featsel`` CLI prints it as ``featsel: <message>`` and exits with
-code 2, never with a traceback.
+problem; the ``featsel`` CLI prints it as ``featsel: error: <message>`` (the one
+error format of every command, common.runtime) and exits with code 2, never with
+a traceback.
 """
 
 from __future__ import annotations

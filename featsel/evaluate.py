@@ -435,12 +435,6 @@ def write_sweep(rows: list[dict], out: Path, name: str) -> list[Path]:
 # --------------------------------------------------------------------------- CLI
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2, no usage dump
-        print(f"{self.prog}: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-
 def _positive_float(text: str) -> float:
     try:
         v = float(text)
@@ -484,32 +478,24 @@ def _data_dir(value):
 
 
 def _run_evaluate(ns) -> int:
-    try:
-        data_dir = _data_dir(ns.data_dir)
-        out = _out_dir(ns.out)
-        rows, info = evaluate(data_dir, ns.datasets, ns.protocol, ns.select_in_fold, bandwidth=ns.bandwidth)
-        from featsel.figures import figure1
+    data_dir = _data_dir(ns.data_dir)
+    out = _out_dir(ns.out)
+    rows, info = evaluate(data_dir, ns.datasets, ns.protocol, ns.select_in_fold, bandwidth=ns.bandwidth)
+    from featsel.figures import figure1
 
-        write_csv(rows, out / "results.csv")
-        (out / "results.md").write_text(results_markdown(rows, info), encoding="utf-8")
-        figure1(rows, out / "fig1.png")
-    except (FeatselInputError, ValueError) as err:
-        print("featsel: " + (" ".join(str(err).split()) or type(err).__name__), file=sys.stderr)
-        return 2
+    write_csv(rows, out / "results.csv")
+    (out / "results.md").write_text(results_markdown(rows, info), encoding="utf-8")
+    figure1(rows, out / "fig1.png")
     _progress(f"wrote {out / 'results.csv'}, {out / 'results.md'}, {out / 'fig1.png'}")
     return 0
 
 
 def _run_sweep(ns) -> int:
-    try:
-        data_dir = _data_dir(ns.data_dir)
-        out = _out_dir(ns.out)
-        rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol, bandwidth=ns.bandwidth,
-                     tie_breaks=list(dict.fromkeys(ns.tie_breaks)))
-        paths = write_sweep(rows, out, ns.dataset)
-    except (FeatselInputError, ValueError) as err:
-        print("featsel: " + (" ".join(str(err).split()) or type(err).__name__), file=sys.stderr)
-        return 2
+    data_dir = _data_dir(ns.data_dir)
+    out = _out_dir(ns.out)
+    rows = sweep(ns.dataset, data_dir, ns.thresholds, ns.protocol, bandwidth=ns.bandwidth,
+                 tie_breaks=list(dict.fromkeys(ns.tie_breaks)))
+    paths = write_sweep(rows, out, ns.dataset)
     _progress("wrote " + ", ".join(str(p) for p in paths))
     return 0
 
@@ -555,12 +541,10 @@ def register_cli(subparsers) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point: ``python -m featsel.evaluate evaluate|sweep ...``."""
-    parser = _OneLineParser(prog="featsel")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
-    register_cli(sub)
-    ns = parser.parse_args(argv)
-    return int(ns.func(ns))
+    """Stand-alone entry point: ``python -m featsel.evaluate evaluate|sweep ...`` is ``featsel evaluate|sweep``."""
+    from featsel.cli import main as featsel_main
+
+    return featsel_main(argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

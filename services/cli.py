@@ -12,7 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("sim_server.replay:main", "play back a recorded game log"),
     "train": ("services.study.launcher:train_main", "one training run: router + server + trainer + 4 players"),
     "reproduce": ("services.study.reproduce:main", "the paper's four experiments, figures and claims"),
-    "calibrate": ("services.study.reproduce:calibrate_main", "calibrate the opponents' strength"),
+    "calibrate": ("services.study.calibrate:main", "calibrate the opponents' strength"),
 }
 
 

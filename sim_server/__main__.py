@@ -19,20 +19,14 @@ import sys
 
 from common.bus import add_bus_arguments, bus_config_from_args, close_quietly, open_session
 from common.keys import check_run_id
-from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from common.runtime import ArgumentParser, UsageError, run_cli, setup_logging, stop_event
 from sim_server.params import ServerParams, load_config, parse_assignment
 
 PROG = "sim_server"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        print(f"{PROG}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="freekick simulation server (rcssserver 19 model over zenoh)")
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog=PROG, description="freekick simulation server (rcssserver 19 model over zenoh)")
     p.add_argument("--run", default=os.environ.get("FK_RUN"), help="run id (default $FK_RUN)")
     sync = p.add_mutually_exclusive_group()
     sync.add_argument("--synch", dest="synch", action="store_true", default=None,
@@ -76,9 +70,8 @@ def params_from_args(ns: argparse.Namespace) -> ServerParams:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ns = build_parser().parse_args(argv)
-
     def run() -> int:
+        ns = build_parser().parse_args(argv)
         if not ns.run:
             raise UsageError("--run RUN is required (or set FK_RUN)")
         try:

@@ -7,7 +7,6 @@ possible), or with ``--summary`` prints what the log holds (cycles, score, modes
 
 from __future__ import annotations
 
-import argparse
 import collections
 import sys
 import time
@@ -16,16 +15,10 @@ from typing import Any
 from common.bus import add_bus_arguments, bus_config_from_args, close_quietly, open_session
 from common.keys import Keys, check_run_id
 from common.protocol import encode
-from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from common.runtime import ArgumentParser, UsageError, run_cli, setup_logging, stop_event
 from sim_server.record import read_log
 
 PROG = "sim_server.replay"
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:
-        print(f"{PROG}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
 
 
 def summarise(header: dict[str, Any], records) -> dict[str, Any]:
@@ -49,16 +42,16 @@ def summarise(header: dict[str, Any], records) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = _Parser(prog=PROG, description="Play a freekick game log back on the monitor key, or summarise it.")
+    p = ArgumentParser(prog=PROG, description="Play a freekick game log back on the monitor key, or summarise it.")
     p.add_argument("file", help="game log written by python -m sim_server --record FILE")
     p.add_argument("--run", default=None, help="run id to publish under (default: the log's run)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (0 = as fast as possible)")
     p.add_argument("--summary", action="store_true", help="print a summary and exit")
     p.add_argument("--log-level", default=None)
     add_bus_arguments(p)
-    ns = p.parse_args(argv)
 
     def run() -> int:
+        ns = p.parse_args(argv)
         if ns.speed < 0 or ns.speed != ns.speed:
             raise UsageError("--speed must be >= 0")
         try:

@@ -18,6 +18,7 @@ from typing import Any
 from common.protocol import InitReply, PlayerCmd
 from services.players import skills
 from services.players.world_model import WorldModel, merged_params
+from services.run_config import check_strength, flag_type
 
 IDLE, SETUP, PLAY = "idle", "setup", "play"
 NARROW_WITHIN = 20.0   # metres: track a target this close with the narrow view (seen every cycle)
@@ -160,24 +161,14 @@ class StrengthParams:
 
     reaction delay ``round(3 * (1 - strength))`` cycles after the ball starts moving; dash power
     ``40 + 60 * strength``; interception look-ahead ``4 + (max_lookahead - 4) * strength`` cycles.
+    ConfigError (services.run_config.check_strength) for a strength outside [0, 1].
     """
 
     def __init__(self, strength: float = 1.0, max_lookahead: int = 30):
-        self.strength = strength
+        self.strength = strength = check_strength(strength)
         self.delay = int(round(3 * (1.0 - strength)))
         self.power = 40.0 + 60.0 * strength
         self.lookahead = int(round(4 + (max_lookahead - 4) * strength))
-
-
-def unit_strength(text: str) -> float:
-    """Parse a --strength value in [0, 1]; ValueError with a one-line message otherwise."""
-    try:
-        v = float(text)
-    except (TypeError, ValueError):
-        raise ValueError(f"--strength must be a number in [0, 1], got {text!r}") from None
-    if not 0.0 <= v <= 1.0:
-        raise ValueError(f"--strength must be in [0, 1], got {text}")
-    return v
 
 
 class OpponentAgent(Agent):
@@ -185,9 +176,9 @@ class OpponentAgent(Agent):
 
     @classmethod
     def add_arguments(cls, parser) -> None:
-        parser.add_argument("--strength", default="1.0", help="playing strength in [0, 1] (default 1)")
+        parser.add_argument("--strength", type=flag_type("--strength", float, check_strength), default=1.0,
+                            help="playing strength in [0, 1] (default 1)")
 
     @classmethod
     def from_args(cls, ns):
-        return cls(ns.side, ns.unum, unit_strength(ns.strength))
-
+        return cls(ns.side, ns.unum, ns.strength)

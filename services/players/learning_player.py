@@ -44,6 +44,7 @@ from common.protocol import PlayerCmd
 from common.seeding import rng_from
 from services.learning import CELL_CENTRES, Learner, Situation, get_experiment, is_goal_cell
 from services.players.agent import Agent
+from services.run_config import add_run_arguments, run_config_from_args
 
 log = logging.getLogger("services.learner")
 
@@ -120,27 +121,20 @@ class LearnerAgent(Agent):
     # ---------------------------------------------------------------- process hooks
     @classmethod
     def add_arguments(cls, parser) -> None:
-        parser.add_argument("--experiment", default="1", help="experiment 1..4 (default 1)")
-        parser.add_argument("--seed", default="0", help="random seed (default 0)")
-        parser.add_argument("--trial", default="0", help="trial number (with --seed, seeds the initial weights and the choices)")
+        # --fullstate is accepted for symmetry: the world model uses sense.full whenever the server sends it
+        add_run_arguments(parser, "experiment", "seed", "trial", "frozen", "fullstate")
         parser.add_argument("--state", default=None, metavar="FILE",
                             help="state file: loaded on start if present, rewritten after every episode")
         parser.add_argument("--init-weights", default=None, metavar="W1,..,W5",
                             help="initial weights w1..w5 ('-' for unused) instead of random U[10,30]")
         parser.add_argument("--teammate", default=None, help="the teammate's player id (default: l2 / l1)")
-        parser.add_argument("--frozen", action="store_true", help="never update the weights (calibration runs)")
-        parser.add_argument("--fullstate", action="store_true",
-                            help="accepted for symmetry: the world model uses sense.full whenever the server sends it")
 
     @classmethod
     def from_args(cls, ns):
-        try:
-            seed, trial = int(ns.seed), int(ns.trial)
-        except ValueError:
-            raise ValueError(f"--seed and --trial must be integers, got {ns.seed!r} {ns.trial!r}") from None
-        return cls(ns.side, ns.unum, experiment=get_experiment(ns.experiment).number, seed=seed, state=ns.state,
-                   init_weights=parse_weights(ns.init_weights), teammate=ns.teammate, trial=trial,
-                   frozen=ns.frozen)
+        run = run_config_from_args(ns)
+        return cls(ns.side, ns.unum, experiment=run.experiment, seed=run.seed, state=ns.state,
+                   init_weights=parse_weights(ns.init_weights), teammate=ns.teammate, trial=run.trial,
+                   frozen=run.frozen)
 
     # ---------------------------------------------------------------- state file
     def state(self) -> dict:

@@ -4,7 +4,8 @@ A player process is ``run_player(AgentClass, argv, prog)``.  It
 
 1. parses the common flags (``--run``, the bus flags of :func:`common.bus.add_bus_arguments`,
    ``--side``, ``--unum``, ``--join-wait``, ``--log-level``) plus the agent's own
-   (``AgentClass.add_arguments``), printing one line and exiting 2 on bad input;
+   (``AgentClass.add_arguments``), printing one line and exiting 2 on bad input (the one CLI error
+   path of common.runtime; the agent's run parameters are parsed by services.run_config);
 2. opens the zenoh session, declares its liveliness token ``fk/{run}/alive/{id}``, a publisher on
    ``fk/{run}/player/{id}/cmd`` (congestion control BLOCK: the lockstep must not lose it) and a
    callback subscriber on ``.../sense`` and ``.../error``;
@@ -21,7 +22,6 @@ reports by calling ``self.report_fn(dict)`` when the base gives it one (learners
 
 from __future__ import annotations
 
-import argparse
 import logging
 import os
 import sys
@@ -51,16 +51,9 @@ from common.protocol import (
     decode,
     encode,
 )
-from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from common.runtime import ArgumentParser, UsageError, run_cli, setup_logging, stop_event
 
 log = logging.getLogger("services.player")
-
-
-class ArgumentParser(argparse.ArgumentParser):
-    """argparse that raises UsageError (one line, exit 2 via run_cli) instead of printing usage."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise UsageError(message)
 
 
 def base_parser(prog: str, description: str) -> ArgumentParser:

@@ -45,84 +45,79 @@ from pathlib import Path
 
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
-from common.runtime import die_with_parent, stop_processes
-from services.learning import get_experiment
+from common.runtime import ArgumentParser, die_with_parent, run_cli, stop_processes
+from services.run_config import (
+    ConfigError,
+    RunConfig,
+    add_run_arguments,
+    check_at_least,
+    run_config_from_args,
+)
 
 TOPOLOGIES = ("embedded", "router", "peer")
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 class LaunchError(Exception):
-    """A one-line reason a training run could not be run."""
+    """A one-line reason a training run could not be run (a process failed, a timeout)."""
 
 
 class Interrupted(LaunchError):
     """SIGINT/SIGTERM stopped the run (children stopped, the episode log kept)."""
 
 
-#: the opponents' strength of training runs and of the study: the calibration's choice
-#: (docs/reproduce.md, docs/results/calibration.md)
-DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
-
-
-@dataclass
+@dataclass(frozen=True)
 class TrainingConfig:
-    """One training run (see the module docstring).  ``connect=None`` hosts the bus itself."""
+    """One training run as the launcher runs it: what it plays (``run``) and how its processes are
+    hosted (see the module docstring).  ``connect=None`` hosts the bus itself.  Validated on
+    construction (ConfigError, one line)."""
 
-    experiment: int = 1
-    episodes: int = 2000
-    trial: int = 0
-    seed: int = 0
+    run: RunConfig = field(default_factory=RunConfig)
     out: Path = Path("out")
-    run_id: str | None = None
+    run_id: str | None = None             # default e<experiment>t<trial>s<seed>
     connect: str | None = None
     topology: str = "embedded"
     uplink: str | None = None             # embedded topology: the run's hosted router also links to this
     #                                       router (a study's one bus), the lockstep stays in the run's own
     cpu: int | None = None                # pin the launcher and every process of the run to this CPU
-    defender_strength: float = DEFAULT_STRENGTH["defender"]
-    goalie_strength: float = DEFAULT_STRENGTH["goalie"]
-    fullstate: bool = False
     lowlatency: bool | None = None        # zenoh lowlatency transport on every process; None: on when
     #                                       the run hosts its own bus, off with --connect (the router decides)
-    frozen: bool = False                  # learners never update (untrained play, for calibration)
-    start_episode: int | None = None
-    fresh: bool = False
+    start_episode: int | None = None      # the trainer's --start-episode, --setup-cycles, --progress
     setup_cycles: int = 2
     progress: int = 50
+    fresh: bool = False
     timeout: float | None = None          # wall-clock bound of the whole run (None: none)
-    server_args: list[str] = field(default_factory=list)
+    server_args: tuple[str, ...] = ()
     python: str = sys.executable
 
-    def run(self) -> str:
-        return self.run_id or f"e{self.experiment}t{self.trial}s{self.seed}"
-
-    def use_lowlatency(self) -> bool:
-        return self.connect is None if self.lowlatency is None else bool(self.lowlatency)
-
-    def validate(self) -> None:
+    def __post_init__(self) -> None:
         try:
-            get_experiment(self.experiment)
-            check_run_id(self.run())
+            check_run_id(self.resolved_run_id())
         except ValueError as exc:
-            raise LaunchError(str(exc)) from None
-        if self.episodes < 1:
-            raise LaunchError(f"--episodes must be >= 1, got {self.episodes}")
+            raise ConfigError(f"--run-id: {exc}") from None
         if self.topology not in TOPOLOGIES:
-            raise LaunchError(f"--topology must be one of {', '.join(TOPOLOGIES)}, got {self.topology!r}")
-        for name, v in (("--defender-strength", self.defender_strength), ("--goalie-strength", self.goalie_strength)):
-            if not 0.0 <= v <= 1.0:
-                raise LaunchError(f"{name} must be in [0, 1], got {v}")
+            raise ConfigError(f"--topology must be one of {', '.join(TOPOLOGIES)}, got {self.topology!r}")
         for flag, ep in (("--connect", self.connect), ("--uplink", self.uplink)):
             if ep is not None:
                 try:
                     parse_endpoint(ep)
                 except BusError as exc:
-                    raise LaunchError(f"{flag}: {exc}") from None
+                    raise ConfigError(f"{flag}: {exc}") from None
         if self.uplink is not None and (self.connect is not None or self.topology != "embedded"):
-            raise LaunchError("--uplink needs the embedded topology (the run hosts its router) and no --connect")
+            raise ConfigError("--uplink needs the embedded topology (the run hosts its router) and no --connect")
         if self.cpu is not None and self.cpu not in available_cpus():
-            raise LaunchError(f"--cpu {self.cpu}: this process may run on CPUs {sorted(available_cpus())} only")
+            raise ConfigError(f"--cpu {self.cpu}: this process may run on CPUs {sorted(available_cpus())} only")
+        if self.start_episode is not None:
+            check_at_least(self.start_episode, "--start-episode", 0)
+        check_at_least(self.setup_cycles, "--setup-cycles", 1)
+        check_at_least(self.progress, "--progress", 0)
+
+    def resolved_run_id(self) -> str:
+        r = self.run
+        return self.run_id or f"e{r.experiment}t{r.trial}s{r.seed}"
+
+    def use_lowlatency(self) -> bool:
+        return self.connect is None if self.lowlatency is None else bool(self.lowlatency)
 
 
 def available_cpus() -> set[int]:
@@ -210,8 +205,9 @@ def _fresh(out: Path) -> None:
 
 
 def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None) -> dict[str, list[str]]:
-    """The command line of every process of the run (without the interpreter)."""
-    run, out = cfg.run(), Path(cfg.out)
+    """The command line of every process of the run (without the interpreter): each gets its part
+    of ``cfg.run`` as the flags its parser reads back into a RunConfig."""
+    run, out, play = cfg.resolved_run_id(), Path(cfg.out), cfg.run
     ll = ["--lowlatency"] if cfg.use_lowlatency() else []
     trainer_bus = learner_bus = None
     if cfg.connect is not None or cfg.topology == "router":
@@ -230,14 +226,13 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     trainer_bus = (trainer_bus or bus) + ll
     learner_bus = (learner_bus or bus) + ll
     server_bus, bus = server_bus + ll, bus + ll
-    server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
-              "--param", "half_time=-1", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
-    learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial),
-             *(["--frozen"] if cfg.frozen else [])]
+    server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(play.seed * 1000 + play.trial),
+              "--param", "half_time=-1", *play.flags("fullstate"), *cfg.server_args]
+    learn = play.flags("experiment", "seed", "trial", "frozen")
     cmds = {
         "server": server,
-        "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus, "--experiment", str(cfg.experiment),
-                    "--episodes", str(cfg.episodes), "--trial", str(cfg.trial), "--seed", str(cfg.seed),
+        "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus,
+                    *play.flags("experiment", "episodes", "trial", "seed"),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
         "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
@@ -245,9 +240,9 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
                      "--state", str(out / "state_receiver.jsonl")],
         "defender": ["-m", "services.players.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
-                     "--strength", str(cfg.defender_strength)],
+                     "--strength", str(play.defender_strength)],
         "goalie": ["-m", "services.players.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
-                   "--strength", str(cfg.goalie_strength)],
+                   "--strength", str(play.goalie_strength)],
     }
     return cmds
 
@@ -258,7 +253,6 @@ def run_training(cfg: TrainingConfig) -> Path:
     Raises LaunchError (one line) when a process fails or the run is interrupted; the episode log
     written so far stays.
     """
-    cfg.validate()
     affinity = available_cpus()
     if cfg.cpu is not None:
         pin_to_cpu(cfg.cpu)   # the children inherit it; this process gets its own CPUs back at the end
@@ -331,34 +325,20 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise LaunchError(message)
-
-
-def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="freekick train", description="One training run of the free-kick study.")
-    p.add_argument("--experiment", type=int, default=1, help="experiment 1..4 (default 1)")
-    p.add_argument("--episodes", type=int, default=2000)
-    p.add_argument("--trial", type=int, default=0)
-    p.add_argument("--seed", type=int, default=0)
+def parser() -> ArgumentParser:
+    p = ArgumentParser(prog="freekick train", description="One training run of the free-kick study.")
+    add_run_arguments(p)
     p.add_argument("--out", default="out", help="output directory (episodes.csv, summary.json, logs/)")
     p.add_argument("--run-id", default=None, help="run id (default e<exp>t<trial>s<seed>)")
-    p.add_argument("--fullstate", action="store_true", help="players get exact state (the server's fullstate)")
     p.add_argument("--topology", choices=TOPOLOGIES, default="embedded")
     p.add_argument("--lowlatency", action=argparse.BooleanOptionalAction, default=None,
                    help="zenoh lowlatency transport for every process (default: on when the run hosts its bus, "
                         "off with --connect, where it must match the router)")
-    p.add_argument("--frozen", action="store_true", help="learners keep their initial weights (calibration)")
     p.add_argument("--connect", default=None, metavar="ENDPOINT", help="use this existing router instead")
     p.add_argument("--uplink", default=None, metavar="ENDPOINT",
                    help="link the run's own (embedded) router to this router: the run is reachable on that bus "
                         "while its per-cycle traffic stays local (how a study runs its trials)")
     p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
-    p.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"],
-                   help=f"defender strength in [0, 1] (default {DEFAULT_STRENGTH['defender']:g}, the calibration's)")
-    p.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"],
-                   help=f"goalie strength in [0, 1] (default {DEFAULT_STRENGTH['goalie']:g}, the calibration's)")
     p.add_argument("--start-episode", type=int, default=None, help="resume at this episode")
     p.add_argument("--fresh", action="store_true", help="delete DIR's episode log and learner states first")
     p.add_argument("--setup-cycles", type=int, default=2)
@@ -369,36 +349,33 @@ def parser() -> argparse.ArgumentParser:
 
 
 def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
-    return TrainingConfig(experiment=ns.experiment, episodes=ns.episodes, trial=ns.trial, seed=ns.seed,
-                          out=Path(ns.out), run_id=ns.run_id, connect=ns.connect, topology=ns.topology,
-                          uplink=ns.uplink, cpu=ns.cpu,
-                          defender_strength=ns.defender_strength, goalie_strength=ns.goalie_strength,
-                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, frozen=ns.frozen,
-                          start_episode=ns.start_episode,
-                          fresh=ns.fresh,
-                          setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,
-                          server_args=list(ns.server_arg))
+    return TrainingConfig(run=run_config_from_args(ns), out=Path(ns.out), run_id=ns.run_id, connect=ns.connect,
+                          topology=ns.topology, uplink=ns.uplink, cpu=ns.cpu, lowlatency=ns.lowlatency,
+                          start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, progress=ns.progress,
+                          fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg))
 
 
 def train_main(argv: list[str] | None = None) -> int:
-    try:
+    def run() -> int:
         cfg = config_from_args(parser().parse_args(argv))
-        if cfg.setup_cycles < 1:
-            raise LaunchError("--setup-cycles must be >= 1")
-        out = run_training(cfg)
-    except Interrupted as exc:
-        print(f"freekick train: {exc}", file=sys.stderr)
-        return 130
-    except LaunchError as exc:
-        print(f"freekick train: error: {exc}", file=sys.stderr)
-        return 2
+        try:
+            out = run_training(cfg)
+        except Interrupted as exc:
+            print(f"freekick train: {exc}", file=sys.stderr)
+            return 130
+        _print_summary(out)
+        return 0
+
+    return run_cli("freekick train", run, errors=(LaunchError,))
+
+
+def _print_summary(out: Path) -> None:
     try:
         s = json.loads((out / "summary.json").read_text())
         print(f"freekick train: {s['episodes']} episodes, pass {s['pass_rate']:.1%}, score {s['score_rate']:.1%}, "
               f"{s['episodes_per_s']:.1f} episodes/s, {s['cycles_per_s']:.0f} cycles/s -> {out}", file=sys.stderr)
     except (OSError, ValueError, KeyError):
         pass
-    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,7 +33,7 @@ from services.players.defender import Defender
 from services.players.goalie import Goalie
 from services.players.kicker import Kicker
 from services.players.receiver import Receiver
-from services.study.launcher import DEFAULT_STRENGTH
+from services.run_config import DEFAULT_STRENGTH, RunConfig
 from services.trainer.trainer import Trainer, TrainerConfig
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
@@ -56,7 +56,7 @@ class GameResult:
 
 def make_agents(experiment: int, seed: int, trial: int, fullstate: bool,
                 strength: dict[str, float] | None = None) -> dict[str, Any]:
-    """The four players of a run; ``strength`` overrides the launcher's DEFAULT_STRENGTH per role."""
+    """The four players of a run; ``strength`` overrides services.run_config.DEFAULT_STRENGTH per role."""
     s = {**DEFAULT_STRENGTH, **(strength or {})}
     return {"l1": Kicker("l", 1, experiment=experiment, seed=seed, trial=trial),
             "l2": Receiver("l", 2, experiment=experiment, seed=seed, trial=trial),
@@ -83,8 +83,8 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
     role_of = {r[0]: r[3] for r in ROSTER}
     with tempfile.TemporaryDirectory() as tmp:
         out_dir = Path(out) if out is not None else Path(tmp)
-        trainer = Trainer(TrainerConfig(experiment=experiment, episodes=episodes, trial=trial, seed=seed,
-                                        out=out_dir, run="offline", progress=0))
+        trainer = Trainer(TrainerConfig(RunConfig(experiment=experiment, episodes=episodes, trial=trial, seed=seed),
+                                        out=out_dir, run_id="offline", progress=0))
         for pid in ("l1", "l2"):
             agents[pid].report_fn = (lambda p: lambda msg: trainer.on_report(p, unpack_map(encode(msg))))(pid)
         packer = msgpack.Packer(use_bin_type=True)

@@ -32,9 +32,9 @@ def write_outputs(cfg, wall_s: float) -> Path:
     lines = [
         "# Reproduction report: free-kick learning (IJAE 2(1), 2011)",
         "",
-        f"Study: experiments {', '.join(map(str, sorted(data)))}; {cfg.trials} trials x {cfg.episodes} episodes each; "
-        f"opponent strength defender {cfg.defender_strength:g}, goalie {cfg.goalie_strength:g}; "
-        f"perception {'fullstate' if cfg.fullstate else 'noisy sense (default)'}; base seed {cfg.seed}.",
+        f"Study: experiments {', '.join(map(str, sorted(data)))}; {cfg.trials} trials x {cfg.run.episodes} episodes "
+        f"each; opponent strength defender {cfg.run.defender_strength:g}, goalie {cfg.run.goalie_strength:g}; "
+        f"perception {'fullstate' if cfg.run.fullstate else 'noisy sense (default)'}; base seed {cfg.run.seed}.",
         f"Wall time of this invocation: {wall_s:.0f} s with {cfg.jobs} runs at once ({_timing_note(out)}).",
         "",
         "Every number is a mean over trials with a 95% t-interval across trials (trials are the independent units). "

@@ -6,7 +6,8 @@ resumable: a finished trial (its ``summary.json`` says complete and its CSV has 
 never rerun; a half-done trial is restarted from scratch (its partial log is kept aside as
 ``episodes.partial.csv``), so the merged ``DIR/episodes.csv`` never loses or duplicates an episode.
 
-``freekick calibrate``: the opponents' strength calibration (untrained play, weights frozen).
+The study's parameters are a :class:`services.run_config.StudyConfig`; each trial is one of its
+:meth:`~services.run_config.StudyConfig.trial_runs`, passed to its ``freekick train`` child as flags.
 """
 
 from __future__ import annotations
@@ -21,70 +22,16 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
-from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
-from services.study.launcher import DEFAULT_STRENGTH, available_cpus
+from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging
+from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
+from services.study.launcher import available_cpus
 
 DEFAULT_SEED = 2011
-BUSES = ("linked", "shared")
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
-
-
-@dataclass(frozen=True)
-class TrialSpec:
-    experiment: int
-    trial: int
-    episodes: int
-    seed: int
-    defender_strength: float
-    goalie_strength: float
-    frozen: bool = False
-    fullstate: bool = False
-
-    @property
-    def name(self) -> str:
-        return f"exp{self.experiment}_trial{self.trial:02d}"
-
-    def run_id(self, study: str) -> str:
-        return f"{study}-e{self.experiment}t{self.trial}"[:64]
-
-
-@dataclass
-class StudyConfig:
-    out: Path
-    experiments: list[int]
-    trials: int
-    episodes: int
-    jobs: int
-    seed: int = DEFAULT_SEED
-    defender_strength: float = DEFAULT_STRENGTH["defender"]
-    goalie_strength: float = DEFAULT_STRENGTH["goalie"]
-    frozen: bool = False
-    fullstate: bool = False
-    bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
-    pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
-    trial_timeout_s: float = 3600.0
-    specs: list[TrialSpec] = field(default_factory=list)
-
-    def __post_init__(self) -> None:
-        bad = [e for e in self.experiments if e not in (1, 2, 3, 4)]
-        if bad:
-            raise UsageError(f"unknown experiment(s) {bad}: choose among 1 2 3 4")
-        for name in ("trials", "episodes", "jobs"):
-            if getattr(self, name) < 1:
-                raise UsageError(f"--{name} must be at least 1")
-        for name in ("defender_strength", "goalie_strength"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
-        if self.bus not in BUSES:
-            raise UsageError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
-        self.specs = [TrialSpec(e, t, self.episodes, self.seed + 1000 * e + t, self.defender_strength,
-                                self.goalie_strength, self.frozen, self.fullstate)
-                      for e in self.experiments for t in range(self.trials)]
 
 
 def _count_rows(path: Path) -> int:
@@ -125,6 +72,7 @@ class Study:
         self.stopping = threading.Event()
         self.cpus = sorted(available_cpus())
         self.cpu_of: dict[str, int] = {}   # running trial -> the CPU it is pinned to
+        self.trials = cfg.trial_runs()
 
     def _pick_cpu(self, name: str) -> int:
         """The CPU with the fewest pinned runs now (called under the lock)."""
@@ -135,35 +83,31 @@ class Study:
         self.cpu_of[name] = cpu
         return cpu
 
-    def trial_dir(self, spec: TrialSpec) -> Path:
-        return self.runs_dir / spec.name
+    def trial_dir(self, trial: RunConfig) -> Path:
+        return self.runs_dir / trial.name
 
-    def pending(self) -> list[TrialSpec]:
+    def pending(self) -> list[RunConfig]:
         todo = []
-        for s in self.cfg.specs:
-            if trial_complete(self.trial_dir(s), s.episodes):
-                self.finished.add(s.name)
+        for trial in self.trials:
+            if trial_complete(self.trial_dir(trial), trial.episodes):
+                self.finished.add(trial.name)
             else:
-                todo.append(s)
+                todo.append(trial)
         return todo
 
-    def _command(self, spec: TrialSpec, endpoint: str, cpu: int | None = None) -> list[str]:
+    def run_id(self, trial: RunConfig) -> str:
+        return f"{self.study_id}-e{trial.experiment}t{trial.trial}"[:64]
+
+    def _command(self, trial: RunConfig, endpoint: str, cpu: int | None = None) -> list[str]:
         bus = ["--uplink", endpoint] if self.cfg.bus == "linked" else ["--connect", endpoint]
-        cmd = [sys.executable, "-m", "services.cli", "train", "--experiment", str(spec.experiment),
-               "--episodes", str(spec.episodes), "--trial", str(spec.trial), "--seed", str(spec.seed),
-               "--out", str(self.trial_dir(spec)), *bus, "--run-id", spec.run_id(self.study_id),
-               "--defender-strength", str(spec.defender_strength),
-               "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh", "--lowlatency"]
-        if spec.frozen:
-            cmd.append("--frozen")
-        if spec.fullstate:
-            cmd.append("--fullstate")
+        cmd = [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(self.trial_dir(trial)),
+               *bus, "--run-id", self.run_id(trial), "--progress", "0", "--fresh", "--lowlatency"]
         if cpu is not None:
             cmd += ["--cpu", str(cpu)]
         return cmd
 
-    def _prepare(self, spec: TrialSpec) -> None:
-        d = self.trial_dir(spec)
+    def _prepare(self, trial: RunConfig) -> None:
+        d = self.trial_dir(trial)
         if d.exists():  # a half-done trial: keep its partial log aside, start clean
             partial = d / "episodes.csv"
             if partial.exists():
@@ -174,16 +118,16 @@ class Study:
                 state.unlink()
         d.mkdir(parents=True, exist_ok=True)
 
-    def _run_one(self, spec: TrialSpec, endpoint: str) -> None:
-        self._prepare(spec)
-        log_path = self.trial_dir(spec) / "train.log"
+    def _run_one(self, trial: RunConfig, endpoint: str) -> None:
+        self._prepare(trial)
+        log_path = self.trial_dir(trial) / "train.log"
         with self.lock:
-            cpu = self._pick_cpu(spec.name) if self.cfg.pin else None
+            cpu = self._pick_cpu(trial.name) if self.cfg.pin else None
         with open(log_path, "w") as log_fh:
-            proc = subprocess.Popen(self._command(spec, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
+            proc = subprocess.Popen(self._command(trial, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
             with self.lock:
-                self.running[spec.name] = proc
+                self.running[trial.name] = proc
             try:
                 rc = proc.wait(timeout=self.cfg.trial_timeout_s)
             except subprocess.TimeoutExpired:
@@ -191,19 +135,19 @@ class Study:
                 rc = -1
             finally:
                 with self.lock:
-                    self.running.pop(spec.name, None)
-                    self.cpu_of.pop(spec.name, None)
-        complete = trial_complete(self.trial_dir(spec), spec.episodes)
+                    self.running.pop(trial.name, None)
+                    self.cpu_of.pop(trial.name, None)
+        complete = trial_complete(self.trial_dir(trial), trial.episodes)
         with self.lock:
             if complete:
-                self.finished.add(spec.name)
+                self.finished.add(trial.name)
             elif not self.stopping.is_set():
-                self.failed.append(f"{spec.name} (exit {rc}; see {log_path})")
+                self.failed.append(f"{trial.name} (exit {rc}; see {log_path})")
 
     def run(self, endpoint: str, progress: bool = True) -> None:
         todo = self.pending()
-        total_eps = sum(s.episodes for s in self.cfg.specs)
-        done_before = sum(s.episodes for s in self.cfg.specs if s not in todo)
+        total_eps = sum(s.episodes for s in self.trials)
+        done_before = sum(s.episodes for s in self.trials if s not in todo)
         queue = list(todo)
         threads: list[threading.Thread] = []
         t0 = time.monotonic()
@@ -211,8 +155,8 @@ class Study:
         while (queue or any(t.is_alive() for t in threads)) and not self.stopping.is_set():
             threads = [t for t in threads if t.is_alive()]
             while queue and len(threads) < self.cfg.jobs and not self.stopping.is_set():
-                spec = queue.pop(0)
-                t = threading.Thread(target=self._run_one, args=(spec, endpoint), daemon=True)
+                trial = queue.pop(0)
+                t = threading.Thread(target=self._run_one, args=(trial, endpoint), daemon=True)
                 t.start()
                 threads.append(t)
             if progress and time.monotonic() - last_print >= 1.0:
@@ -224,7 +168,7 @@ class Study:
         if progress:
             self._progress(todo, total_eps, done_before, t0, final=True)
 
-    def _progress(self, todo: list[TrialSpec], total: int, before: int, t0: float, final: bool = False) -> None:
+    def _progress(self, todo: list[RunConfig], total: int, before: int, t0: float, final: bool = False) -> None:
         with self.lock:
             finished, running_names = set(self.finished), set(self.running)
         now_done = before + sum(s.episodes if s.name in finished else
@@ -236,7 +180,7 @@ class Study:
         eta = (total - now_done) / rate if rate > 0 else float("nan")
         with self.lock:
             running = ", ".join(sorted(self.running)) or "-"
-        line = (f"[reproduce] trials {complete}/{len(self.cfg.specs)} | episodes {now_done}/{total} "
+        line = (f"[reproduce] trials {complete}/{len(self.trials)} | episodes {now_done}/{total} "
                 f"({100 * now_done / max(1, total):.0f}%) | {rate:.1f} ep/s | elapsed {elapsed:.0f}s"
                 f"{'' if eta != eta else f' | ETA {eta:.0f}s'} | running: {running}")
         end = "\n" if final or not sys.stderr.isatty() else "\r"
@@ -266,9 +210,9 @@ def merge_episodes(cfg: StudyConfig, runs_dir: Path, dest: Path) -> int:
     """Concatenate the complete trials' logs into ``dest`` (atomic rename); returns the row count."""
     rows: list[dict] = []
     fields: list[str] | None = None
-    for spec in cfg.specs:
-        d = runs_dir / spec.name
-        if not trial_complete(d, spec.episodes):
+    for trial in cfg.trial_runs():
+        d = runs_dir / trial.name
+        if not trial_complete(d, trial.episodes):
             continue
         with open(d / "episodes.csv", newline="") as fh:
             reader = csv.DictReader(fh)
@@ -292,8 +236,8 @@ def default_jobs(pin: bool) -> int:
     return len(available_cpus()) if pin else 3
 
 
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="freekick reproduce", description=__doc__.splitlines()[0])
+def _parser() -> ArgumentParser:
+    ap = ArgumentParser(prog="freekick reproduce", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True, help="study directory (resumable)")
     ap.add_argument("--trials", type=int, default=None, help="trials per experiment (default 10)")
     ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (default 2000)")
@@ -302,10 +246,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
-    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    ap.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"])
-    ap.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"])
-    ap.add_argument("--fullstate", action="store_true", help="agents perceive exact state (default: noisy sense)")
+    add_run_arguments(ap, "seed", "defender_strength", "goalie_strength", "fullstate", seed=DEFAULT_SEED)
     ap.add_argument("--bus", choices=BUSES, default="linked",
                     help="linked (default): each run hosts its own router, linked to the study router; "
                          "shared: every run's processes are clients of the study router")
@@ -320,9 +261,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ns = _parser().parse_args(argv)
-
     def run() -> int:
+        ns = _parser().parse_args(argv)
         setup_logging("reproduce", ns.log_level)
         preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin)}
         if ns.report_only:  # describe the study that wrote DIR, not the defaults
@@ -331,10 +271,9 @@ def main(argv: list[str] | None = None) -> int:
             ns.experiments = saved.get("experiments", ns.experiments)
             ns.defender_strength = saved.get("defender_strength", ns.defender_strength)
             ns.goalie_strength = saved.get("goalie_strength", ns.goalie_strength)
-        cfg = StudyConfig(out=ns.out, experiments=sorted(set(ns.experiments)),
-                          trials=ns.trials or preset["trials"], episodes=ns.episodes or preset["episodes"],
-                          jobs=ns.jobs or preset["jobs"], seed=ns.seed, defender_strength=ns.defender_strength,
-                          goalie_strength=ns.goalie_strength, fullstate=ns.fullstate,
+        cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
+                          trials=ns.trials or preset["trials"], jobs=ns.jobs or preset["jobs"],
+                          run=run_config_from_args(ns, episodes=ns.episodes or preset["episodes"]),
                           bus=ns.bus, pin=ns.pin)
         if ns.report_only:
             if not (cfg.out / "episodes.csv").is_file():
@@ -396,9 +335,9 @@ def _saved_study(out: Path) -> dict:
 def _check_study_file(cfg: StudyConfig) -> None:
     """Refuse to mix studies: a directory remembers the parameters it was started with."""
     path = cfg.out / "study.json"
-    mine = {"experiments": cfg.experiments, "trials": cfg.trials, "episodes": cfg.episodes, "seed": cfg.seed,
-            "defender_strength": cfg.defender_strength, "goalie_strength": cfg.goalie_strength,
-            "fullstate": cfg.fullstate}
+    record = cfg.record()
+    mine = {k: record[k] for k in ("experiments", "trials", "episodes", "seed", "defender_strength",
+                                   "goalie_strength", "fullstate")}
     if path.exists():
         try:
             old = json.loads(path.read_text())
@@ -423,88 +362,7 @@ def _write_timing(cfg: StudyConfig, wall: float, episodes: int) -> None:
             history = []
     history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs,
                     "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
-    path.write_text(json.dumps({"sessions": history, "config": {k: v for k, v in asdict(cfg).items()
-                                                                if k not in ("specs", "out")}}, indent=2, default=str))
-
-
-# --------------------------------------------------------------------------------------
-# Calibration
-# --------------------------------------------------------------------------------------
-CAL_TARGETS = {1: (0.42, 0.08), 3: (0.30, 0.05)}
-
-
-def calibrate_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="freekick calibrate",
-                                 description="Untrained play (weights frozen at their random initial values) over a "
-                                             "grid of opponent strengths; the table shows pass and score rates "
-                                             "against the paper's starting rates.")
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--defender-strengths", type=float, nargs="+", default=[0.5, 0.75, 1.0])
-    ap.add_argument("--goalie-strengths", type=float, nargs="+", default=[0.5, 0.75, 1.0])
-    ap.add_argument("--episodes", type=int, default=200)
-    ap.add_argument("--trials", type=int, default=2)
-    ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    ns = ap.parse_args(argv)
-
-    def run() -> int:
-        setup_logging("calibrate")
-        rows = []
-        for ds in ns.defender_strengths:
-            for gs in ns.goalie_strengths:
-                cfg = StudyConfig(out=ns.out / f"defender_{ds:g}_goalie_{gs:g}", experiments=[1, 3],
-                                  trials=ns.trials, episodes=ns.episodes, jobs=ns.jobs, seed=ns.seed,
-                                  defender_strength=ds, goalie_strength=gs, frozen=True)
-                rc = run_study(cfg, figures=False)
-                if rc not in (0, 1):
-                    return rc
-                rows.extend(_calibration_rows(cfg, ds, gs))
-        _write_calibration(rows, ns.out)
-        return 0
-
-    return run_cli("freekick calibrate", run)
-
-
-def _calibration_rows(cfg: StudyConfig, defender: float, goalie: float) -> list[dict]:
-    from services.study.analysis import load_episodes
-
-    path = cfg.out / "episodes.csv"
-    if not path.exists():
-        return []
-    data = load_episodes(path)
-    rows = []
-    for exp, trials in sorted(data.items()):
-        passed = sum(float(t.passed.sum()) for t in trials) / max(1, sum(t.n for t in trials))
-        scored = sum(float(t.scored.sum()) for t in trials) / max(1, sum(t.n for t in trials))
-        tp, ts = CAL_TARGETS[exp]
-        rows.append({"defender": defender, "goalie": goalie, "experiment": exp, "episodes": sum(t.n for t in trials),
-                     "pass_rate": round(passed, 3), "score_rate": round(scored, 3), "paper_pass": tp,
-                     "paper_score": ts, "distance": round(abs(passed - tp) + abs(scored - ts), 3)})
-    return rows
-
-
-def _write_calibration(rows: list[dict], out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    if not rows:
-        return
-    with open(out / "calibration.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    by_s: dict[tuple[float, float], float] = {}
-    for r in rows:
-        key = (r["defender"], r["goalie"])
-        by_s[key] = by_s.get(key, 0.0) + r["distance"]
-    best = min(by_s, key=by_s.get)
-    lines = ["| defender | goalie | exp | episodes | pass | paper pass | score | paper score |",
-             "|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['defender']:g} | {r['goalie']:g} | {r['experiment']} | {r['episodes']} | {r['pass_rate']:.3f} "
-              f"| {r['paper_pass']} | {r['score_rate']:.3f} | {r['paper_score']} |" for r in rows]
-    lines += ["", "Untrained play: weights frozen at their random initial values (U[10, 30]). Closest to the paper's "
-              "starting rates (sum of absolute gaps in pass and score rate over Exp 1 and 3): "
-              f"defender {best[0]:g}, goalie {best[1]:g}"]
-    (out / "calibration.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    path.write_text(json.dumps({"sessions": history, "config": cfg.record()}, indent=2, default=str))
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ import sys
 import threading
 import time
 from collections import Counter, deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,7 @@ from common.runtime import UsageError, run_cli, setup_logging, stop_event
 from common.seeding import rng_from
 from services.learning import get_experiment
 from services.players.process import base_parser, check_run, join
+from services.run_config import RunConfig, add_run_arguments, check_at_least, flag_type, run_config_from_args
 from services.trainer.episode import EpisodeJudge, sample_placement
 
 log = logging.getLogger("services.trainer")
@@ -118,20 +119,27 @@ class EpisodeLog:
         self._f.close()
 
 
-@dataclass
+@dataclass(frozen=True)
 class TrainerConfig:
-    experiment: int = 1
-    episodes: int = 2000
-    trial: int = 0
-    seed: int = 0
+    """The trainer's part of a run: what is played (``run``: experiment, episodes, trial, seed) and
+    the trainer's own pacing and output.  Validated on construction (ConfigError, one line)."""
+
+    run: RunConfig = field(default_factory=RunConfig)
     out: Path = Path("out")
-    run: str = "run"
+    run_id: str = "run"
     start_episode: int | None = None
     setup_cycles: int = 2
     max_cycles: int = 50
     join_wait: float = 60.0
     progress: int = 50
     placements: list[dict] | None = None   # scripted situations instead of sample_placement
+
+    def __post_init__(self) -> None:
+        if self.start_episode is not None:
+            check_at_least(self.start_episode, "--start-episode", 0)
+        check_at_least(self.setup_cycles, "--setup-cycles", 1)
+        check_at_least(self.max_cycles, "--max-cycles", 1)
+        check_at_least(self.progress, "--progress", 0)
 
 
 def fixed_moves(p: dict) -> list[list]:
@@ -171,8 +179,8 @@ class Trainer:
 
     def __init__(self, cfg: TrainerConfig):
         self.cfg = cfg
-        self.exp = get_experiment(cfg.experiment).number
-        self.log = EpisodeLog(Path(cfg.out) / "episodes.csv", self.exp, cfg.trial, cfg.start_episode)
+        self.exp = get_experiment(cfg.run.experiment).number
+        self.log = EpisodeLog(Path(cfg.out) / "episodes.csv", self.exp, cfg.run.trial, cfg.start_episode)
         self.episode = self.log.start_episode
         self.state = self.WAIT
         self.state_cycle = 0
@@ -259,25 +267,25 @@ class Trainer:
 
     def _setup_cmds(self, cycle: int) -> list[list]:
         if not self.cfg.placements:
-            self.placement = sample_placement(episode_rng(self.cfg.seed, self.cfg.trial, self.episode))
+            self.placement = sample_placement(episode_rng(self.cfg.run.seed, self.cfg.run.trial, self.episode))
         moves = self._moves()
         self.state, self.state_cycle = self.SETUP, cycle
         return [*moves, ["recover"], ["change_mode", "free_kick_l"],
-                ["say", {"ev": "setup", "ep": self.episode, "exp": self.exp, "trial": self.cfg.trial}]]
+                ["say", {"ev": "setup", "ep": self.episode, "exp": self.exp, "trial": self.cfg.run.trial}]]
 
     def _end(self, result, cycle: int) -> list[list]:
-        row = {"experiment": self.exp, "trial": self.cfg.trial, "episode": self.episode,
+        row = {"experiment": self.exp, "trial": self.cfg.run.trial, "episode": self.episode,
                "outcome": result.outcome, "pass": result.passed, "shot": result.shot, "reward": result.reward,
                "cycles": result.cycles, "end": result.end, "direct": int(result.direct), "by": result.by,
-               "pass_cycle": result.pass_cycle, "start_cycle": self.judge.start_cycle, "seed": self.cfg.seed,
-               "run": self.cfg.run, "_at": cycle, "_t": time.monotonic()}
+               "pass_cycle": result.pass_cycle, "start_cycle": self.judge.start_cycle, "seed": self.cfg.run.seed,
+               "run": self.cfg.run_id, "_at": cycle, "_t": time.monotonic()}
         self.pending.append(row)
         self._count(result.outcome, result.passed, result.shot)
         cmds = [["say", result.end_message(self.episode)]]
         if self.cfg.progress and self.done_episodes % self.cfg.progress == 0:
             self.print_progress()
         self.episode += 1
-        if self.episode >= self.cfg.episodes:
+        if self.episode >= self.cfg.run.episodes:
             self.state, self.state_cycle = self.STOPPING, cycle
             return cmds
         return cmds + self._setup_cmds(cycle)
@@ -300,7 +308,7 @@ class Trainer:
             if not all(p in present for p in PLAYERS):
                 return []
             self.t_start, self.first_cycle = time.monotonic(), cycle
-            if self.episode >= self.cfg.episodes:
+            if self.episode >= self.cfg.run.episodes:
                 self.state, self.state_cycle = self.STOPPING, cycle
                 return []
             return self._setup_cmds(cycle)
@@ -337,7 +345,7 @@ class Trainer:
     def print_progress(self) -> None:
         p, s = self.rates(self.recent)
         dt = time.monotonic() - self.t_start
-        print(f"[{self.cfg.run}] episode {self.episode + 1}/{self.cfg.episodes}  last {len(self.recent)}: "
+        print(f"[{self.cfg.run_id}] episode {self.episode + 1}/{self.cfg.run.episodes}  last {len(self.recent)}: "
               f"pass {p:.0%} score {s:.0%}  {self.done_episodes / dt if dt > 0 else 0:.1f} episodes/s  "
               f"{self.cycles_per_s():.0f} cycles/s", file=sys.stderr, flush=True)
 
@@ -346,9 +354,9 @@ class Trainer:
         total = sum(self.outcomes.values())
         p_first, s_first = self.rates(self.first_block)
         p_last, s_last = self.rates(self.recent)
-        return {"run": self.cfg.run, "experiment": self.exp, "trial": self.cfg.trial, "seed": self.cfg.seed,
-                "complete": self.state == self.DONE and total >= self.cfg.episodes,
-                "episodes_planned": self.cfg.episodes, "episodes": total, "episodes_this_session": self.done_episodes,
+        return {"run": self.cfg.run_id, "experiment": self.exp, "trial": self.cfg.run.trial, "seed": self.cfg.run.seed,
+                "complete": self.state == self.DONE and total >= self.cfg.run.episodes,
+                "episodes_planned": self.cfg.run.episodes, "episodes": total, "episodes_this_session": self.done_episodes,
                 "start_episode": self.log.start_episode, "pass_rate": self.passes / total if total else 0.0,
                 "score_rate": self.goals / total if total else 0.0, "pass_rate_first50": p_first,
                 "score_rate_first50": s_first, "pass_rate_last50": p_last, "score_rate_last50": s_last,
@@ -409,43 +417,24 @@ class TrainerLink:
         undeclare_all([*self._subs, self._token])
 
 
-def _int(name: str, text: str, lo: int = 0) -> int:
-    try:
-        v = int(text)
-    except (TypeError, ValueError):
-        raise UsageError(f"{name} must be an integer, got {text!r}") from None
-    if v < lo:
-        raise UsageError(f"{name} must be >= {lo}, got {v}")
-    return v
-
-
 def parser():
     p = base_parser("services.trainer", "The trainer (offline coach) of the free-kick study.")
-    p.add_argument("--experiment", default="1", help="experiment 1..4")
-    p.add_argument("--episodes", default="2000", help="episodes of the trial (total, including resumed ones)")
-    p.add_argument("--trial", default="0")
-    p.add_argument("--seed", default="0")
+    add_run_arguments(p, "experiment", "episodes", "trial", "seed")
     p.add_argument("--out", default="out", help="directory for episodes.csv and summary.json")
-    p.add_argument("--start-episode", default=None, help="resume at this episode (default: after the CSV's last)")
-    p.add_argument("--setup-cycles", default="2", help="cycles between setup and go (default 2)")
-    p.add_argument("--max-cycles", default="50", help="episode length limit in cycles (default 50)")
-    p.add_argument("--progress", default="50", help="print progress every N episodes on stderr (0: never)")
+    for flag, default, text in (("--start-episode", None, "resume at this episode (default: after the CSV's last)"),
+                                ("--setup-cycles", 2, "cycles between setup and go (default 2)"),
+                                ("--max-cycles", 50, "episode length limit in cycles (default 50)"),
+                                ("--progress", 50, "print progress every N episodes on stderr (0: never)")):
+        p.add_argument(flag, type=flag_type(flag, int), default=default, help=text)
     p.add_argument("--placements", default=None, metavar="FILE",
                    help="JSON list of scripted placements used in turn instead of the paper's random ones")
     return p
 
 
 def config_from_args(ns) -> TrainerConfig:
-    try:
-        exp = get_experiment(ns.experiment).number
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    return TrainerConfig(experiment=exp, episodes=_int("--episodes", ns.episodes, 1), trial=_int("--trial", ns.trial),
-                         seed=_int("--seed", ns.seed), out=Path(ns.out), run=ns.run,
-                         start_episode=None if ns.start_episode is None else _int("--start-episode", ns.start_episode),
-                         setup_cycles=_int("--setup-cycles", ns.setup_cycles, 1),
-                         max_cycles=_int("--max-cycles", ns.max_cycles, 1), join_wait=ns.join_wait,
-                         progress=_int("--progress", ns.progress),
+    return TrainerConfig(run=run_config_from_args(ns), out=Path(ns.out), run_id=ns.run,
+                         start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, max_cycles=ns.max_cycles,
+                         join_wait=ns.join_wait, progress=ns.progress,
                          placements=None if ns.placements is None else load_placements(ns.placements))
 
 

@@ -99,5 +99,5 @@ def test_evaluate_other_data_set_and_too_small_one(tmp_path, shared_datasets):
     assert by["SFS-entropy"]["n_selected"] == by["Proposed"]["n_selected"]
     proc = _featsel("evaluate", "--data-dir", str(data), "--datasets", "tiny", "--out", str(tmp_path / "o2"))
     assert proc.returncode == 2
-    expected = "featsel: tiny: 5 rows, 10-fold cross-validation needs at least 10"
+    expected = "featsel: error: tiny: 5 rows, 10-fold cross-validation needs at least 10"
     assert proc.stderr.strip().splitlines() == [expected]

@@ -2,11 +2,12 @@
 
 import pytest
 
-from services.study.launcher import LaunchError, TrainingConfig, commands
+from services.run_config import ConfigError, RunConfig
+from services.study.launcher import TrainingConfig, commands
 
 
 def test_embedded_topology_server_hosts_the_router_with_no_half_time():
-    cmds = commands(TrainingConfig(experiment=3, trial=2, seed=9, run_id="r1"), "tcp/127.0.0.1:5555")
+    cmds = commands(TrainingConfig(RunConfig(experiment=3, trial=2, seed=9), run_id="r1"), "tcp/127.0.0.1:5555")
     server = cmds["server"]
     assert server[:2] == ["-m", "sim_server"] and "--mode" in server and server[server.index("--mode") + 1] == "router"
     assert "half_time=-1" in server and "--synch" in server and "--lowlatency" in server
@@ -20,13 +21,13 @@ def test_embedded_topology_server_hosts_the_router_with_no_half_time():
 
 
 def test_connect_turns_lowlatency_off_and_frozen_reaches_the_learners():
-    cfg = TrainingConfig(connect="tcp/127.0.0.1:7447", frozen=True, defender_strength=0.3, fullstate=True)
+    cfg = TrainingConfig(RunConfig(frozen=True, defender_strength=0.3, fullstate=True), connect="tcp/127.0.0.1:7447")
     cmds = commands(cfg, cfg.connect)
     assert all("--lowlatency" not in c for c in cmds.values())
     assert "--frozen" in cmds["kicker"] and "--frozen" in cmds["receiver"] and "--frozen" not in cmds["trainer"]
     assert cmds["defender"][cmds["defender"].index("--strength") + 1] == "0.3"
     assert "--fullstate" in cmds["server"]
-    assert cfg.run() == "e1t0s0"
+    assert cfg.resolved_run_id() == "e1t0s0"
 
 
 def test_peer_topology_links_the_learners_to_the_trainer():
@@ -36,12 +37,35 @@ def test_peer_topology_links_the_learners_to_the_trainer():
     assert "tcp/127.0.0.1:6001" in k and "tcp/127.0.0.1:6001" not in d
 
 
-@pytest.mark.parametrize("bad", [dict(experiment=9), dict(episodes=0), dict(topology="mesh"), dict(run_id="a b"),
-                                 dict(goalie_strength=2.0), dict(connect="nonsense")])
-def test_bad_configs_are_one_line_launch_errors(bad):
-    with pytest.raises(LaunchError) as info:
-        TrainingConfig(**bad).validate()
+@pytest.mark.parametrize("bad", [dict(experiment=9), dict(episodes=0), dict(goalie_strength=2.0),
+                                 dict(defender_strength=-0.1), dict(seed=-1), dict(experiment="1")])
+def test_bad_run_configs_are_one_line_config_errors(bad):
+    with pytest.raises(ConfigError) as info:
+        RunConfig(**bad)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("bad", [dict(topology="mesh"), dict(run_id="a b"), dict(connect="nonsense"),
+                                 dict(setup_cycles=0), dict(uplink="tcp/127.0.0.1:1", connect="tcp/127.0.0.1:2")])
+def test_bad_training_configs_are_one_line_config_errors(bad):
+    with pytest.raises(ConfigError) as info:
+        TrainingConfig(**bad)
+    assert "\n" not in str(info.value)
+
+
+def test_the_study_passes_every_run_parameter_to_its_trials():
+    from pathlib import Path
+
+    from services.run_config import StudyConfig, run_config_from_args
+    from services.study.launcher import parser
+
+    study = StudyConfig(Path("s"), experiments=(1, 3), trials=2,
+                        run=RunConfig(episodes=7, seed=5, defender_strength=0.5, goalie_strength=0.25, frozen=True))
+    trials = study.trial_runs()
+    assert [(t.experiment, t.trial, t.seed) for t in trials] == [(1, 0, 1005), (1, 1, 1006), (3, 0, 3005),
+                                                                 (3, 1, 3006)]
+    for t in trials:   # the flags a trial gets parse back into the same RunConfig in freekick train
+        assert run_config_from_args(parser().parse_args(t.flags())) == t
 
 
 def test_children_get_the_lean_zenoh_runtime_unless_the_user_sets_one(monkeypatch):

@@ -8,6 +8,7 @@ import math
 import os
 import threading
 import time
+from dataclasses import replace
 
 from common.bus import BusConfig, close_quietly, open_session
 from common.keys import Keys, id_from_key
@@ -17,6 +18,7 @@ from services.learning.codec import max_error
 from services.players.kicker import Kicker
 from services.players.process import PlayerLink, join
 from services.players.receiver import Receiver
+from services.run_config import RunConfig
 from services.study.launcher import TrainingConfig, run_training
 from services.trainer.trainer import COLUMNS
 from tests.players.scripted import ScriptedPlayer, players_on_bus
@@ -36,15 +38,15 @@ def weights(row, prefix):
 
 def test_thirty_episode_run_then_resume_without_duplicates(router, tmp_path):
     out = tmp_path / "run"
-    cfg = TrainingConfig(experiment=1, episodes=20, trial=1, seed=3, out=out, connect=router, run_id="t30",
-                         progress=0, timeout=90)
+    cfg = TrainingConfig(RunConfig(experiment=1, episodes=20, trial=1, seed=3), out=out, connect=router,
+                         run_id="t30", progress=0, timeout=90)
     run_training(cfg)
     first = rows(out)
     assert [int(r["episode"]) for r in first] == list(range(20))
     state = json.loads((out / "state_kicker.jsonl").read_text().splitlines()[-1])
     assert state["episode"] == 19
     # a second launch with the same directory continues after the last logged episode
-    cfg.episodes = 30
+    cfg = replace(cfg, run=replace(cfg.run, episodes=30))
     run_training(cfg)
     got = rows(out)
     assert list(got[0].keys()) == COLUMNS
@@ -129,7 +131,7 @@ def test_weight_messages_reach_the_teammate_on_schedule_and_foreign_says_change_
     t.start()
     try:
         out = tmp_path / "say"
-        run_training(TrainingConfig(experiment=2, episodes=21, seed=11, out=out, connect=router, run_id=run,
+        run_training(TrainingConfig(RunConfig(experiment=2, episodes=21, seed=11), out=out, connect=router, run_id=run,
                                     progress=0, timeout=90))
         t.join(10)
         got = rows(out)
@@ -263,7 +265,7 @@ def test_sigterm_stops_every_child_and_keeps_the_log(spawn, tmp_path):
 def test_each_topology_runs_a_short_training(tmp_path):
     for topology in ("embedded", "router", "peer"):
         out = tmp_path / topology
-        run_training(TrainingConfig(episodes=4, out=out, topology=topology, run_id=f"top-{topology}", progress=0,
+        run_training(TrainingConfig(RunConfig(episodes=4), out=out, topology=topology, run_id=f"top-{topology}", progress=0,
                                     timeout=60))
         got = rows(out)
         assert [int(r["episode"]) for r in got] == [0, 1, 2, 3], topology
@@ -275,8 +277,8 @@ def test_two_runs_share_one_router_without_mixing_and_fullstate_works(router, tm
 
     def go(name, **kw):
         try:
-            run_training(TrainingConfig(episodes=5, out=tmp_path / name, connect=router, run_id=name, progress=0,
-                                        timeout=90, **kw))
+            run_training(TrainingConfig(RunConfig(episodes=5, **kw), out=tmp_path / name, connect=router, run_id=name,
+                                        progress=0, timeout=90))
             results[name] = None
         except Exception as exc:  # reported below
             results[name] = exc
@@ -334,8 +336,8 @@ def test_run_linked_to_a_study_router_is_reachable_through_it_and_pinned(router,
 
     cpu = max(available_cpus())
     out = tmp_path / "linked"
-    cfg = TrainingConfig(experiment=1, episodes=400, trial=0, seed=5, out=out, run_id="linked1", uplink=router,
-                         cpu=cpu, progress=0, timeout=120)
+    cfg = TrainingConfig(RunConfig(experiment=1, episodes=400, trial=0, seed=5), out=out, run_id="linked1",
+                         uplink=router, cpu=cpu, progress=0, timeout=120)
     errors: list[BaseException] = []
 
     def run():
