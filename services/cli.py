@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+from common.runtime import print_error
+
 #: subcommand -> ("module:function", one-line help).  Each target is ``main(argv) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
     "router": ("common.router:main", "run a zenoh router in this process"),
@@ -30,13 +32,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     name, rest = args[0], args[1:]
     if name not in COMMANDS:
-        print(f"freekick: error: unknown command {name!r} (one of: {', '.join(COMMANDS)})", file=sys.stderr)
+        print_error("freekick", f"unknown command {name!r} (one of: {', '.join(COMMANDS)})")
         return 2
     module, func = COMMANDS[name][0].split(":")
     try:
         target = getattr(importlib.import_module(module), func)
     except (ImportError, AttributeError) as exc:
-        print(f"freekick: error: command {name!r} is not available: {exc}", file=sys.stderr)
+        print_error("freekick", f"command {name!r} is not available: {exc}")
         return 2
     rc = target(rest)
     return 0 if rc is None else int(rc)

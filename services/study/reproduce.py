@@ -267,13 +267,14 @@ def main(argv: list[str] | None = None) -> int:
         preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin)}
         if ns.report_only:  # describe the study that wrote DIR, not the defaults
             saved = _saved_study(ns.out)
-            ns.trials, ns.episodes = ns.trials or saved.get("trials"), ns.episodes or saved.get("episodes")
+            ns.trials = saved.get("trials") if ns.trials is None else ns.trials
+            ns.episodes = saved.get("episodes") if ns.episodes is None else ns.episodes
             ns.experiments = saved.get("experiments", ns.experiments)
             ns.defender_strength = saved.get("defender_strength", ns.defender_strength)
             ns.goalie_strength = saved.get("goalie_strength", ns.goalie_strength)
         cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
-                          trials=ns.trials or preset["trials"], jobs=ns.jobs or preset["jobs"],
-                          run=run_config_from_args(ns, episodes=ns.episodes or preset["episodes"]),
+                          trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
+                          run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
                           bus=ns.bus, pin=ns.pin)
         if ns.report_only:
             if not (cfg.out / "episodes.csv").is_file():
@@ -285,6 +286,11 @@ def main(argv: list[str] | None = None) -> int:
         return run_study(cfg, listen=ns.listen, figures=not ns.no_figures)
 
     return run_cli("freekick reproduce", run)
+
+
+def _given(value: int | None, preset: int) -> int:
+    """A flag's value, or the preset's when the flag was not given (0 is given: StudyConfig refuses it)."""
+    return preset if value is None else value
 
 
 def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True) -> int:

@@ -48,7 +48,7 @@ import zenoh
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
 from common.keys import id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
-from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from common.runtime import UsageError, print_error, run_cli, setup_logging, stop_event
 from common.seeding import rng_from
 from services.learning import get_experiment
 from services.players.process import base_parser, check_run, join
@@ -460,8 +460,7 @@ def main(argv: list[str] | None = None) -> int:
             joined_by = time.monotonic() + cfg.join_wait
             while not stop.wait(0.05):
                 if trainer.state == Trainer.WAIT and time.monotonic() > joined_by:
-                    print(f"services.trainer: error: the four players did not join within {cfg.join_wait:g} s",
-                          file=sys.stderr)
+                    print_error("services.trainer", f"the four players did not join within {cfg.join_wait:g} s")
                     rc = 1
                     break
             if trainer.state == Trainer.DONE:
