@@ -3,7 +3,11 @@
     freekick train --experiment N --episodes 2000 --trial K --seed S --out DIR
                    [--fullstate] [--topology embedded|router|peer] [--connect E] [--run-id R]
                    [--defender-strength X] [--goalie-strength X] [--start-episode K0] [--timeout SECONDS]
-                   [--uplink E] [--cpu N]
+                   [--uplink E] [--cpu N] [--frozen]
+
+The run parameters (``--experiment`` ... ``--frozen``) are a :class:`services.run_config.RunConfig`,
+checked once there; :func:`commands` gives each process its part of it as flags, which the
+process parses back into a RunConfig.  Bad input of any kind: one line and exit code 2.
 
 Topologies (how the zenoh bus is hosted):
 
