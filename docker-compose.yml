@@ -67,6 +67,9 @@ services:
       # hold at cycle 0 until the trainer and the four players have joined: a reproducible start
       - --wait-for
       - trainer,l1,l2,r1,r2
+      # a run replays from its seed only when no cycle times out (as freekick train)
+      - --param
+      - synch_timeout_ms=10000
 
   trainer:
     <<: *freekick

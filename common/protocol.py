@@ -47,7 +47,8 @@ PLAY_MODES: frozenset[str] = frozenset(
 VIEW_WIDTHS: frozenset[str] = frozenset({"narrow", "normal", "wide"})
 SIDES: frozenset[str] = frozenset({"l", "r"})
 CLIENT_KINDS: frozenset[str] = frozenset({"player", "trainer"})
-EVENT_TYPES: frozenset[str] = frozenset({"kick", "catch", "goal", "out", "offside", "collision"})
+#: PROTOCOL.md's event types, plus the roster events "left" and "joined" (docs/protocol-extensions.md)
+EVENT_TYPES: frozenset[str] = frozenset({"kick", "catch", "goal", "out", "offside", "collision", "left", "joined"})
 
 #: body command name -> (minimum, maximum) number of numeric arguments.
 BODY_COMMANDS: dict[str, tuple[int, int]] = {

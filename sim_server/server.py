@@ -40,7 +40,10 @@ log = logging.getLogger("sim_server")
 
 TRAINER = "trainer"
 COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins",
-            "monitor_sent")
+            "monitor_sent", "silenced")
+#: a participant that missed this many cycles in a row (each a synch timeout) is no longer waited for
+#: until it answers again, as rcssserver drops a client that stays silent
+SILENT_AFTER = 3
 #: the loop's states of the current cycle: published and waiting for cmds, published with nobody to
 #: wait for (or real time), claimed by the one thread that steps it, not running
 WAITING, IDLE, STEPPING, STOPPED = "waiting", "idle", "stepping", "stopped"
@@ -93,6 +96,9 @@ class SimServer:
         self._entities: list[Any] = []
         #: the participants the run starts with (``--wait-for``): until every one of them has joined
         #: and its token lives, the server holds at cycle 0 and draws nothing (a reproducible start)
+        self._notes: list[tuple[str, str]] = []  # roster events for the next step (under the lock)
+        self._missed: dict[str, int] = {}  # timed-out cycles in a row, per participant that missed one
+        self.silent: set[str] = set()  # participants not waited for (SILENT_AFTER cycles missed)
         self.wait_for = frozenset(wait_for)
         self._holding = bool(self.wait_for)
         self._start = threading.Event()
@@ -149,6 +155,8 @@ class SimServer:
                 return
             self.alive.discard(pid)
             self.bound.discard(pid)
+            if pid in self.joined and pid != TRAINER:
+                self._notes.append(("left", pid))
             if pid not in self.expect:
                 return
             self.expect = self.expect - {pid}
@@ -193,13 +201,16 @@ class SimServer:
                 self._count("malformed", f"{pid}: {msg.reason}")
             elif pid is None or pid not in self.joined:
                 self._count("unjoined", str(pid))
-            elif msg.cycle != self.cycle:
-                self._count("late", f"{pid} sent cycle {msg.cycle} in cycle {self.cycle}")
-            elif pid in self.pending:
-                self._count("duplicate", f"{pid} cycle {msg.cycle}")
             else:
-                self.pending[pid] = msg
-                claim = self._check_ready()
+                if self._missed and pid in self._missed:
+                    self._heard_from(pid)
+                if msg.cycle != self.cycle:
+                    self._count("late", f"{pid} sent cycle {msg.cycle} in cycle {self.cycle}")
+                elif pid in self.pending:
+                    self._count("duplicate", f"{pid} cycle {msg.cycle}")
+                else:
+                    self.pending[pid] = msg
+                    claim = self._check_ready()
         if claim:  # this was the last cmd of the cycle: step and publish the next one here
             self._advance()
 
@@ -234,6 +245,10 @@ class SimServer:
             except ValueError as exc:
                 self._count("init_refused", str(exc))
                 return InitReply(ok=False, error=str(exc))
+        self._missed.pop(pid, None)   # a (re)join starts its count of missed cycles afresh
+        if pid in self.silent:
+            self.silent.discard(pid)
+            self._roster_version += 1
         if pid in self.bound:
             self._count("init_refused", f"{pid} taken")
             return InitReply(ok=False, error=f"id {pid} is taken by a client that is still alive")
@@ -247,6 +262,8 @@ class SimServer:
                 block = zenoh.CongestionControl.BLOCK
                 self._sense_pubs[pid] = self.session.declare_publisher(self.keys.sense(pid), congestion_control=block)
                 self._error_pubs[pid] = self.session.declare_publisher(self.keys.error(pid))
+        if pid != TRAINER:
+            self._notes.append(("joined", pid))
         if pid not in self.joined:
             self.joined.append(pid)
         self._roster_version += 1
@@ -269,6 +286,31 @@ class SimServer:
         except Exception as exc:
             log.warning("status reply failed: %s", exc)
 
+    # ---- silent participants ---------------------------------------------------------------------
+    def _missed_cycles(self, missing: list[str]) -> None:
+        """Count a timed-out cycle against each participant that did not answer it; one that missed
+        ``SILENT_AFTER`` cycles in a row is no longer waited for until it answers again (its token
+        may live on: a frozen or hung process), and the trainer hears that it left (caller holds the
+        lock)."""
+        for pid in missing:
+            n = self._missed[pid] = self._missed.get(pid, 0) + 1
+            if n >= SILENT_AFTER and pid not in self.silent:
+                self.silent.add(pid)
+                self._roster_version += 1
+                self._count("silenced", f"{pid} missed {n} cycles in a row: not waited for until it answers")
+                if pid != TRAINER:
+                    self._notes.append(("left", pid))
+
+    def _heard_from(self, pid: str) -> None:
+        """A joined participant sent a cmd (caller holds the lock, and has seen _missed non-empty)."""
+        self._missed.pop(pid, None)
+        if pid in self.silent:
+            self.silent.discard(pid)
+            self._roster_version += 1
+            log.warning("%s answers again: waited for from the next cycle on", pid)
+            if pid != TRAINER:
+                self._notes.append(("joined", pid))
+
     # ---- the start -----------------------------------------------------------------------------
     def _check_start(self) -> None:
         """Release the hold once every ``wait_for`` participant has joined and is alive (caller
@@ -282,6 +324,7 @@ class SimServer:
         holds sim_lock)."""
         with self.lock:
             self._holding = False
+            self._notes.clear()   # the joins before the start are no news (and came in wall-clock order)
             self.joined.sort(key=lambda p: (p != TRAINER, p))
             self._roster_version += 1
         self.sim.canonical_order()
@@ -362,7 +405,8 @@ class SimServer:
                 joined, alive = self.joined, self.alive
                 players = [p for p in joined if p != TRAINER]
                 roster = self._roster = (self._roster_version, players, [self._sense_pubs[p] for p in players],
-                                         len(players) != len(joined), frozenset(p for p in joined if p in alive))
+                                         len(players) != len(joined),
+                                         frozenset(p for p in joined if p in alive and p not in self.silent))
             _, players, pubs, trainer, self.expect = roster
             self._seq += 1
             self._published_at = time.perf_counter()
@@ -399,6 +443,9 @@ class SimServer:
             pending, self.pending = self.pending, {}
             joined = list(self.joined)
             self.cycle = sim.cycle + 1  # from now on a cmd of this cycle is late
+            notes = self._notes
+            if notes:
+                self._notes = []
         if not self._begun:
             sim.begin_step()
         self._begun = False
@@ -415,6 +462,8 @@ class SimServer:
                 if cmd is not None:
                     for err in player_cmd(pid, cmd):
                         errors.append((pid, err))
+        for kind, pid in notes:
+            sim.note(kind, pid)
         sim.end_step()
         for pid, err in errors:
             self._error_pubs[pid].put(self._pack(err))
@@ -463,8 +512,9 @@ class SimServer:
                     if claim:
                         self._phase = STEPPING
                         if phase == WAITING:
-                            self._count("timeouts", f"cycle {self.cycle}: no cmd from "
-                                        f"{sorted(self.expect - set(self.pending))}")
+                            missing = sorted(self.expect - set(self.pending))
+                            self._count("timeouts", f"cycle {self.cycle}: no cmd from {missing}")
+                            self._missed_cycles(missing)
                 if claim:
                     self._advance()
                     if not self.synch:

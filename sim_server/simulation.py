@@ -61,6 +61,7 @@ class Simulation:
         self._common: list[dict[str, Any]] = []  # trainer says of this step
         self._hear: dict[str, list[dict]] = {}  # what each player hears in the next sense
         self._events: list[dict[str, Any]] = []  # events of the step into the current cycle
+        self._notes: list[tuple[str, str]] = []  # roster events (left/joined) for the next step's events
         self._players_wire: list[dict] | None = None
         self._prev_ball = (0.0, 0.0)
         self.refused = 0
@@ -88,6 +89,11 @@ class Simulation:
         pl = self.world.add_player(pid, side, unum, role, goalie, x=x, y=y, cycle=self.cycle)
         self._players_wire = None
         return pl
+
+    def note(self, kind: str, pid: str) -> None:
+        """A roster event ("left": a participant's liveliness token vanished; "joined": it joined or
+        rejoined) for the events of the next step, so that the trainer sees it in its look."""
+        self._notes.append((kind, pid))
 
     def canonical_order(self) -> None:
         """Order the players by id (l1, l2, ..., r1, ...), whatever order they joined in: every
@@ -223,9 +229,10 @@ class Simulation:
         ref.analyse(t, self._prev_ball)
         physics.update_stamina(w)
         self.cycle = t + 1
-        if w.events or ref.events:
+        if w.events or ref.events or self._notes:
             self._events = [{"type": kind, "cycle": t, "by": by} if by else {"type": kind, "cycle": t}
-                            for kind, by in (*w.events, *ref.events)]
+                            for kind, by in (*w.events, *ref.events, *self._notes)]
+            self._notes.clear()
         else:  # the usual cycle (no comprehension to set up)
             self._events = []
         common = self._common + [{"from": "referee", "cycle": t, "msg": m} for m in ref.calls] if ref.calls \

@@ -43,13 +43,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from common import outlock
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
-from common.runtime import die_with_parent, stop_processes
+from common.runtime import UsageError, die_with_parent, stop_processes
 from services.learning import get_experiment
 
 TOPOLOGIES = ("embedded", "router", "peer")
 REPO = Path(__file__).resolve().parents[1]
+
+
+SYNCH_TIMEOUT_MS = 10_000   # the server's wait for a cycle's cmds in a training run
 
 
 class LaunchError(Exception):
@@ -231,7 +235,11 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     learner_bus = (learner_bus or bus) + ll
     server_bus, bus = server_bus + ll, bus + ll
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
-              "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
+              "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2",
+              # a run replays from its seed only when no cycle times out: wait long for a starved
+              # process (one that stays silent is dropped after SILENT_AFTER cycles, and a dead
+              # one at once, by its liveliness token)
+              "--param", f"synch_timeout_ms={SYNCH_TIMEOUT_MS}", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
     learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial),
              *(["--frozen"] if cfg.frozen else [])]
     cmds = {
@@ -274,6 +282,17 @@ def run_training(cfg: TrainingConfig) -> Path:
 
 def _run_training(cfg: TrainingConfig) -> Path:
     out = Path(cfg.out)
+    try:
+        lock = outlock.hold(out, ".train.lock", "freekick train")   # one run per --out
+    except UsageError as exc:
+        raise LaunchError(str(exc)) from None
+    try:
+        return _run_locked(cfg, out)
+    finally:
+        lock.release()
+
+
+def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
         if cfg.fresh:

@@ -24,6 +24,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from common import outlock
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
@@ -351,7 +352,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True) -> int:
-    cfg.out.mkdir(parents=True, exist_ok=True)
+    with outlock.hold(cfg.out, ".study.lock", "freekick reproduce"):   # one study per --out
+        return _run_study(cfg, listen, figures)
+
+
+def _run_study(cfg: StudyConfig, listen: str | None, figures: bool) -> int:
     _check_study_file(cfg)
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
     router = start_router([endpoint], lowlatency=True)  # every run's processes use lowlatency too

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from common import outlock
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
 from common.keys import id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
@@ -62,7 +63,7 @@ COLUMNS = ["experiment", "trial", "episode", "kicker_cell", "receiver_cell", "ou
 PLAYERS = ("l1", "l2", "r1", "r2")
 KICKER, RECEIVER = "l1", "l2"
 REPORT_WAIT = 20   # cycles a row waits for the learners' reports ...
-REPORT_WAIT_S = 2.0   # ... and at least this many seconds
+REPORT_WAIT_S = 10.0   # ... and at least this many seconds (a loaded machine may delay a report)
 _REPORT_FIELDS = tuple((pid, cellcol, tuple(f"{prefix}{j + 1}" for j in range(5)))
                        for pid, prefix, cellcol in ((KICKER, "wk", "kicker_cell"), (RECEIVER, "wr", "receiver_cell")))
 
@@ -84,6 +85,14 @@ class EpisodeLog:
 
     def __init__(self, path: Path, experiment: int, trial: int, start_episode: int | None):
         self.path = path
+        self._lock = outlock.hold(path.parent, ".episodes.lock", "the trainer writing episodes.csv")
+        try:
+            self._open(path, experiment, trial, start_episode)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _open(self, path: Path, experiment: int, trial: int, start_episode: int | None) -> None:
         rows = self.read(path) if path.exists() else []
         is_mine = [r.get("experiment") == str(experiment) and r.get("trial") == str(trial) for r in rows]
         keep = [r for r, m in zip(rows, is_mine, strict=True) if not m]
@@ -107,8 +116,22 @@ class EpisodeLog:
 
     @staticmethod
     def read(path: Path) -> list[dict[str, str]]:
+        """The log's complete rows: a torn last line (a crash mid-write: no newline at its end, or
+        fewer fields than the header) is dropped, never kept as an episode."""
         with open(path, newline="") as f:
-            return list(csv.DictReader(f))
+            text = f.read()
+        if text and not text.endswith("\n"):
+            cut = text.rfind("\n") + 1
+            log.warning("%s: dropped a torn last line %r", path, text[cut:][:80])
+            text = text[:cut]
+        reader = csv.DictReader(text.splitlines())
+        rows = []
+        for r in reader:
+            if None in r or any(v is None for v in r.values()):   # too many or too few fields
+                log.warning("%s: dropped a malformed row at line %d", path, reader.line_num)
+                continue
+            rows.append(r)
+        return rows
 
     def write(self, row: dict) -> None:
         self._w.writerow([_fmt(row.get(k)) for k in COLUMNS])   # a missing column: "" (DictWriter's restval)
@@ -116,6 +139,7 @@ class EpisodeLog:
 
     def close(self) -> None:
         self._f.close()
+        self._lock.release()
 
 
 @dataclass
@@ -195,10 +219,9 @@ class Trainer:
         self.replayed = 0
         self._abort_pending = False
         self.wait_since = time.monotonic()   # when the trainer began waiting for the four players
-        #: the players whose liveliness token lives (kept by TrainerLink); None without a bus: then
-        #: the players on the field count as present
-        self.alive: set[str] | None = None
-        self._roster_changed = False   # a token came or went since the last look
+        #: players whose liveliness token vanished (the server's "left" event) and who have not
+        #: joined again since: their bodies stay on the field, but nobody plays them
+        self.gone: set[str] = set()
         for r in self.log.previous:   # resumed: count what is already done
             self._count(r.get("outcome", ""), int(r.get("pass") or 0), int(r.get("shot") or 0), resumed=True)
 
@@ -292,30 +315,30 @@ class Trainer:
             return cmds
         return cmds + self._setup_cmds(cycle)
 
-    def on_alive(self, pid: str, alive: bool) -> None:
-        """A player's liveliness token appeared or vanished (TrainerLink's thread)."""
-        if self.alive is None:
-            self.alive = set()
-        if alive:
-            self.alive.add(pid)
-        else:
-            self.alive.discard(pid)
-        self._roster_changed = True
+    def _roster(self, look: Look) -> bool:
+        """Follow the server's roster events; True when one of the four players left."""
+        left = False
+        for e in look.events:
+            if e.by in PLAYERS:
+                if e.type == "left":
+                    self.gone.add(e.by)
+                    left = True
+                elif e.type == "joined":
+                    self.gone.discard(e.by)
+        return left
 
     def _lost(self, look: Look, previous: int) -> str | None:
         """Why the episode in flight can no longer be judged, or None: a cycle the trainer never saw
-        (an outage, a timeout of its own answer) or a player missing from the field."""
+        (an outage, a timeout of its own answer) or a player that left."""
         if look.cycle != previous + 1:
             return "cycles lost"
-        if not self._all_present(look):
+        if (look.events and self._roster(look)) or not self._all_present(look):
             return "player lost"
         return None
 
     def _all_present(self, look: Look) -> bool:
         present = {p.id for p in look.players}
-        if self.alive is not None:   # a dead player's body stays on the field: its token tells
-            present &= self.alive
-        return all(p in present for p in PLAYERS)
+        return all(p in present and p not in self.gone for p in PLAYERS)
 
     def _abort(self, reason: str, cycle: int) -> list[list]:
         """Give the episode up and wait to set it up again (same episode number, same seed)."""
@@ -336,8 +359,7 @@ class Trainer:
             self._flush_rows(cycle)
         state = self.state
         if state == self.PLAY:   # the common cycle: the judge, and nothing to send until its verdict
-            if cycle != previous + 1 or self._roster_changed:
-                self._roster_changed = False
+            if cycle != previous + 1 or look.events:
                 reason = self._lost(look, previous)
                 if reason is not None:
                     return self._abort(reason, cycle)
@@ -348,6 +370,8 @@ class Trainer:
                 return self._abort("over the cycle limit", cycle)
             return self._end(result, cycle)
         if state == self.WAIT:
+            if look.events:
+                self._roster(look)
             if not self._all_present(look):
                 return []
             if self._abort_pending:
@@ -433,15 +457,8 @@ class TrainerLink:
         self.failures = 0
         self._token = declare_token(session, keys.alive_trainer)
         self._cmd = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
-        trainer.alive = set()
-        self._subs = [session.liveliness().declare_subscriber(keys.alive_all, self._on_alive, history=True),
-                      session.declare_subscriber(keys.report_all, self._on_report),
+        self._subs = [session.declare_subscriber(keys.report_all, self._on_report),
                       session.declare_subscriber(keys.look, self._on_look)]
-
-    def _on_alive(self, sample: zenoh.Sample) -> None:
-        pid = id_from_key(str(sample.key_expr))
-        if pid in PLAYERS:
-            self.trainer.on_alive(pid, sample.kind == zenoh.SampleKind.PUT)
 
     def _on_report(self, sample: zenoh.Sample) -> None:
         msg = unpack_map(sample.payload.to_bytes())

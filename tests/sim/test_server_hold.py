@@ -38,3 +38,36 @@ def test_without_wait_for_the_server_idles_on(spawn, router):
         assert client.status().cycle >= 3
     finally:
         client.close()
+
+
+def _answer_as_trainer(client: Client, seconds: float) -> list:
+    """Answer every look as the trainer for ``seconds``; returns the looks seen."""
+    looks = []
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            look = client.looks.get(timeout=0.5)
+        except Exception:
+            continue
+        looks.append(look)
+        client.send("trainer", {"cycle": look.cycle, "cmds": []})
+    return looks
+
+
+def test_a_silent_participant_is_dropped_after_three_cycles_and_back_when_it_answers(spawn, router):
+    start_server(spawn, router, "silent1", "--seed", "3", "--param", "synch_timeout_ms=200",
+                 "--wait-for", "trainer,l1")
+    client = Client(router, "silent1")
+    try:
+        assert client.join_trainer().ok and client.join_player("l", 1, "kicker").ok
+        looks = _answer_as_trainer(client, 2.0)   # l1's token lives, but it never answers
+        cycles = [lk.cycle for lk in looks]
+        assert cycles and cycles[-1] > 20   # three timeouts (0.6 s), then the trainer alone sets the pace
+        left = [e for lk in looks for e in lk.events if e.type == "left"]
+        assert [(e.by) for e in left] == ["l1"]
+        assert client.status().counters["silenced"] == 1
+        client.send("l1", {"cycle": looks[-1].cycle})   # l1 answers again (late: it is counted, and heard)
+        more = _answer_as_trainer(client, 1.0)
+        assert [e.by for lk in more for e in lk.events if e.type == "joined"] == ["l1"]
+    finally:
+        client.close()
