@@ -16,7 +16,6 @@ server below (publish 4 senses + 1 look of similar size, wait for the 5 cmds, co
 
 from __future__ import annotations
 
-import argparse
 import os
 import select
 import statistics
@@ -30,7 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from common.runtime import stop_processes  # noqa: E402
+from common.runtime import ArgumentParser, UsageError, print_error, stop_processes  # noqa: E402
 
 TOPOLOGIES = ("router", "hosted", "peer")
 PLAYERS = (("l", 1), ("l", 2), ("r", 1), ("r", 2))
@@ -454,12 +453,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] == "_bare":
         mode, ep, run, *rest = argv[1:]
         return role_bare_server(mode, ep, run, "--lowlatency" in rest)
-    class _Parser(argparse.ArgumentParser):
-        def error(self, message: str) -> None:  # one line, exit 2
-            print(f"lockstep: error: {message}", file=sys.stderr)
-            raise SystemExit(2)
-
-    ap = _Parser(prog="benchmarks/lockstep.py", description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(prog="benchmarks/lockstep.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--cycles", type=int, default=2000)
     ap.add_argument("--topologies", default=",".join(TOPOLOGIES))
     ap.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport on every process")
@@ -472,7 +466,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--micro", type=int, metavar="N", default=0,
                     help="only the in-process micro benchmark of one server cycle (N cycles; with --compare "
                          "alternating with the other checkout --repeat times)")
-    ns = ap.parse_args(argv)
+    try:
+        ns = ap.parse_args(argv)
+    except UsageError as exc:   # one line, exit 2 (common.runtime's error path)
+        print_error(exc.prog or ap.prog, exc)
+        return 2
     other = Path(ns.compare).resolve() if ns.compare else None
     if ns.micro:
         for _ in range(ns.repeat):
@@ -483,7 +481,7 @@ def main(argv: list[str] | None = None) -> int:
     tops = [t.strip() for t in ns.topologies.split(",") if t.strip()]
     bad = [t for t in tops if t not in TOPOLOGIES]
     if bad or ns.cycles <= 0 or ns.repeat <= 0:
-        print(f"lockstep: error: unknown topologies {bad} (use {', '.join(TOPOLOGIES)}); --cycles and --repeat "
+        print(f"benchmarks/lockstep.py: error: unknown topologies {bad} (use {', '.join(TOPOLOGIES)}); --cycles and --repeat "
               "must be positive", file=sys.stderr)
         return 2
     print(f"{ns.cycles} cycles per run after {WARMUP} warm-up; server + trainer + 4 players as 6 processes"

@@ -1,6 +1,8 @@
 """Geometry shared by the server, the trainer, the learners and the players.
 
 * :func:`norm_deg`: rcssserver's angle convention.
+* :func:`dash_dir_rate`: how much of a dash's power acts at a direction off the body (the server's
+  physics applies it, the players' plans predict with it).
 * :class:`Pitch`: the pitch the server's parameters describe (names as in rcssserver's table,
   ``sim_server/params.py``): half length and width, the goal mouth, the penalty and goal areas of
   a goal, the ball's radius and the kickable distance.  A player builds its pitch from the
@@ -26,6 +28,15 @@ def norm_deg(a: float) -> float:
     elif a <= -180.0:
         a += 360.0
     return a
+
+
+def dash_dir_rate(direction: float, side: float, back: float) -> float:
+    """The dash's effect at ``direction`` degrees off the body (rcssserver 19): 1 ahead, ``side``
+    (``side_dash_rate``) at 90 degrees, ``back`` (``back_dash_rate``) at 180, linear in between."""
+    a = abs(direction)
+    if a <= 90.0:
+        return side + (1.0 - side) * (1.0 - a / 90.0)
+    return back - (back - side) * (1.0 - (a - 90.0) / 90.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -21,6 +21,7 @@ import math
 import random
 from dataclasses import dataclass, field
 
+from common import geometry
 from common.geometry import norm_deg
 from sim_server.params import ServerParams
 
@@ -207,14 +208,8 @@ def dash(w: World, pl: Player, power: float, direction: float = 0.0) -> None:
 
 
 def dash_dir_rate(p: ServerParams, direction: float) -> float:
-    """0 deg -> 1.0, 90 -> side_dash_rate, 180 -> back_dash_rate, linear in between."""
-    a = abs(direction)
-    side, back = p.side_dash_rate, p.back_dash_rate
-    if a <= 90.0:
-        rate = side + (1.0 - side) * (1.0 - a / 90.0)
-    else:
-        rate = back - (back - side) * (1.0 - (a - 90.0) / 90.0)
-    return clamp(rate, 0.0, 1.0)
+    """0 deg -> 1.0, 90 -> side_dash_rate, 180 -> back_dash_rate, linear in between (at most 1)."""
+    return clamp(geometry.dash_dir_rate(direction, p.side_dash_rate, p.back_dash_rate), 0.0, 1.0)
 
 
 def _apply_dash(p: ServerParams, pl: Player) -> None:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-from common.geometry import Area, norm_deg
+from common.geometry import Area, dash_dir_rate, norm_deg
 from services.players.world_model import WorldModel
 
 #: a turn may leave the ball at most this far off the body (neck 90 + half the narrow view 30, less
@@ -37,15 +37,6 @@ from services.players.world_model import WorldModel
 VIEW_KEEP = 105.0
 #: the largest n :func:`approach` plans for
 APPROACH_HORIZON = 39
-
-
-def dash_dir_rate(direction: float, side: float, back: float) -> float:
-    """The dash's effect at ``direction`` degrees off the body (rcssserver 19: 1 ahead, ``side_dash_rate``
-    0.4 at 90, ``back_dash_rate`` 0.7 back; the server's values come with the init reply)."""
-    a = abs(direction)
-    if a <= 90.0:
-        return side + (1.0 - side) * (1.0 - a / 90.0)
-    return back - (back - side) * (1.0 - (a - 90.0) / 90.0)
 
 
 @lru_cache(maxsize=4096)
