@@ -13,6 +13,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("services.study.launcher:train_main", "one training run: router + server + trainer + 4 players"),
     "reproduce": ("services.study.reproduce:main", "the paper's four experiments, figures and claims"),
     "calibrate": ("services.study.reproduce:calibrate_main", "calibrate the opponents' strength"),
+    "view": ("services.viewer.app:main", "watch a live run or a game log in the browser"),
 }
 
 

@@ -1,0 +1,125 @@
+"""The learners' panel of the page: the current episode, the kicker's and the receiver's chosen
+cells, each learner's Boltzmann policy over the 35 cells, and the outcome.
+
+Sources (all passive subscriptions, nothing is queried):
+
+* the trainer's says in its cmds on ``fk/{run}/trainer/cmd``: ``setup`` (episode, experiment),
+  ``go`` and ``end`` (outcome, pass, shot, reward);
+* the learners' per-episode reports on ``fk/{run}/player/{id}/report`` (``{"ep", "cell", "weights",
+  "teammate"}``, docs/protocol-extensions.md).
+
+The policy is not on the bus: the viewer computes it itself with services.learning, as the learner
+does at ``go`` (:meth:`services.learning.Learner.policy`), from the weights of the learner's last
+report (the weights it plays the next episode with), its teammate model, and the true positions of
+the monitor frame at ``go``.  The learner's own world model is noisy, so its policy may differ a
+little from the one drawn; the chosen cell shown is the learner's own (from its report).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from typing import Any
+
+from services.learning import N_CELLS, Learner, Situation, get_experiment
+
+log = logging.getLogger("services.viewer")
+
+ROLES = {"l1": "kicker", "l2": "receiver"}
+
+
+def trainer_says(cmd: Any) -> list[dict]:
+    """The ``say`` payloads with an ``ev`` in one decoded trainer cmd map."""
+    out = []
+    if isinstance(cmd, dict):
+        for c in cmd.get("cmds") or []:
+            if isinstance(c, list) and len(c) == 2 and c[0] == "say" and isinstance(c[1], dict) and "ev" in c[1]:
+                out.append(c[1])
+    return out
+
+
+def policy(role: str, experiment: int, report: dict, positions: dict[str, tuple[float, float]]) -> list[float] | None:
+    """The role's Boltzmann policy over the 35 cells for the weights and teammate model of ``report``
+    and the true ``positions`` (ids l1, l2, r1, r2, and "ball"); None when it cannot be computed."""
+    weights = report.get("weights")
+    if not isinstance(weights, list) or len(weights) != 5 or "l1" not in positions:
+        return None
+    try:
+        learner = Learner(role, get_experiment(experiment), seed=0, teammate_id=None,
+                          weights=[w if isinstance(w, (int, float)) else 0.0 for w in weights])
+        mate = report.get("teammate")
+        if isinstance(mate, list) and len(mate) == 4:
+            learner.teammate.restore([w if isinstance(w, (int, float)) else None for w in mate], True)
+        situation = Situation(kicker=positions["l1"], receiver=positions.get("l2"),
+                              opponents=tuple(positions[p] for p in ("r1", "r2") if p in positions),
+                              ball=positions.get("ball"))
+        pi = learner.policy(situation)
+    except (ValueError, TypeError, KeyError) as exc:
+        log.debug("no policy for %s: %s", role, exc)
+        return None
+    if len(pi) != N_CELLS or not all(math.isfinite(p) for p in pi):
+        return None
+    return [round(float(p), 5) for p in pi]
+
+
+class EpisodeTracker:
+    """The current episode as the page shows it; fed from zenoh callbacks (any thread)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._reports: dict[str, dict] = {}       # pid -> last report
+        self._episode: dict[str, Any] = {}
+        self._go_positions: dict[str, tuple[float, float]] | None = None
+        self._pending_policy = False
+        self.version = 0                          # bumped on every change the page should see
+
+    def on_say(self, ev: dict, positions: dict[str, tuple[float, float]]) -> None:
+        kind = ev.get("ev")
+        with self._lock:
+            if kind == "setup":
+                self._episode = {"ep": ev.get("ep"), "exp": ev.get("exp"), "trial": ev.get("trial"),
+                                 "phase": "setup", "cells": {}, "policy": {}}
+            elif kind == "go" and self._episode.get("ep") == ev.get("ep"):
+                self._episode["phase"] = "play"
+                self._go_positions = dict(positions)
+                self._pending_policy = True
+            elif kind == "end" and self._episode.get("ep") == ev.get("ep"):
+                self._episode.update(phase="end", outcome=ev.get("outcome"), reward=ev.get("reward"),
+                                     passed=ev.get("pass"), shot=ev.get("shot"))
+            else:
+                return
+            self.version += 1
+
+    def on_report(self, pid: str, msg: dict) -> None:
+        role = ROLES.get(pid)
+        if role is None or not isinstance(msg.get("ep"), int):
+            return
+        with self._lock:
+            self._reports[pid] = msg
+            if self._episode.get("ep") == msg["ep"] and isinstance(msg.get("cell"), int):
+                self._episode["cells"][role] = msg["cell"]
+            self.version += 1
+
+    def snapshot(self) -> dict[str, Any]:
+        """The panel's message for the page (computes the policies of a new ``go`` here, on the
+        caller's thread, never in a bus callback)."""
+        with self._lock:
+            ep = dict(self._episode)
+            go, pending = self._go_positions, self._pending_policy
+            reports = dict(self._reports)
+            self._pending_policy = False
+        if pending and go is not None and isinstance(ep.get("exp"), int):
+            pols = {}
+            for pid, role in ROLES.items():
+                rep = reports.get(pid)
+                # the report of the episode before this one carries the weights chosen with
+                if rep is not None and isinstance(ep.get("ep"), int) and rep.get("ep") == ep["ep"] - 1:
+                    pols[role] = policy(role, ep["exp"], rep, go)
+            with self._lock:
+                if self._episode.get("ep") == ep.get("ep"):
+                    self._episode["policy"] = pols
+                    ep["policy"] = pols
+        weights = {ROLES[p]: r.get("weights") for p, r in reports.items()}
+        return {"t": "episode", **ep, "cells": dict(ep.get("cells") or {}), "policy": dict(ep.get("policy") or {}),
+                "weights": weights}
