@@ -1,8 +1,10 @@
-"""``python -m sim_server.replay FILE [--run R --connect E] [--speed X] [--summary]``
+"""``python -m sim_server.replay FILE [--run R --connect E] [--speed X] [--summary] [--rcg OUT.rcg]``
 
 Plays a game log written by ``--record`` back on ``fk/{run}/monitor`` (the run of the log unless
 ``--run`` says otherwise), one record every ``simulator_step / speed`` ms (``--speed 0``: as fast as
-possible), or with ``--summary`` prints what the log holds (cycles, score, modes, events) and exits.
+possible), or with ``--summary`` prints what the log holds (cycles, score, modes, events) and exits,
+or with ``--rcg OUT.rcg`` writes it in rcssserver's game-log format (sim_server/rcg.py; ``--rcg-version``
+5 or 6, default 6) and exits.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from common.bus import add_bus_arguments, bus_config_from_args, close_quietly, o
 from common.keys import Keys, check_run_id
 from common.protocol import encode
 from common.runtime import UsageError, run_cli, setup_logging, stop_event
+from sim_server.rcg import export
 from sim_server.record import read_log
 
 PROG = "sim_server.replay"
@@ -54,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run", default=None, help="run id to publish under (default: the log's run)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (0 = as fast as possible)")
     p.add_argument("--summary", action="store_true", help="print a summary and exit")
+    p.add_argument("--rcg", default=None, metavar="OUT.rcg", help="write the log as an rcssserver .rcg file and exit")
+    p.add_argument("--rcg-version", type=int, default=6, choices=(5, 6), help="rcg format version (default 6)")
     p.add_argument("--log-level", default=None)
     add_bus_arguments(p)
     ns = p.parse_args(argv)
@@ -65,6 +70,13 @@ def main(argv: list[str] | None = None) -> int:
             header, records = read_log(ns.file)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+        if ns.rcg is not None:
+            try:
+                n = export(header, records, ns.rcg, ns.rcg_version)
+            except ValueError as exc:
+                raise UsageError(str(exc)) from None
+            print(f"wrote {n} cycles to {ns.rcg} (rcg v{ns.rcg_version})")
+            return 0
         if ns.summary:
             s = summarise(header, records)
             print(f"run {s['run']} started {s['started']}: {s['records']} records, cycles "
