@@ -3,7 +3,8 @@
 fig2 passing success rate, fig3 scoring rate, fig4 expected reward (block averages of 50 episodes,
 ensemble mean over trials, 95% t-band); fig5 one trial's weight trajectories per agent and
 experiment; fig6 the Exp 4 master-servant relation (where the receiver runs and where the kicker
-passes, and how often they agree).
+passes, and how often they agree); cells.png, per experiment, where the kicker and the receiver aim
+(their chosen cells) in the first and the last :data:`CELLS_WINDOW` episodes, on the pitch.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np  # noqa: E402
 from services.learning.cells import CELL_BOUNDS, N_CELLS  # noqa: E402
 from services.study.analysis import BLOCK, Trial, block_means, ensemble_curve, window  # noqa: E402
 
+CELLS_WINDOW = 200   # episodes of cells.png's first and last windows
 COLORS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:red"}
 METRICS = {
     "fig2": ("passed", "passing success rate", (0, 1)),
@@ -92,6 +94,49 @@ def _draw_cells(ax, freq: np.ndarray, title: str, cmap: str) -> None:
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("x (m)")
+
+
+def _draw_pitch_end(ax) -> None:
+    """The attacking end of the pitch (rcssserver sizes): goal line, penalty and goal areas, goal."""
+    from matplotlib.patches import Rectangle
+
+    for x0, half_w, depth in ((52.5 - 16.5, 40.32 / 2, 16.5), (52.5 - 5.5, 18.32 / 2, 5.5), (52.5, 14.02 / 2, 2.44)):
+        ax.add_patch(Rectangle((x0, -half_w), depth, 2 * half_w, fill=False, edgecolor="k", linewidth=0.9, zorder=3))
+    ax.plot([52.5, 52.5], [-21, 21], color="k", linewidth=1.2, zorder=3)
+    ax.plot(52.5 - 11.0, 0.0, "k.", markersize=3, zorder=3)
+
+
+def chosen_cells(trials: list[Trial], role: str, window_n: int = CELLS_WINDOW) -> list[tuple[str, np.ndarray]]:
+    """The role's chosen-cell frequencies (35, summing to 1) in the first and the last ``window_n``
+    episodes of the trials (pooled; the windows overlap when a trial is shorter than 2 x window_n),
+    each with its label."""
+    n = min(t.n for t in trials)
+    w = min(window_n, n)
+    out = []
+    for sl, label in ((slice(0, w), f"episodes 1-{w}"), (slice(n - w, n), f"episodes {n - w + 1}-{n}")):
+        out.append((label, _cell_counts(np.concatenate([getattr(t, f"{role}_cell")[sl] for t in trials]))))
+    return out
+
+
+def cells_figure(data: dict[int, list[Trial]], path: Path, window_n: int = CELLS_WINDOW) -> None:
+    """cells.png: per experiment (a row), heat maps of the kicker's and the receiver's chosen cells in
+    the first and the last ``window_n`` episodes of every trial (pooled over the trials), on the pitch."""
+    exps = sorted(data)
+    fig, axes = plt.subplots(len(exps), 4, figsize=(11, 4.3 * len(exps) + 0.5), dpi=100, squeeze=False)
+    for row, exp in enumerate(exps):
+        col = 0
+        for role, cmap in (("kicker", "Reds"), ("receiver", "Blues")):
+            for label, freq in chosen_cells(data[exp], role, window_n):
+                ax = axes[row][col]
+                _draw_cells(ax, freq, f"Exp {exp}, {role}: {label}", cmap)
+                _draw_pitch_end(ax)
+                col += 1
+        axes[row][0].set_ylabel(f"Exp {exp}: y (m)")
+    fig.suptitle(f"Where the learners aim: chosen cells (% of episodes, pooled over trials), first and last "
+                 f"{window_n} episodes")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def master_servant_figure(trials: list[Trial], path: Path) -> None:

@@ -1,4 +1,4 @@
-"""The study's outputs: fig2..fig6.png, claims.csv and REPORT.md from the merged episodes.csv."""
+"""The study's outputs: fig2..fig6.png, cells.png, claims.csv and REPORT.md from the merged episodes.csv."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from services.study.analysis import evaluate_claims, load_episodes, mean_ci, per_trial, write_claims
-from services.study.figures import draw_all
+from services.study.figures import cells_figure, draw_all
 
 PAPER_NUMBERS = {1: ("42% -> 78%", "8% -> 32%"), 2: ("-", "slightly above Exp 1"), 3: ("30% -> 70%", "5% -> 15%"),
                  4: ("Exp 3 + 6 points", "about 2 x Exp 3")}
@@ -26,6 +26,7 @@ def write_outputs(cfg, wall_s: float) -> Path:
     out: Path = cfg.out
     data = load_episodes(out / "episodes.csv")
     draw_all(data, out)
+    cells_figure(data, out / "cells.png")
     claims = evaluate_claims(data)
     write_claims(claims, out / "claims.csv")
 
@@ -73,7 +74,9 @@ def write_outputs(cfg, wall_s: float) -> Path:
               "ensemble mean, 95% band)",
               "- `fig5.png` one trial's weight trajectories per agent and experiment",
               "- `fig6.png` Exp 4 master-servant relation: where the receiver runs, where the kicker passes, agreement",
+              "- `cells.png` where the kicker and the receiver aim, first and last 200 episodes, per experiment",
               "", "![fig2](fig2.png)", "![fig3](fig3.png)", "![fig4](fig4.png)", "![fig5](fig5.png)", "![fig6](fig6.png)",
+              "![cells](cells.png)",
               "", "## Final weights (mean over trials, end window)", ""]
     lines += _weights_table(data)
     calib = out.parent / "calibration.md"
