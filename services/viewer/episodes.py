@@ -64,12 +64,19 @@ def policy(role: str, experiment: int, report: dict, positions: dict[str, tuple[
 
 
 class EpisodeTracker:
-    """The current episode as the page shows it; fed from zenoh callbacks (any thread)."""
+    """The current episode and the last finished one, as the page shows them; fed from zenoh
+    callbacks (any thread).
+
+    The trainer says ``end`` of episode n and ``setup`` of n + 1 in one cmd, and the learners report
+    their cells after the end, so the chosen cells, the outcome and the policy they were drawn from
+    are shown together for the *last finished* episode, while ``current`` says what is being played.
+    """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._reports: dict[str, dict] = {}       # pid -> last report
-        self._episode: dict[str, Any] = {}
+        self._current: dict[str, Any] = {}
+        self._last: dict[str, Any] | None = None
         self._go_positions: dict[str, tuple[float, float]] | None = None
         self._pending_policy = False
         self.version = 0                          # bumped on every change the page should see
@@ -77,16 +84,19 @@ class EpisodeTracker:
     def on_say(self, ev: dict, positions: dict[str, tuple[float, float]]) -> None:
         kind = ev.get("ev")
         with self._lock:
+            cur = self._current
             if kind == "setup":
-                self._episode = {"ep": ev.get("ep"), "exp": ev.get("exp"), "trial": ev.get("trial"),
+                self._current = {"ep": ev.get("ep"), "exp": ev.get("exp"), "trial": ev.get("trial"),
                                  "phase": "setup", "cells": {}, "policy": {}}
-            elif kind == "go" and self._episode.get("ep") == ev.get("ep"):
-                self._episode["phase"] = "play"
+            elif kind == "go" and cur.get("ep") == ev.get("ep"):
+                cur["phase"] = "play"
+                cur["at_go"] = {k: [round(x, 2), round(y, 2)] for k, (x, y) in positions.items()}
                 self._go_positions = dict(positions)
                 self._pending_policy = True
-            elif kind == "end" and self._episode.get("ep") == ev.get("ep"):
-                self._episode.update(phase="end", outcome=ev.get("outcome"), reward=ev.get("reward"),
-                                     passed=ev.get("pass"), shot=ev.get("shot"))
+            elif kind == "end" and cur.get("ep") == ev.get("ep"):
+                cur.update(phase="end", outcome=ev.get("outcome"), reward=ev.get("reward"), passed=ev.get("pass"),
+                           shot=ev.get("shot"))
+                self._last = cur
             else:
                 return
             self.version += 1
@@ -97,29 +107,34 @@ class EpisodeTracker:
             return
         with self._lock:
             self._reports[pid] = msg
-            if self._episode.get("ep") == msg["ep"] and isinstance(msg.get("cell"), int):
-                self._episode["cells"][role] = msg["cell"]
+            for ep in (self._last, self._current):
+                if ep is not None and ep.get("ep") == msg["ep"] and isinstance(msg.get("cell"), int):
+                    ep["cells"][role] = msg["cell"]
             self.version += 1
+
+    def _policies(self, ep: dict, go: dict[str, tuple[float, float]], reports: dict[str, dict]) -> dict:
+        pols = {}
+        for pid, role in ROLES.items():
+            rep = reports.get(pid)
+            # the report of the episode before carries the weights (and teammate model) it was drawn with
+            if rep is not None and isinstance(ep.get("ep"), int) and rep.get("ep") == ep["ep"] - 1:
+                pols[role] = policy(role, ep["exp"], rep, go)
+        return pols
 
     def snapshot(self) -> dict[str, Any]:
         """The panel's message for the page (computes the policies of a new ``go`` here, on the
         caller's thread, never in a bus callback)."""
         with self._lock:
-            ep = dict(self._episode)
+            cur = self._current
             go, pending = self._go_positions, self._pending_policy
             reports = dict(self._reports)
             self._pending_policy = False
-        if pending and go is not None and isinstance(ep.get("exp"), int):
-            pols = {}
-            for pid, role in ROLES.items():
-                rep = reports.get(pid)
-                # the report of the episode before this one carries the weights chosen with
-                if rep is not None and isinstance(ep.get("ep"), int) and rep.get("ep") == ep["ep"] - 1:
-                    pols[role] = policy(role, ep["exp"], rep, go)
+        if pending and go is not None and isinstance(cur.get("exp"), int):
+            pols = self._policies(cur, go, reports)
             with self._lock:
-                if self._episode.get("ep") == ep.get("ep"):
-                    self._episode["policy"] = pols
-                    ep["policy"] = pols
-        weights = {ROLES[p]: r.get("weights") for p, r in reports.items()}
-        return {"t": "episode", **ep, "cells": dict(ep.get("cells") or {}), "policy": dict(ep.get("policy") or {}),
-                "weights": weights}
+                cur["policy"] = pols
+        with self._lock:
+            current = {**self._current, "cells": dict(self._current.get("cells") or {})}
+            last = None if self._last is None else {**self._last, "cells": dict(self._last.get("cells") or {})}
+        return {"t": "episode", "current": current, "last": last,
+                "weights": {ROLES[p]: r.get("weights") for p, r in reports.items()}}

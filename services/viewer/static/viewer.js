@@ -103,7 +103,7 @@ function drawFrame() {
   const v = pitchView();
   drawPitch(v);
   if ($("show-cells").checked) {
-    const cells = (episode && episode.cells) || {};
+    const cells = (episode && episode.last && episode.last.cells) || {};
     drawCells(ctx, v, null, [[cells.kicker, KICKER_C], [cells.receiver, RECEIVER_C]]);
   }
   if (!frame || !frame.players) return;
@@ -130,11 +130,15 @@ function drawPolicy(role, colour) {
   g.beginPath(); g.moveTo(v.px(52.5), v.py(-hw)); g.lineTo(v.px(52.5), v.py(hw)); g.stroke();
   g.strokeRect(v.px(52.5 - pa), v.py(-pw), pa * v.s, 2 * pw * v.s);
   g.strokeRect(v.px(52.5), v.py(-gm), 2.44 * v.s, 2 * gm * v.s);
-  const pi = episode && episode.policy ? episode.policy[role] : null;
-  drawCells(g, v, pi, [[episode && episode.cells ? episode.cells[role] : null, colour]]);
-  if (frame && frame.players) for (const p of frame.players) {
-    g.fillStyle = SIDE[p.side] || "#ccc";
-    g.beginPath(); g.arc(v.px(p.x), v.py(p.y), 3.5, 0, 2 * Math.PI); g.fill();
+  const src = shownEpisode();
+  const pi = src && src.policy ? src.policy[role] || null : null;
+  drawCells(g, v, pi, [[src && src.cells ? src.cells[role] : null, colour]]);
+  // where everybody stood when the cells were chosen (else where they are now)
+  const at = src && src.at_go ? Object.entries(src.at_go).map(([id, [x, y]]) => ({ id, x, y }))
+    : (frame && frame.players ? frame.players : []);
+  for (const p of at) {
+    g.fillStyle = p.id === "ball" ? "#fff" : SIDE[p.id[0]] || "#ccc";
+    g.beginPath(); g.arc(v.px(p.x), v.py(p.y), p.id === "ball" ? 2.5 : 3.5, 0, 2 * Math.PI); g.fill();
   }
   if (!pi) {
     g.fillStyle = "#fff"; g.font = "12px sans-serif"; g.textAlign = "left";
@@ -142,13 +146,28 @@ function drawPolicy(role, colour) {
   }
 }
 
+// the heat maps show the last finished episode (its policy, its chosen cells, its outcome) once
+// there is one, else the policy of the episode being played
+function shownEpisode() {
+  if (!episode) return null;
+  const last = episode.last;
+  if (last && last.policy && (last.policy.kicker || last.policy.receiver)) return last;
+  return episode.current && episode.current.policy && (episode.current.policy.kicker || episode.current.policy.receiver)
+    ? episode.current : last;
+}
+
 function showEpisode() {
-  if (!episode || episode.ep === undefined || episode.ep === null) return;
+  const cur = episode && episode.current;
+  if (!cur || cur.ep === undefined || cur.ep === null) return;
   $("episode").className = "";
-  $("episode").textContent = `episode ${episode.ep}` + (episode.exp ? ` (experiment ${episode.exp}, trial ${episode.trial})` : "") +
-    ` - ${episode.phase || ""}; cells: kicker ${episode.cells.kicker ?? "?"}, receiver ${episode.cells.receiver ?? "?"}`;
-  $("outcome").textContent = episode.phase === "end"
-    ? `outcome ${episode.outcome} (pass ${episode.passed}, shot ${episode.shot}, reward ${episode.reward})` : "";
+  $("episode").textContent = `episode ${cur.ep}` + (cur.exp ? ` (experiment ${cur.exp}, trial ${cur.trial})` : "") +
+    `: ${cur.phase || ""}`;
+  const last = episode.last;
+  $("outcome").textContent = last
+    ? `last episode ${last.ep}: ${last.outcome} (pass ${last.passed}, shot ${last.shot}, reward ${last.reward}); ` +
+      `chosen cells: kicker ${last.cells.kicker ?? "?"}, receiver ${last.cells.receiver ?? "?"}` : "";
+  const src = shownEpisode();
+  $("policy-of").textContent = src ? `episode ${src.ep}` : "";
 }
 
 function render() {

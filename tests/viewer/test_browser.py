@@ -1,0 +1,96 @@
+"""The viewer in a real browser (headless Debian chromium, selenium): a live run and a game log."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+
+from tests.conftest import REPO
+from tests.sim.small_game import write_game_log
+from tests.viewer.conftest import start_viewer
+
+LIVE_WAIT_S = 60.0
+
+
+def _text(driver, element_id: str) -> str:
+    return driver.find_element("id", element_id).text
+
+
+def _wait(what: str, cond, timeout: float):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        got = cond()
+        if got:
+            return got
+        time.sleep(0.1)
+    raise AssertionError(f"not within {timeout:g} s: {what}")
+
+
+def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path):
+    run = "viewlive"
+    url = start_viewer(spawn, "--run", run, "--connect", router)
+    browser.get(url)
+    train = spawn("-m", "services.cli", "train", "--connect", router, "--run-id", run, "--episodes", "2000",
+                  "--out", str(tmp_path / "run"), "--progress", "0", "--fresh")
+    try:
+        pitch = browser.find_element("id", "pitch")
+        seen: list[tuple[int, str]] = []
+
+        def moving():
+            cyc, ball = _text(browser, "cycle"), pitch.get_attribute("data-ball")
+            if cyc.isdigit() and ball:
+                if not seen or seen[-1] != (int(cyc), ball):
+                    seen.append((int(cyc), ball))
+            cycles = [c for c, _ in seen]
+            return len({b for _, b in seen}) >= 3 and cycles == sorted(cycles) and cycles[-1] - cycles[0] >= 20
+
+        _wait("the cycle counter advancing and the ball moving on the canvas", moving, LIVE_WAIT_S)
+        # the learners' panel: an episode with its experiment, and a policy once the first reports are in
+        _wait("the episode panel", lambda: _text(browser, "episode").startswith("episode "), LIVE_WAIT_S)
+        _wait("the last episode's outcome and chosen cells",
+              lambda: "reward" in _text(browser, "outcome") and "?" not in _text(browser, "outcome"), LIVE_WAIT_S)
+        _wait("the policies drawn", lambda: _text(browser, "policy-of").startswith("episode "), LIVE_WAIT_S)
+        assert train.poll() is None, "the run ended before the checks"
+        shot = tmp_path / "live.png"
+        assert browser.save_screenshot(str(shot)) and shot.stat().st_size > 10_000
+        if os.environ.get("FK_VIEWER_SCREENSHOT"):   # how docs/viewer.png is made
+            shutil.copy(shot, REPO / "docs" / "viewer.png")
+    finally:
+        train.terminate()
+        train.wait(timeout=30)
+
+
+def test_replay_controls_seek_step_play(browser, spawn, tmp_path):
+    log = write_game_log(tmp_path / "game.fkl", cycles=80)
+    url = start_viewer(spawn, str(log))
+    browser.get(url)
+    _wait("the first frame", lambda: _text(browser, "cycle") == "0", 20)
+    box = browser.find_element("id", "seek-cycle")
+    box.clear()
+    box.send_keys("37")
+    browser.find_element("id", "seek-go").click()
+    _wait("seek to cycle 37 shows cycle 37", lambda: _text(browser, "cycle") == "37", 10)
+    assert browser.find_element("id", "pitch").get_attribute("data-cycle") == "37"
+    browser.find_element("id", "fwd").click()
+    _wait("a step on shows cycle 38", lambda: _text(browser, "cycle") == "38", 10)
+    browser.find_element("id", "back").click()
+    browser.find_element("id", "back").click()
+    _wait("two steps back show cycle 36", lambda: _text(browser, "cycle") == "36", 10)
+    browser.find_element("id", "play").click()
+    _wait("play advances the cycle", lambda: int(_text(browser, "cycle")) >= 40, 10)
+    browser.find_element("id", "play").click()   # pause
+    time.sleep(0.5)
+    paused = _text(browser, "cycle")
+    time.sleep(0.6)
+    assert _text(browser, "cycle") == paused
+
+
+def test_a_run_that_never_shows_up_is_said_on_the_page(browser, spawn, router):
+    url = start_viewer(spawn, "--run", "nobodyhere", "--connect", router, "--wait", "1")
+    browser.get(url)
+    status = _wait("the page says the run has not shown up",
+                   lambda: (lambda s: s if "has not shown up" in s else None)(_text(browser, "status")), 20)
+    assert "nobodyhere" in status
+    assert "error" in browser.find_element("id", "status").get_attribute("class")
+
