@@ -10,8 +10,10 @@ The page (static/index.html, static/viewer.js, no build step) opens ``/ws``.  Th
 * ``{"t": "frame", "cycle", "mode", "score", "ball", "players", "events", "trail"}`` (frames.py);
 * live: ``{"t": "episode", ...}`` (episodes.py) on changes, ``{"t": "status", "text", "run"}``.
 
-Live frames go out at most :data:`FPS` times a second and only the newest: a browser that cannot keep
-up loses frames (no queue).  Replay: the page sends ``{"cmd": "play"|"pause"}``, ``{"cmd": "step",
+Live frames go out at most ``--fps`` (default :data:`FPS`) times a second and only the newest: a
+browser that cannot keep up loses frames (no queue).  A training run steps far faster than real
+time, so more frames would not show more; what a frame costs is the browser's drawing, on the
+run's CPUs (benchmarks/viewer.py).  Replay: the page sends ``{"cmd": "play"|"pause"}``, ``{"cmd": "step",
 "n": +-k}``, ``{"cmd": "seek", "cycle": N}`` and ``{"cmd": "speed", "value": x}``; the server answers
 with the frame now shown.
 
@@ -42,7 +44,7 @@ from services.viewer.gamelog import GameLog
 
 PROG = "freekick view"
 STATIC = Path(__file__).resolve().parent / "static"
-FPS = 30.0
+FPS = 10.0   # live frames a second to each page (the default of --fps)
 MAX_SPEED = 64.0
 
 
@@ -61,6 +63,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 = a free port)")
     p.add_argument("--wait", type=float, default=20.0, metavar="SECONDS",
                    help="after this long without the run, the page says it has not shown up (default 20)")
+    p.add_argument("--fps", type=float, default=FPS, help=f"live frames a second to a page (default {FPS:g})")
     p.add_argument("--log-level", default=None)
     add_bus_arguments(p)
     return p
@@ -100,8 +103,8 @@ async def _send(ws: web.WebSocketResponse, msg: dict[str, Any]) -> bool:
 class LiveHub:
     """Live mode: one poller at :data:`FPS` pushes the newest state to every open page."""
 
-    def __init__(self, source) -> None:
-        self.source = source
+    def __init__(self, source, fps: float = FPS) -> None:
+        self.source, self.period = source, 1.0 / fps
         self.clients: dict[web.WebSocketResponse, asyncio.Event] = {}
         self.latest: dict[str, tuple[int, dict]] = {}   # the newest frame / episode / status, numbered
         self._n = 0
@@ -128,7 +131,7 @@ class LiveHub:
             if changed:
                 for ev in self.clients.values():
                     ev.set()
-            await asyncio.sleep(1.0 / FPS)
+            await asyncio.sleep(self.period)
 
     async def serve(self, ws: web.WebSocketResponse) -> None:
         ev = asyncio.Event()
@@ -279,6 +282,8 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError("give a game log FILE, or --run R (or --follow PREFIX) with --connect E")
         if ns.run is not None and ns.follow is not None:
             raise UsageError("--run and --follow exclude each other")
+        if not 0.5 <= ns.fps <= 60:
+            raise UsageError(f"--fps must be in 0.5..60, got {ns.fps:g}")
         for name, val in (("--run", ns.run), ("--follow", ns.follow and ns.follow + "x")):
             if val is not None:
                 try:
@@ -303,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
                 endpoint = ", ".join(cfg.connect or cfg.listen) or "the bus"
                 session = open_session(cfg, wait_s=ns.connect_wait)
                 source = LiveSource(session, endpoint, run=ns.run, prefix=ns.follow, wait_s=ns.wait)
-                hub = LiveHub(source)
+                hub = LiveHub(source, ns.fps)
                 hello = {"t": "hello", "mode": "live", "run": ns.run, "follow": ns.follow, "endpoint": endpoint,
                          "geometry": geometry()}
             host = sock.getsockname()[0]

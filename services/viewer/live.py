@@ -7,9 +7,12 @@
 * ``fk/{run}/player/*/report`` (the learners' per-episode reports) and the run's liveliness tokens
   ``fk/{run}/alive/*`` are subscribed all along (a few messages per episode).
 
-The callbacks only decode and store the newest record (no queue, nothing sent from them): the
-web server reads the newest state at its own pace (:meth:`LiveSource.poll`), so a slow browser
-loses frames and never slows the lockstep.  Nothing is queried.
+The two per-cycle keys are received into zenoh ring channels (the newest :data:`RING` samples are
+kept on zenoh's side, older ones dropped; no Python callback runs per cycle), drained by
+:meth:`LiveSource.poll` at the web server's pace: it reads only the ball's position out of each
+monitor record (for the trail) and decodes just the newest one and the one of a ``go``.  So a slow
+viewer or browser loses samples and never slows the lockstep, and no subscriber ever blocks the
+router.  Nothing is queried.
 
 Follow mode (``prefix`` instead of ``run``): watch the first run, in id order, whose id starts with
 the prefix and whose trainer token lives (``fk/*/alive/trainer``), and move on to the next one when it
@@ -18,8 +21,10 @@ ends (how ``freekick reproduce --view`` follows a study's trials).
 
 from __future__ import annotations
 
+import struct
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,6 +36,11 @@ from services.viewer.episodes import EpisodeTracker, trainer_says
 from services.viewer.frames import Trail, frame
 
 STALE_S = 3.0   # no monitor record for this long while watched: the page says so
+RING = 256      # per-cycle samples kept between two polls (a poll every 1/FPS s: about 50 at 1000 cycles/s)
+_BALL = b"\xa4ball\x84\xa1x\xcb"   # the look's ball map as sim_server.wire.LookEncoder packs it
+_Y = b"\xa1y\xcb"
+_CYCLE = b"\x86\xa5cycle"
+_INT = {0xcc: ">B", 0xcd: ">H", 0xce: ">I", 0xcf: ">Q"}
 
 
 @dataclass
@@ -41,6 +51,25 @@ class Poll:
     episode: dict[str, Any] | None
     status: str
     run: str | None
+
+
+def ball_xy(data: bytes) -> tuple[float, float] | None:
+    """The ball's x, y out of a monitor record's bytes without decoding it (None: another layout)."""
+    i = data.find(_BALL)
+    if i < 0 or data[i + 17:i + 20] != _Y:
+        return None
+    return struct.unpack_from(">d", data, i + 9)[0], struct.unpack_from(">d", data, i + 20)[0]
+
+
+def record_cycle(data: bytes) -> int | None:
+    """A monitor record's cycle out of its bytes (None: another layout)."""
+    if not data.startswith(_CYCLE) or len(data) < 8:
+        return None
+    b = data[7]
+    if b < 0x80:
+        return b
+    fmt = _INT.get(b)
+    return struct.unpack_from(fmt, data, 8)[0] if fmt else None
 
 
 def _unpack(data: bytes) -> Any:
@@ -59,7 +88,8 @@ class LiveSource:
             raise ValueError("give a run id or a run prefix")
         self.session, self.endpoint, self.prefix, self.wait_s = session, endpoint, prefix, wait_s
         self._lock = threading.Lock()
-        self._look: dict | None = None
+        self._latest: bytes | None = None      # the newest monitor record
+        self._recent: deque[tuple[int | None, bytes]] = deque(maxlen=RING)   # (cycle, record)
         self._seq = self._sent_seq = 0
         self._trail = Trail()
         self._last_data = 0.0
@@ -69,7 +99,7 @@ class LiveSource:
         self.episodes = EpisodeTracker()
         self._ep_version = -1
         self._watching = False
-        self._subs: list[Any] = []             # monitor + trainer cmd (while watched)
+        self._subs: list[Any] = []             # monitor, trainer cmd ring channels (while watched)
         self._run_subs: list[Any] = []         # reports + tokens (while the run is the one shown)
         self._follow_sub = None
         self.run: str | None = None
@@ -79,38 +109,50 @@ class LiveSource:
         else:
             self._switch(run)
 
-    # ---- zenoh callbacks (zenoh threads: decode, store, return) -------------------------------
-    def _on_monitor(self, sample: zenoh.Sample) -> None:
-        look = _unpack(sample.payload.to_bytes())
-        if not isinstance(look, dict) or not isinstance(look.get("cycle"), int):
+    # ---- the per-cycle keys, drained by poll() -------------------------------------------------
+    def _drain(self) -> None:
+        mon, cmd = (self._subs + [None, None])[:2]
+        if mon is None:
             return
-        ball = look.get("ball")
-        with self._lock:
-            self._look = look
+        got = False
+        while (sample := mon.try_recv()) is not None:
+            data = sample.payload.to_bytes()
+            xy = ball_xy(data)
+            if xy is None:   # not the server's layout (a replayed log, say): decode it
+                look = _unpack(data)
+                ball = look.get("ball") if isinstance(look, dict) else None
+                xy = (float(ball.get("x", 0.0)), float(ball.get("y", 0.0))) if isinstance(ball, dict) else None
+            if xy is not None:
+                self._trail.add(*xy)
+            self._recent.append((record_cycle(data), data))
+            got = True
+        if got:
+            self._latest = self._recent[-1][1]
             self._seq += 1
             self._last_data = time.monotonic()
-            if isinstance(ball, dict):
-                self._trail.add(float(ball.get("x", 0.0)), float(ball.get("y", 0.0)))
+        while cmd is not None and (sample := cmd.try_recv()) is not None:
+            data = sample.payload.to_bytes()
+            if b"ev" not in data:   # the common cycle: an empty cmd, nothing to decode
+                continue
+            msg = _unpack(data)
+            says = trainer_says(msg)
+            if says:
+                pos = self._positions(msg.get("cycle"))
+                for ev in says:
+                    self.episodes.on_say(ev, pos)
 
-    def _positions(self) -> dict[str, tuple[float, float]]:
-        look = self._look or {}
+    def _positions(self, cycle: Any) -> dict[str, tuple[float, float]]:
+        """Everybody's position in the monitor record of ``cycle`` (else the newest one)."""
+        data = next((d for c, d in reversed(self._recent) if c == cycle), self._latest)
+        look = _unpack(data) if data is not None else None
+        if not isinstance(look, dict):
+            return {}
         pos = {p["id"]: (float(p["x"]), float(p["y"])) for p in look.get("players") or []
                if isinstance(p, dict) and "id" in p and "x" in p and "y" in p}
         ball = look.get("ball")
         if isinstance(ball, dict):
             pos["ball"] = (float(ball.get("x", 0.0)), float(ball.get("y", 0.0)))
         return pos
-
-    def _on_trainer_cmd(self, sample: zenoh.Sample) -> None:
-        data = sample.payload.to_bytes()
-        if b"ev" not in data:   # the common cycle: an empty cmd, nothing to decode
-            return
-        says = trainer_says(_unpack(data))
-        if says:
-            with self._lock:
-                pos = self._positions()
-            for ev in says:
-                self.episodes.on_say(ev, pos)
 
     def _on_report(self, sample: zenoh.Sample) -> None:
         msg = _unpack(sample.payload.to_bytes())
@@ -152,7 +194,8 @@ class LiveSource:
         self._undeclare(self._subs)
         self._undeclare(self._run_subs)
         with self._lock:
-            self.run, self._look, self._present = run, None, set()
+            self.run, self._latest, self._present = run, None, set()
+            self._recent.clear()
             self._trail.clear()
             self._seq = self._sent_seq = 0
             self._last_data = 0.0
@@ -169,8 +212,9 @@ class LiveSource:
 
     def _declare_watch(self) -> None:
         k = Keys(self.run)
-        self._subs += [self.session.declare_subscriber(k.monitor, self._on_monitor),
-                       self.session.declare_subscriber(k.trainer_cmd, self._on_trainer_cmd)]
+        ring = zenoh.handlers.RingChannel
+        self._subs += [self.session.declare_subscriber(k.monitor, ring(RING)),
+                       self.session.declare_subscriber(k.trainer_cmd, ring(RING))]
 
     def watch(self, on: bool) -> None:
         """Subscribe to the per-cycle keys while somebody watches, and only then."""
@@ -203,18 +247,14 @@ class LiveSource:
                 runs = sorted(self._trainers)
             if self.run not in runs and runs and (self.run is None or not self._fresh()):
                 self._switch(runs[0])
+        self._drain()
         now = time.monotonic()
         out_frame = None
-        with self._lock:
-            if self._seq != self._sent_seq and self._look is not None:
-                self._sent_seq = self._seq
-                look, trail = self._look, self._trail.points()
-            else:
-                look = None
-        if look is not None:
-            out_frame = frame(look)
+        if self._seq != self._sent_seq and self._latest is not None:
+            self._sent_seq = self._seq
+            out_frame = frame(_unpack(self._latest))
             if out_frame is not None:
-                out_frame["trail"] = trail
+                out_frame["trail"] = self._trail.points()
         episode = None
         if self.episodes.version != self._ep_version:
             self._ep_version = self.episodes.version

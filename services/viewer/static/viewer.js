@@ -6,7 +6,8 @@ const pitch = $("pitch");
 const ctx = pitch.getContext("2d");
 const MARGIN = 6;          // metres around the pitch (the goal cells reach x = 57.5)
 const CELLS = buildCells(); // the 35 target cells of services/learning/cells.py
-let geo = null, mode = null, frame = null, episode = null, dirty = false, replay = null;
+let geo = null, mode = null, frame = null, episode = null, dirty = false, panelsDirty = false, replay = null;
+let background = null, backgroundKey = "";   // the pitch and the cell grid, drawn once
 const eventLines = [];
 
 function buildCells() {   // field cells k = 8c + r, then the three goal cells
@@ -29,7 +30,7 @@ function pitchView() {
   return view(pitch, -hl - MARGIN, hl + MARGIN, -hw - MARGIN, hw + MARGIN);
 }
 
-function drawPitch(v) {
+function drawPitch(ctx, v) {
   const hl = geo.pitch_length / 2, hw = geo.pitch_width / 2;
   ctx.fillStyle = "#3b7a32"; ctx.fillRect(0, 0, pitch.width, pitch.height);
   ctx.strokeStyle = "#f0f0f0"; ctx.lineWidth = 2;
@@ -57,9 +58,9 @@ function heat(p, pmax) {   // 0..1 -> transparent blue .. opaque yellow
   return `rgba(${r},${g},${b},${0.15 + 0.75 * t})`;
 }
 
-function drawCells(c, v, pi, chosen) {
+function drawCells(c, v, pi, chosen, outlinesOnly) {
   const pmax = pi ? Math.max(...pi) : 0;
-  CELLS.forEach(([x0, x1, y0, y1], k) => {
+  if (!outlinesOnly) CELLS.forEach(([x0, x1, y0, y1], k) => {
     if (pi) { c.fillStyle = heat(pi[k], pmax); c.fillRect(v.px(x0), v.py(y0), 5 * v.s, (y1 - y0) * v.s); }
     c.strokeStyle = "rgba(255,255,255,0.35)"; c.lineWidth = 1;
     c.strokeRect(v.px(x0), v.py(y0), 5 * v.s, (y1 - y0) * v.s);
@@ -101,10 +102,19 @@ function drawPlayer(v, p) {
 function drawFrame() {
   if (!geo) return;
   const v = pitchView();
-  drawPitch(v);
+  const key = `${pitch.width}x${pitch.height} ${$("show-cells").checked}`;
+  if (!background || key !== backgroundKey) {
+    background = document.createElement("canvas");
+    background.width = pitch.width; background.height = pitch.height;
+    const b = background.getContext("2d");
+    drawPitch(b, v);
+    if ($("show-cells").checked) drawCells(b, v, null, []);
+    backgroundKey = key;
+  }
+  ctx.drawImage(background, 0, 0);
   if ($("show-cells").checked) {
     const cells = (episode && episode.last && episode.last.cells) || {};
-    drawCells(ctx, v, null, [[cells.kicker, KICKER_C], [cells.receiver, RECEIVER_C]]);
+    drawCells(ctx, v, null, [[cells.kicker, KICKER_C], [cells.receiver, RECEIVER_C]], true);
   }
   if (!frame || !frame.players) return;
   for (const p of frame.players) drawPlayer(v, p);
@@ -174,7 +184,10 @@ function render() {
   if (dirty) {
     dirty = false;
     drawFrame();
-    if (geo) { drawPolicy("kicker", KICKER_C); drawPolicy("receiver", RECEIVER_C); }
+  }
+  if (panelsDirty && geo) {   // once per episode, not per frame
+    panelsDirty = false;
+    drawPolicy("kicker", KICKER_C); drawPolicy("receiver", RECEIVER_C);
   }
   requestAnimationFrame(render);
 }
@@ -226,11 +239,11 @@ function connect() {
       } else {
         status(`watching ${m.run ? "run " + m.run : "the runs " + m.follow + "*"} on ${m.endpoint}`);
       }
-      dirty = true;
+      dirty = true; panelsDirty = true;
     } else if (m.t === "frame") {
       onFrame(m);
     } else if (m.t === "episode") {
-      episode = m; showEpisode(); dirty = true;
+      episode = m; showEpisode(); dirty = true; panelsDirty = true;
     } else if (m.t === "status") {
       if (m.run) $("run").textContent = m.run;
       status(m.text || `run ${m.run}: live`, /not shown up|no monitor data/.test(m.text || ""));
