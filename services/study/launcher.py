@@ -93,6 +93,7 @@ class TrainingConfig:
     timeout: float | None = None          # wall-clock bound of the whole run (None: none)
     server_args: list[str] = field(default_factory=list)
     python: str = sys.executable
+    view: bool = False                    # start freekick view beside the run and print its URL
 
     def run(self) -> str:
         return self.run_id or f"e{self.experiment}t{self.trial}s{self.seed}"
@@ -301,6 +302,13 @@ def _run_training(cfg: TrainingConfig) -> Path:
         sup.start("server", cmds["server"], cfg.python)
         for name in ("trainer", "kicker", "receiver", "defender", "goalie"):
             sup.start(name, cmds[name], cfg.python, inherit_stderr=(name == "trainer"))
+        if cfg.view:   # the browser viewer beside the run (services/viewer/beside.py), stopped with it
+            from services.viewer.beside import ViewerError, start_beside
+            try:
+                sup.children["viewer"], url = start_beside(cfg.run(), endpoint, cfg.use_lowlatency())
+            except ViewerError as exc:
+                raise LaunchError(str(exc)) from None
+            print(f"freekick train: watch the run at {url}", file=sys.stderr, flush=True)
         trainer = sup.children["trainer"]
         deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
         while trainer.poll() is None:
@@ -365,6 +373,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--progress", type=int, default=50, help="progress line every N episodes (0: none)")
     p.add_argument("--timeout", type=float, default=None, help="wall-clock limit of the run in seconds")
     p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
+    p.add_argument("--view", action="store_true", help="start the browser viewer beside the run, print its URL")
     return p
 
 
@@ -377,7 +386,7 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
                           start_episode=ns.start_episode,
                           fresh=ns.fresh,
                           setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,
-                          server_args=list(ns.server_arg))
+                          server_args=list(ns.server_arg), view=ns.view)
 
 
 def train_main(argv: list[str] | None = None) -> int:

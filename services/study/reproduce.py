@@ -26,7 +26,7 @@ from pathlib import Path
 
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
-from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
+from common.runtime import UsageError, die_with_parent, run_cli, setup_logging, stop_processes
 from services.study.launcher import DEFAULT_STRENGTH, available_cpus
 
 DEFAULT_SEED = 2011
@@ -315,6 +315,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
+    ap.add_argument("--view", action="store_true", help="start the browser viewer on the study's runs, print its URL")
     ap.add_argument("--log-level", default=None)
     return ap
 
@@ -343,17 +344,26 @@ def main(argv: list[str] | None = None) -> int:
 
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
-        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures)
+        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view)
 
     return run_cli("freekick reproduce", run)
 
 
-def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True) -> int:
+def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True, view: bool = False) -> int:
     cfg.out.mkdir(parents=True, exist_ok=True)
     _check_study_file(cfg)
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
     router = start_router([endpoint], lowlatency=True)  # every run's processes use lowlatency too
     study = Study(cfg)
+    viewer = None
+    if view:   # the browser viewer follows the study's running trials (services/viewer/beside.py)
+        from services.viewer.beside import ViewerError, start_beside
+        try:
+            viewer, url = start_beside(None, endpoint, lowlatency=True, follow=f"{study.study_id}-")
+        except ViewerError as exc:
+            close_quietly(router)
+            raise UsageError(str(exc)) from None
+        print(f"[reproduce] watch the trials at {url}", file=sys.stderr, flush=True)
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def on_signal(signum, frame):
@@ -368,6 +378,8 @@ def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True)
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+        if viewer is not None:
+            stop_processes([viewer])
         close_quietly(router)
     wall = time.monotonic() - t0
     n = merge_episodes(cfg, study.runs_dir, cfg.out / "episodes.csv")

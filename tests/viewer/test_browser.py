@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import select
 import shutil
 import time
 
@@ -94,3 +95,50 @@ def test_a_run_that_never_shows_up_is_said_on_the_page(browser, spawn, router):
     assert "nobodyhere" in status
     assert "error" in browser.find_element("id", "status").get_attribute("class")
 
+
+
+def _url_on_stderr(proc, marker: str, timeout: float = 60.0) -> str:
+    deadline = time.monotonic() + timeout
+    seen = []
+    while (left := deadline - time.monotonic()) > 0:
+        ready, _, _ = select.select([proc.stderr], [], [], min(left, 0.2))
+        if ready:
+            line = proc.stderr.readline()
+            if marker in line:
+                return line.split(marker, 1)[1].split()[0]
+            if not line and proc.poll() is not None:
+                break
+            seen.append(line)
+    raise AssertionError(f"no {marker!r} line within {timeout:g} s; stderr: {''.join(seen)[-500:]}")
+
+
+def _watch_advancing(browser, url: str) -> None:
+    browser.get(url)
+    first = _wait("a first cycle", lambda: (lambda c: int(c) if c.isdigit() else None)(_text(browser, "cycle")),
+                  LIVE_WAIT_S)
+    _wait("the cycle counter advancing", lambda: int(_text(browser, "cycle")) > first + 20, LIVE_WAIT_S)
+
+
+def test_train_view_starts_the_viewer_beside_the_run(browser, spawn, tmp_path):
+    train = spawn("-m", "services.cli", "train", "--view", "--run-id", "trainview", "--episodes", "2000",
+                  "--out", str(tmp_path / "run"), "--progress", "0")
+    try:
+        url = _url_on_stderr(train, "watch the run at ")
+        assert url.startswith("http://127.0.0.1:")
+        _watch_advancing(browser, url)
+        assert _text(browser, "run") == "trainview"
+    finally:
+        train.terminate()
+        train.wait(timeout=30)
+
+
+def test_reproduce_view_follows_the_studys_trials(browser, spawn, tmp_path):
+    study = spawn("-m", "services.cli", "reproduce", "--view", "--out", str(tmp_path / "study"), "--experiments", "1",
+                  "--trials", "1", "--episodes", "2000", "--jobs", "1", "--no-figures")
+    try:
+        url = _url_on_stderr(study, "watch the trials at ")
+        _watch_advancing(browser, url)
+        assert _text(browser, "run").endswith("-e1t0")
+    finally:
+        study.terminate()
+        study.wait(timeout=40)
