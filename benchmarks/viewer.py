@@ -114,8 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     driver = session = None
     try:
         _ready(start("common.router", "--listen", endpoint, "--lowlatency", stdout=subprocess.PIPE), "READY")
-        viewer = start("services.viewer", "--run", run, "--connect", endpoint, "--lowlatency", "--port", "0", "--fps", str(ns.fps),
-                       stdout=subprocess.PIPE)
+        viewer = start("services.viewer", "--run", run, "--connect", endpoint, "--lowlatency", "--port", "0",
+                       "--fps", str(ns.fps), stdout=subprocess.PIPE)
         url = _ready(viewer, "VIEW").split()[1]
         train = start("services.cli", "train", "--connect", endpoint, "--lowlatency", "--run-id", run, "--episodes",
               "1000000", "--experiment", str(ns.experiment), "--out", str(out), "--progress", "0", "--fresh")
