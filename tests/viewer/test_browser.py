@@ -7,11 +7,23 @@ import select
 import shutil
 import time
 
+from common.bus import BusConfig, close_quietly, open_session
+from common.keys import Keys
+from common.protocol import StatusReply, decode
 from tests.conftest import REPO
 from tests.sim.small_game import write_game_log
 from tests.viewer.conftest import start_viewer
 
 LIVE_WAIT_S = 60.0
+
+
+def monitor_sent(session, run: str) -> int | None:
+    """The server's monitor_sent counter (one server/status query)."""
+    for reply in session.get(Keys(run).status, timeout=5.0):
+        st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
+        if st:
+            return st.counters["monitor_sent"]
+    return None
 
 
 def _text(driver, element_id: str) -> str:
@@ -57,6 +69,23 @@ def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path
         assert browser.save_screenshot(str(shot)) and shot.stat().st_size > 10_000
         if os.environ.get("FK_VIEWER_SCREENSHOT"):   # how docs/viewer.png is made
             shutil.copy(shot, REPO / "docs" / "viewer.png")
+        # nobody watching: the viewer unsubscribes and the server's monitor stream stops
+        session = open_session(BusConfig(connect=[router]))
+        try:
+            assert monitor_sent(session, run) > 0
+            browser.get("about:blank")
+            last = [None]
+
+            def stopped() -> bool:
+                time.sleep(0.5)
+                now = monitor_sent(session, run)
+                same, last[0] = now is not None and now == last[0], now
+                return same
+
+            _wait("the monitor stream stopping once the page is left", stopped, 20)
+        finally:
+            close_quietly(session)
+        assert train.poll() is None
     finally:
         train.terminate()
         train.wait(timeout=30)

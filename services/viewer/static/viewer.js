@@ -250,6 +250,9 @@ function connect() {
     }
   };
   ws.onclose = () => { status("the viewer's server closed the connection (reload to retry)", true); };
+  // leaving the page closes the socket at once (a page kept in the back-forward cache would keep it
+  // open, and the run's monitor stream on)
+  window.addEventListener("pagehide", () => ws.close());
 }
 
 for (const id of ["show-cells", "show-cones"]) $(id).onchange = () => { dirty = true; };
