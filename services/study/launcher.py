@@ -291,6 +291,7 @@ def _run_training(cfg: TrainingConfig) -> Path:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} \
         if _main_thread() else {}
+    viewer = None   # --view: not one of the run's children (a viewer that fails never stops the run)
     try:
         endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
         if cfg.connect is None and cfg.topology == "router":
@@ -305,7 +306,7 @@ def _run_training(cfg: TrainingConfig) -> Path:
         if cfg.view:   # the browser viewer beside the run (services/viewer/beside.py), stopped with it
             from services.viewer.beside import ViewerError, start_beside
             try:
-                sup.children["viewer"], url = start_beside(cfg.run(), endpoint, cfg.use_lowlatency())
+                viewer, url = start_beside(cfg.run(), endpoint, cfg.use_lowlatency())
             except ViewerError as exc:
                 raise LaunchError(str(exc)) from None
             print(f"freekick train: watch the run at {url}", file=sys.stderr, flush=True)
@@ -329,6 +330,8 @@ def _run_training(cfg: TrainingConfig) -> Path:
             time.sleep(0.05)
         return out
     finally:
+        if viewer is not None:
+            stop_processes([viewer])
         sup.close()
         for s, h in old.items():
             signal.signal(s, h)

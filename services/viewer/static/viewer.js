@@ -180,7 +180,15 @@ function showEpisode() {
   $("policy-of").textContent = src ? `episode ${src.ep}` : "";
 }
 
+// drawing happens in an animation frame requested only when something new arrived (no idle
+// 60 Hz loop: the browser's CPU is the run's CPU)
+let scheduled = false;
+function schedule() {
+  if (!scheduled) { scheduled = true; requestAnimationFrame(render); }
+}
+
 function render() {
+  scheduled = false;
   if (dirty) {
     dirty = false;
     drawFrame();
@@ -189,7 +197,6 @@ function render() {
     panelsDirty = false;
     drawPolicy("kicker", KICKER_C); drawPolicy("receiver", RECEIVER_C);
   }
-  requestAnimationFrame(render);
 }
 
 function onFrame(f) {
@@ -220,6 +227,7 @@ function connect() {
   const send = (m) => ws.readyState === 1 && ws.send(JSON.stringify(m));
   ws.onmessage = (ev) => {
     const m = JSON.parse(ev.data);
+    schedule();
     if (m.t === "hello") {
       geo = m.geometry; mode = m.mode;
       $("run").textContent = m.run || (m.follow ? `${m.follow}* (following)` : "-");
@@ -255,6 +263,5 @@ function connect() {
   window.addEventListener("pagehide", () => ws.close());
 }
 
-for (const id of ["show-cells", "show-cones"]) $(id).onchange = () => { dirty = true; };
+for (const id of ["show-cells", "show-cones"]) $(id).onchange = () => { dirty = true; schedule(); };
 connect();
-requestAnimationFrame(render);
