@@ -10,7 +10,7 @@ the browser tests) opens the page and leaves it (about:blank) in turn, ``--phase
 phase (with the CPU seconds per second that the run's processes, the viewer and the browser used),
 the mean of each condition and the ratio (target: a browser costs at most 5%).  Without a
 browser the viewer subscribes to nothing per cycle (the server's monitor stream is off); with one
-the server publishes the monitor every cycle and the viewer pushes at most ``--fps`` frames/s (default 10, the viewer's).  On the
+the server publishes the monitor every cycle and the viewer pushes at most ``--fps`` frames/s (default 5, the viewer's).  On the
 shared 2-core machine the browser's own rendering competes with the run's six processes for the
 CPUs, which is part of what is measured.
 """
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--phase-s", type=float, default=10.0)
     ap.add_argument("--phases", type=int, default=6)
     ap.add_argument("--experiment", type=int, default=1)
-    ap.add_argument("--fps", type=float, default=10.0, help="the viewer's --fps")
+    ap.add_argument("--fps", type=float, default=5.0, help="the viewer's --fps (default 5, the viewer's)")
     ns = ap.parse_args(argv)
     run = "benchview"
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"

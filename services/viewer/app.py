@@ -44,7 +44,7 @@ from services.viewer.gamelog import GameLog
 
 PROG = "freekick view"
 STATIC = Path(__file__).resolve().parent / "static"
-FPS = 10.0   # live frames a second to each page (the default of --fps)
+FPS = 5.0   # live frames a second to each page (the default of --fps)
 MAX_SPEED = 64.0
 
 

@@ -3,7 +3,7 @@
 
 const $ = (id) => document.getElementById(id);
 const pitch = $("pitch");
-const ctx = pitch.getContext("2d");
+const ctx = pitch.getContext("2d", { alpha: false });   // opaque: cheaper to composite
 const MARGIN = 6;          // metres around the pitch (the goal cells reach x = 57.5)
 const CELLS = buildCells(); // the 35 target cells of services/learning/cells.py
 let geo = null, mode = null, frame = null, episode = null, dirty = false, panelsDirty = false, replay = null;
