@@ -7,8 +7,10 @@ One real run (a router, ``freekick train --connect`` with its six processes) and
 the browser tests) opens the page and leaves it (about:blank) in turn, ``--phases`` phases of
 ``--phase-s`` seconds, starting without.  The rate of each phase is the server's cycle counter
 (``server/status``, queried only at the phase boundaries) over the phase's wall time.  Prints each
-phase (with the CPU seconds per second that the run's processes, the viewer and the browser used),
-the mean of each condition and the ratio (target: a browser costs at most 5%).  Without a
+phase (with the CPU seconds per second that the run's processes, the viewer and the browser used,
+and the run's CPU per cycle), the mean of each condition and the ratio (target: a browser costs at
+most 5%).  The run's CPU per cycle is what the monitor stream costs the lockstep itself; on a busy
+machine the cycles/s also lose what the viewer and the browser take from the shared CPUs.  Without a
 browser the viewer subscribes to nothing per cycle (the server's monitor stream is off); with one
 the server publishes the monitor every cycle and the viewer pushes at most ``--fps`` frames/s (default 5, the viewer's).  On the
 shared 2-core machine the browser's own rendering competes with the run's six processes for the
@@ -139,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         driver.get("about:blank")
         time.sleep(2.0)
         rates: dict[bool, list[float]] = {False: [], True: []}
+        per_cycle: dict[bool, list[float]] = {False: [], True: []}   # the run's CPU ms per cycle
         for i in range(ns.phases):
             attached = i % 2 == 1
             if attached:
@@ -157,11 +160,15 @@ def main(argv: list[str] | None = None) -> int:
                 assert shown.isdigit(), f"the page shows no cycle ({shown!r})"
             rate = (c1 - c0) / (t1 - t0)
             rates[attached].append(rate)
+            per_cycle[attached].append(1000 * cpu[0] / rate if rate > 0 else float("nan"))
             print(f"phase {i + 1}: {'browser attached' if attached else 'no browser     '}  {rate:7.1f} cycles/s"
-                  f"   CPU (s/s): run {cpu[0]:.2f}, viewer {cpu[1]:.2f}, browser {cpu[2]:.2f}", flush=True)
+                  f"   CPU (s/s): run {cpu[0]:.2f} ({per_cycle[attached][-1]:.2f} ms/cycle), viewer {cpu[1]:.2f}, "
+                  f"browser {cpu[2]:.2f}", flush=True)
         off, on = (sum(rates[k]) / len(rates[k]) for k in (False, True))
+        ms_off, ms_on = (sum(per_cycle[k]) / len(per_cycle[k]) for k in (False, True))
         print(f"RESULT without browser {off:.1f} cycles/s, with browser {on:.1f} cycles/s, "
-              f"ratio {on / off:.3f} (cost {100 * (1 - on / off):+.1f}%)")
+              f"ratio {on / off:.3f} (cost {100 * (1 - on / off):+.1f}%); the run's own CPU per cycle "
+              f"{ms_off:.3f} ms without, {ms_on:.3f} ms with ({100 * (ms_on / ms_off - 1):+.1f}%)")
     finally:
         if driver is not None:
             driver.quit()
