@@ -97,6 +97,7 @@ class TrainingConfig:
     timeout: float | None = None          # wall-clock bound of the whole run (None: none)
     server_args: tuple[str, ...] = ()
     python: str = sys.executable
+    view: bool = False                    # start freekick view beside the run and print its URL
 
     def __post_init__(self) -> None:
         try:
@@ -307,6 +308,7 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)} \
         if _main_thread() else {}
+    viewer = None   # --view: not one of the run's children (a viewer that fails never stops the run)
     try:
         endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
         if cfg.connect is None and cfg.topology == "router":
@@ -318,6 +320,13 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
         sup.start("server", cmds["server"], cfg.python)
         for name in ("trainer", "kicker", "receiver", "defender", "goalie"):
             sup.start(name, cmds[name], cfg.python, inherit_stderr=(name == "trainer"))
+        if cfg.view:   # the browser viewer beside the run (services/viewer/beside.py), stopped with it
+            from services.viewer.beside import ViewerError, start_beside
+            try:
+                viewer, url = start_beside(cfg.run(), endpoint, cfg.use_lowlatency())
+            except ViewerError as exc:
+                raise LaunchError(str(exc)) from None
+            print(f"freekick train: watch the run at {url}", file=sys.stderr, flush=True)
         trainer = sup.children["trainer"]
         deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
         while trainer.poll() is None:
@@ -338,6 +347,8 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
             time.sleep(0.05)
         return out
     finally:
+        if viewer is not None:
+            stop_processes([viewer])
         sup.close()
         for s, h in old.items():
             signal.signal(s, h)
@@ -368,6 +379,7 @@ def parser() -> ArgumentParser:
     p.add_argument("--progress", type=int, default=50, help="progress line every N episodes (0: none)")
     p.add_argument("--timeout", type=float, default=None, help="wall-clock limit of the run in seconds")
     p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
+    p.add_argument("--view", action="store_true", help="start the browser viewer beside the run, print its URL")
     return p
 
 
@@ -375,7 +387,7 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
     return TrainingConfig(run=run_config_from_args(ns), out=Path(ns.out), run_id=ns.run_id, connect=ns.connect,
                           topology=ns.topology, uplink=ns.uplink, cpu=ns.cpu, lowlatency=ns.lowlatency,
                           start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, progress=ns.progress,
-                          fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg))
+                          fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg), view=ns.view)
 
 
 def train_main(argv: list[str] | None = None) -> int:

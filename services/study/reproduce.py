@@ -27,7 +27,7 @@ from pathlib import Path
 from common import outlock
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
-from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging
+from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
 from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
 from services.study.launcher import available_cpus
 
@@ -259,6 +259,7 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
+    ap.add_argument("--view", action="store_true", help="start the browser viewer on the study's runs, print its URL")
     ap.add_argument("--log-level", default=None)
     return ap
 
@@ -286,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
 
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
-        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures)
+        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view)
 
     return run_cli("freekick reproduce", run)
 
@@ -296,16 +297,25 @@ def _given(value: int | None, preset: int) -> int:
     return preset if value is None else value
 
 
-def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True) -> int:
+def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True, view: bool = False) -> int:
     with outlock.hold(cfg.out, ".study.lock", "freekick reproduce"):   # one study per --out
-        return _run_study(cfg, listen, figures)
+        return _run_study(cfg, listen, figures, view)
 
 
-def _run_study(cfg: StudyConfig, listen: str | None, figures: bool) -> int:
+def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool) -> int:
     _check_study_file(cfg)
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
     router = start_router([endpoint], lowlatency=True)  # every run's processes use lowlatency too
     study = Study(cfg)
+    viewer = None
+    if view:   # the browser viewer follows the study's running trials (services/viewer/beside.py)
+        from services.viewer.beside import ViewerError, start_beside
+        try:
+            viewer, url = start_beside(None, endpoint, lowlatency=True, follow=f"{study.study_id}-")
+        except ViewerError as exc:
+            close_quietly(router)
+            raise UsageError(str(exc)) from None
+        print(f"[reproduce] watch the trials at {url}", file=sys.stderr, flush=True)
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def on_signal(signum, frame):
@@ -320,6 +330,8 @@ def _run_study(cfg: StudyConfig, listen: str | None, figures: bool) -> int:
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+        if viewer is not None:
+            stop_processes([viewer])
         close_quietly(router)
     wall = time.monotonic() - t0
     n = merge_episodes(cfg, study.runs_dir, cfg.out / "episodes.csv")

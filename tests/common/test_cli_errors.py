@@ -57,6 +57,7 @@ MODULES: dict[str, list[list[str]]] = {
     "services.study.launcher": [["--bogus-flag"], ["--experiment", "9"]],
     "services.study.reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"]],
     "services.study.calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--goalie-strengths", "1", "2"]],
+    "services.viewer": [["--bogus-flag"], ["--run", "r", "--fps", "100"]],
     "featsel.cli": [["--bogus-flag"], ["select"]],
     "featsel.evaluate": [["sweep", "--dataset", "ecoli", "--bogus-flag"], ["sweep"]],
 }
@@ -72,6 +73,7 @@ SUBCOMMANDS: dict[str, dict[str, list[list[str]]]] = {
         "reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"],
                       ["--out", "OUT", "--defender-strength", "2"], ["--out", "OUT", "--trials", "0"]],
         "calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--defender-strengths", "2"]],
+        "view": [["--bogus-flag"], ["no-such-log.msgpack"], ["--run", "r", "--port", "99999"]],
     },
     "featsel": {
         "select": [["sonar", "--keep", "3", "--bogus-flag"], ["sonar", "--keep", "abc"]],
