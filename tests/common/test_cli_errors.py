@@ -58,6 +58,7 @@ MODULES: dict[str, list[list[str]]] = {
     "services.study.reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"]],
     "services.study.calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--goalie-strengths", "1", "2"]],
     "services.viewer": [["--bogus-flag"], ["--run", "r", "--fps", "100"]],
+    "services.viewer.app": [["--bogus-flag"]],
     "featsel.cli": [["--bogus-flag"], ["select"]],
     "featsel.evaluate": [["sweep", "--dataset", "ecoli", "--bogus-flag"], ["sweep"]],
 }
