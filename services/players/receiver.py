@@ -2,11 +2,19 @@
 its centre; once the free kick is taken (play mode play_on) it intercepts the ball (earliest
 reachable point of its path) when that point lies within ``RECEIVE_RADIUS`` of its own cell
 centre or within ``CLOSE_RADIUS`` of itself - a pass to another cell is not chased, so the
-agreement of the two learners' targets decides the pass - and shoots at once into the goal cell
-farthest from the goalie when it gets the ball.  It never dribbles.
+agreement of the two learners' targets decides the pass - and shoots at once when it gets the ball.
+It never dribbles.  The shot (``--shot``):
+
+* ``trilearn`` (default, with the default Trilearn-like opponents): UvA Trilearn Base's shot, the one
+  the paper's receiver is read to take (../shared/REFERENCE-trilearn.md): full speed to the goal line at
+  y = +-0.4 x goal width, the sign alternating with the cycle's parity
+  (:func:`services.players.skills.trilearn_shot_target`); it does not look at the goalie;
+* ``farthest`` (``freekick train --opponents planner`` passes it, so that the planner comparison reruns
+  exactly): full speed into the centre of the goal cell whose direction is farthest from the goalie's
+  (:func:`services.players.skills.shoot_target`).
 
     python -m services.players.receiver --run R --connect tcp/127.0.0.1:7447 --side l --unum 2 --experiment N --seed S
-           [--trial K] [--state FILE] [--init-weights W1,..,W5]
+           [--trial K] [--state FILE] [--init-weights W1,..,W5] [--shot trilearn|farthest]
 """
 
 from __future__ import annotations
@@ -24,6 +32,8 @@ RECEIVE_RADIUS = 5.0   # metres: a pass whose interception point is this close t
 CLOSE_RADIUS = 3.0     # metres: a ball this close to us is ours wherever it was meant to go
 PENALTY_CENTRE = (44.0, 0.0)
 GOAL_TARGETS = [(float(CELL_CENTRES[k, 0]), float(CELL_CENTRES[k, 1])) for k in GOAL_CELLS]
+SHOTS = ("trilearn", "farthest")
+GOAL_LINE_X = 52.5
 
 
 class Receiver(LearnerAgent):
@@ -31,6 +41,29 @@ class Receiver(LearnerAgent):
     default_side = "l"
     default_unum = 2
     teammate_unum = 1
+    def __init__(self, *args, shot: str = "trilearn", **kwargs):
+        super().__init__(*args, **kwargs)
+        if shot not in SHOTS:
+            raise ValueError(f"--shot must be one of {', '.join(SHOTS)}, got {shot!r}")
+        self.shot = shot
+
+    @classmethod
+    def add_arguments(cls, parser) -> None:
+        super().add_arguments(parser)
+        parser.add_argument("--shot", choices=SHOTS, default="trilearn",
+                            help="trilearn (default): full speed to +-0.4 x goal width, by the cycle's parity; "
+                                 "farthest: into the goal cell farthest from the goalie (the planner opponents')")
+
+    @classmethod
+    def from_args(cls, ns):
+        agent = super().from_args(ns)
+        agent.shot = ns.shot
+        return agent
+
+    def shot_target(self) -> tuple[float, float]:
+        if self.shot == "farthest":
+            return skills.shoot_target(self.wm, GOAL_LINE_X, GOAL_TARGETS)
+        return skills.trilearn_shot_target(GOAL_LINE_X, self.wm.cycle)
 
     def on_target(self) -> None:
         self.shots = 0
@@ -62,8 +95,7 @@ class Receiver(LearnerAgent):
         if self.target is None:
             return
         if wm.kickable() and wm.mode == "play_on":
-            gx, gy = skills.shoot_target(wm, 52.5, GOAL_TARGETS)
-            cmd.body = skills.shoot(wm, gx, gy)
+            cmd.body = skills.shoot(wm, *self.shot_target())
             self.shots += 1
             return
         if wm.mode == "play_on" and wm.ball.known() and wm.ball_age() <= 3:

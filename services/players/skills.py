@@ -17,7 +17,10 @@ from __future__ import annotations
 
 import math
 
-from services.players.world_model import WorldModel, norm_deg
+from services.players.world_model import GOAL_HALF_WIDTH, WorldModel, norm_deg
+
+#: Trilearn's shot: +- this fraction of the goal width on the goal line
+SHOT_WIDTH = 0.4
 
 # ---------------------------------------------------------------------------- kicking
 
@@ -104,6 +107,13 @@ def shoot_target(wm: WorldModel, goal_x: float, targets: list[tuple[float, float
     g = min(goalies, key=lambda t: math.hypot(t.x - goal_x, t.y))
     gdir = wm.dir_to(g.x, g.y)
     return max(targets, key=lambda t: abs(norm_deg(wm.dir_to(*t) - gdir)))
+
+
+def trilearn_shot_target(goal_x: float, cycle: int) -> tuple[float, float]:
+    """UvA Trilearn Base's shot target: the point of the goal line at ``goal_x`` at y = +-``SHOT_WIDTH``
+    x goal width, + on even cycles, - on odd ones (kick it with :func:`shoot`)."""
+    y = SHOT_WIDTH * 2.0 * GOAL_HALF_WIDTH
+    return goal_x, (y if cycle % 2 == 0 else -y)
 
 
 def shoot(wm: WorldModel, tx: float, ty: float) -> list:

@@ -2,8 +2,15 @@
 
     freekick train --experiment N --episodes 2000 --trial K --seed S --out DIR
                    [--fullstate] [--topology embedded|router|peer] [--connect E] [--run-id R]
+                   [--opponents trilearn|planner] [--defender-arg A]... [--goalie-arg A]...
                    [--defender-strength X] [--goalie-strength X] [--start-episode K0] [--timeout SECONDS]
                    [--uplink E] [--cpu N]
+
+Opponents (docs/opponents.md): ``trilearn`` (default) runs services.players.trilearn_defender and
+trilearn_goalie (UvA Trilearn Base's rules; their knobs are their own flags, ``--defender-arg`` /
+``--goalie-arg`` pass extra ones, e.g. ``--goalie-arg=--dash-power=80``) and the receiver's Trilearn
+shot; ``planner`` runs services.players.defender and goalie at ``--defender-strength`` /
+``--goalie-strength`` and the receiver's old shot (``--shot farthest``), as before the Trilearn model.
 
 Topologies (how the zenoh bus is hosted):
 
@@ -63,6 +70,11 @@ class Interrupted(LaunchError):
 #: the opponents' strength of training runs and of the study: the calibration's choice
 #: (docs/reproduce.md, docs/results/calibration.md)
 DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
+#: the opponent models (docs/opponents.md) and their processes
+OPPONENTS = ("trilearn", "planner")
+OPPONENT_MODULES = {"trilearn": {"defender": "services.players.trilearn_defender",
+                                 "goalie": "services.players.trilearn_goalie"},
+                    "planner": {"defender": "services.players.defender", "goalie": "services.players.goalie"}}
 
 
 @dataclass
@@ -82,6 +94,9 @@ class TrainingConfig:
     cpu: int | None = None                # pin the launcher and every process of the run to this CPU
     defender_strength: float = DEFAULT_STRENGTH["defender"]
     goalie_strength: float = DEFAULT_STRENGTH["goalie"]
+    opponents: str = "trilearn"           # OPPONENTS: the opponent model
+    defender_args: list[str] = field(default_factory=list)   # extra flags of the trilearn defender
+    goalie_args: list[str] = field(default_factory=list)     # extra flags of the trilearn goalie
     fullstate: bool = False
     lowlatency: bool | None = None        # zenoh lowlatency transport on every process; None: on when
     #                                       the run hosts its own bus, off with --connect (the router decides)
@@ -108,6 +123,10 @@ class TrainingConfig:
             raise LaunchError(str(exc)) from None
         if self.episodes < 1:
             raise LaunchError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.opponents not in OPPONENTS:
+            raise LaunchError(f"--opponents must be one of {', '.join(OPPONENTS)}, got {self.opponents!r}")
+        if self.opponents != "trilearn" and (self.defender_args or self.goalie_args):
+            raise LaunchError("--defender-arg/--goalie-arg are flags of the trilearn opponents only")
         if self.topology not in TOPOLOGIES:
             raise LaunchError(f"--topology must be one of {', '.join(TOPOLOGIES)}, got {self.topology!r}")
         for name, v in (("--defender-strength", self.defender_strength), ("--goalie-strength", self.goalie_strength)):
@@ -234,6 +253,14 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
               "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
     learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial),
              *(["--frozen"] if cfg.frozen else [])]
+    modules = OPPONENT_MODULES[cfg.opponents]
+    if cfg.opponents == "planner":
+        defender_own = ["--strength", str(cfg.defender_strength)]
+        goalie_own = ["--strength", str(cfg.goalie_strength)]
+        receiver_own = ["--shot", "farthest"]
+    else:
+        seeded = ["--seed", str(cfg.seed), "--trial", str(cfg.trial)]
+        defender_own, goalie_own, receiver_own = [*seeded, *cfg.defender_args], [*seeded, *cfg.goalie_args], []
     cmds = {
         "server": server,
         "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus, "--experiment", str(cfg.experiment),
@@ -243,11 +270,9 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.jsonl")],
         "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
-                     "--state", str(out / "state_receiver.jsonl")],
-        "defender": ["-m", "services.players.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
-                     "--strength", str(cfg.defender_strength)],
-        "goalie": ["-m", "services.players.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
-                   "--strength", str(cfg.goalie_strength)],
+                     "--state", str(out / "state_receiver.jsonl"), *receiver_own],
+        "defender": ["-m", modules["defender"], "--run", run, *bus, "--side", "r", "--unum", "2", *defender_own],
+        "goalie": ["-m", modules["goalie"], "--run", run, *bus, "--side", "r", "--unum", "1", *goalie_own],
     }
     return cmds
 
@@ -355,6 +380,13 @@ def parser() -> argparse.ArgumentParser:
                    help="link the run's own (embedded) router to this router: the run is reachable on that bus "
                         "while its per-cycle traffic stays local (how a study runs its trials)")
     p.add_argument("--cpu", type=int, default=None, help="pin every process of the run to this CPU")
+    p.add_argument("--opponents", choices=OPPONENTS, default="trilearn",
+                   help="the opponent model: trilearn (default; UvA Trilearn Base's rules) or planner (the older "
+                        "goalie and defender, with their --*-strength)")
+    p.add_argument("--defender-arg", action="append", default=[], metavar="ARG",
+                   help="extra flag of the trilearn defender, e.g. --defender-arg=--reaction-delay=2 (repeatable)")
+    p.add_argument("--goalie-arg", action="append", default=[], metavar="ARG",
+                   help="extra flag of the trilearn goalie, e.g. --goalie-arg=--catch-probability=0.8 (repeatable)")
     p.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"],
                    help=f"defender strength in [0, 1] (default {DEFAULT_STRENGTH['defender']:g}, the calibration's)")
     p.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"],
@@ -373,7 +405,8 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
                           out=Path(ns.out), run_id=ns.run_id, connect=ns.connect, topology=ns.topology,
                           uplink=ns.uplink, cpu=ns.cpu,
                           defender_strength=ns.defender_strength, goalie_strength=ns.goalie_strength,
-                          fullstate=ns.fullstate, lowlatency=ns.lowlatency, frozen=ns.frozen,
+                          opponents=ns.opponents, defender_args=list(ns.defender_arg),
+                          goalie_args=list(ns.goalie_arg), fullstate=ns.fullstate, lowlatency=ns.lowlatency, frozen=ns.frozen,
                           start_episode=ns.start_episode,
                           fresh=ns.fresh,
                           setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,

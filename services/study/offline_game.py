@@ -33,6 +33,9 @@ from services.players.defender import Defender
 from services.players.goalie import Goalie
 from services.players.kicker import Kicker
 from services.players.receiver import Receiver
+from services.players.trilearn import TrilearnKnobs
+from services.players.trilearn_defender import TrilearnDefender
+from services.players.trilearn_goalie import TrilearnGoalie
 from services.study.launcher import DEFAULT_STRENGTH
 from services.trainer.trainer import Trainer, TrainerConfig
 from sim_server.params import ServerParams
@@ -55,26 +58,37 @@ class GameResult:
 
 
 def make_agents(experiment: int, seed: int, trial: int, fullstate: bool,
-                strength: dict[str, float] | None = None) -> dict[str, Any]:
-    """The four players of a run; ``strength`` overrides the launcher's DEFAULT_STRENGTH per role."""
-    s = {**DEFAULT_STRENGTH, **(strength or {})}
-    return {"l1": Kicker("l", 1, experiment=experiment, seed=seed, trial=trial),
-            "l2": Receiver("l", 2, experiment=experiment, seed=seed, trial=trial),
-            "r2": Defender("r", 2, s["defender"]),
-            "r1": Goalie("r", 1, s["goalie"])}
+                strength: dict[str, float] | None = None, opponents: str = "trilearn",
+                knobs: dict[str, TrilearnKnobs] | None = None) -> dict[str, Any]:
+    """The four players of a run, as the launcher starts them for ``opponents`` ("trilearn" or
+    "planner"); ``strength`` overrides the launcher's DEFAULT_STRENGTH per role (planner),
+    ``knobs`` the trilearn opponents' defaults per role."""
+    learners = {"l1": Kicker("l", 1, experiment=experiment, seed=seed, trial=trial)}
+    if opponents == "planner":
+        s = {**DEFAULT_STRENGTH, **(strength or {})}
+        return {**learners, "l2": Receiver("l", 2, experiment=experiment, seed=seed, trial=trial, shot="farthest"),
+                "r2": Defender("r", 2, s["defender"]), "r1": Goalie("r", 1, s["goalie"])}
+    if opponents != "trilearn":
+        raise ValueError(f"unknown opponents {opponents!r}: trilearn or planner")
+    k = knobs or {}
+    return {**learners, "l2": Receiver("l", 2, experiment=experiment, seed=seed, trial=trial),
+            "r2": TrilearnDefender("r", 2, k.get("defender"), seed=seed, trial=trial),
+            "r1": TrilearnGoalie("r", 1, k.get("goalie"), seed=seed, trial=trial)}
 
 
 def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int = 0, fullstate: bool = False,
               server_seed: int = 7, max_cycles: int = 200_000, out: Path | None = None,
-              strength: dict[str, float] | None = None,
+              strength: dict[str, float] | None = None, opponents: str = "trilearn",
+              knobs: dict[str, TrilearnKnobs] | None = None,
               clock: Callable[[], float] = time.perf_counter) -> GameResult:
-    """Play ``episodes`` episodes of ``experiment`` in this process; see the module docstring."""
+    """Play ``episodes`` episodes of ``experiment`` in this process against ``opponents`` (see
+    :func:`make_agents`); see the module docstring."""
     values: dict[str, Any] = {"half_time": -1}
     if fullstate:
         values["fullstate"] = True
     params = ServerParams(values)
     sim = Simulation(params, seed=server_seed)
-    agents = make_agents(experiment, seed, trial, fullstate, strength)
+    agents = make_agents(experiment, seed, trial, fullstate, strength, opponents, knobs)
     server_params = params.as_dict()
     for pid, side, unum, role, goalie in ROSTER:
         sim.join(side, unum, role, goalie)

@@ -27,7 +27,7 @@ from pathlib import Path
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
-from services.study.launcher import DEFAULT_STRENGTH, available_cpus
+from services.study.launcher import DEFAULT_STRENGTH, OPPONENTS, available_cpus
 
 DEFAULT_SEED = 2011
 BUSES = ("linked", "shared")
@@ -44,6 +44,9 @@ class TrialSpec:
     goalie_strength: float
     frozen: bool = False
     fullstate: bool = False
+    opponents: str = "trilearn"
+    defender_args: tuple[str, ...] = ()
+    goalie_args: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -65,6 +68,9 @@ class StudyConfig:
     goalie_strength: float = DEFAULT_STRENGTH["goalie"]
     frozen: bool = False
     fullstate: bool = False
+    opponents: str = "trilearn"           # launcher.OPPONENTS
+    defender_args: list[str] = field(default_factory=list)   # extra flags of the trilearn defender
+    goalie_args: list[str] = field(default_factory=list)     # extra flags of the trilearn goalie
     bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
     pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
     trial_timeout_s: float = 3600.0
@@ -80,10 +86,13 @@ class StudyConfig:
         for name in ("defender_strength", "goalie_strength"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise UsageError(f"--{name.replace('_', '-')} must be in [0, 1]")
+        if self.opponents not in OPPONENTS:
+            raise UsageError(f"--opponents must be one of {', '.join(OPPONENTS)}, got {self.opponents!r}")
         if self.bus not in BUSES:
             raise UsageError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
         self.specs = [TrialSpec(e, t, self.episodes, self.seed + 1000 * e + t, self.defender_strength,
-                                self.goalie_strength, self.frozen, self.fullstate)
+                                self.goalie_strength, self.frozen, self.fullstate, self.opponents,
+                                tuple(self.defender_args), tuple(self.goalie_args))
                       for e in self.experiments for t in range(self.trials)]
 
 
@@ -155,7 +164,9 @@ class Study:
                "--episodes", str(spec.episodes), "--trial", str(spec.trial), "--seed", str(spec.seed),
                "--out", str(self.trial_dir(spec)), *bus, "--run-id", spec.run_id(self.study_id),
                "--defender-strength", str(spec.defender_strength),
-               "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh", "--lowlatency"]
+               "--goalie-strength", str(spec.goalie_strength), "--progress", "0", "--fresh", "--lowlatency",
+               "--opponents", spec.opponents, *(f"--defender-arg={a}" for a in spec.defender_args),
+               *(f"--goalie-arg={a}" for a in spec.goalie_args)]
         if spec.frozen:
             cmd.append("--frozen")
         if spec.fullstate:
@@ -294,6 +305,16 @@ def default_jobs(pin: bool) -> int:
     return len(available_cpus()) if pin else 3
 
 
+def add_opponent_arguments(ap: argparse.ArgumentParser) -> None:
+    """``--opponents`` and the trilearn opponents' extra flags (as ``freekick train`` takes them)."""
+    ap.add_argument("--opponents", choices=OPPONENTS, default="trilearn",
+                    help="opponent model: trilearn (default) or planner (the older goalie and defender)")
+    ap.add_argument("--defender-arg", action="append", default=[], metavar="ARG",
+                    help="extra flag of the trilearn defender, e.g. --defender-arg=--dash-power=80 (repeatable)")
+    ap.add_argument("--goalie-arg", action="append", default=[], metavar="ARG",
+                    help="extra flag of the trilearn goalie, e.g. --goalie-arg=--catch-probability=0.8 (repeatable)")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="freekick reproduce", description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, required=True, help="study directory (resumable)")
@@ -308,6 +329,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--defender-strength", type=float, default=DEFAULT_STRENGTH["defender"])
     ap.add_argument("--goalie-strength", type=float, default=DEFAULT_STRENGTH["goalie"])
     ap.add_argument("--fullstate", action="store_true", help="agents perceive exact state (default: noisy sense)")
+    add_opponent_arguments(ap)
     ap.add_argument("--bus", choices=BUSES, default="linked",
                     help="linked (default): each run hosts its own router, linked to the study router; "
                          "shared: every run's processes are clients of the study router")
@@ -333,11 +355,15 @@ def main(argv: list[str] | None = None) -> int:
             ns.experiments = saved.get("experiments", ns.experiments)
             ns.defender_strength = saved.get("defender_strength", ns.defender_strength)
             ns.goalie_strength = saved.get("goalie_strength", ns.goalie_strength)
+            ns.opponents = saved.get("opponents", "planner")   # a study from before the opponent models
+            ns.defender_arg = saved.get("defender_args", ns.defender_arg)
+            ns.goalie_arg = saved.get("goalie_args", ns.goalie_arg)
         cfg = StudyConfig(out=ns.out, experiments=sorted(set(ns.experiments)),
                           trials=ns.trials or preset["trials"], episodes=ns.episodes or preset["episodes"],
                           jobs=ns.jobs or preset["jobs"], seed=ns.seed, defender_strength=ns.defender_strength,
                           goalie_strength=ns.goalie_strength, fullstate=ns.fullstate,
-                          bus=ns.bus, pin=ns.pin)
+                          opponents=ns.opponents, defender_args=list(ns.defender_arg),
+                          goalie_args=list(ns.goalie_arg), bus=ns.bus, pin=ns.pin)
         if ns.report_only:
             if not (cfg.out / "episodes.csv").is_file():
                 raise UsageError(f"{cfg.out / 'episodes.csv'} does not exist: nothing to report")
@@ -400,16 +426,18 @@ def _check_study_file(cfg: StudyConfig) -> None:
     path = cfg.out / "study.json"
     mine = {"experiments": cfg.experiments, "trials": cfg.trials, "episodes": cfg.episodes, "seed": cfg.seed,
             "defender_strength": cfg.defender_strength, "goalie_strength": cfg.goalie_strength,
-            "fullstate": cfg.fullstate}
+            "fullstate": cfg.fullstate, "opponents": cfg.opponents, "defender_args": cfg.defender_args,
+            "goalie_args": cfg.goalie_args}
     if path.exists():
         try:
             old = json.loads(path.read_text())
         except json.JSONDecodeError:
             old = None
         if old is not None:
-            same_runs = {k: old.get(k) for k in ("episodes", "seed", "defender_strength", "goalie_strength",
-                                                 "fullstate")} == {k: mine[k] for k in ("episodes", "seed",
-                                                 "defender_strength", "goalie_strength", "fullstate")}
+            keys = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
+                    "defender_args", "goalie_args")
+            old = {"opponents": "planner", "defender_args": [], "goalie_args": [], **old}   # older study files
+            same_runs = {k: old.get(k) for k in keys} == {k: mine[k] for k in keys}
             if not same_runs:
                 raise UsageError(f"{cfg.out} holds a study with other parameters ({path}); use another --out")
     path.write_text(json.dumps(mine, indent=2))
@@ -438,8 +466,9 @@ CAL_TARGETS = {1: (0.42, 0.08), 3: (0.30, 0.05)}
 def calibrate_main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="freekick calibrate",
                                  description="Untrained play (weights frozen at their random initial values) over a "
-                                             "grid of opponent strengths; the table shows pass and score rates "
-                                             "against the paper's starting rates.")
+                                             "grid of opponent strengths (planner) or at one setting of the trilearn "
+                                             "opponents' knobs (--defender-arg/--goalie-arg); the table shows pass "
+                                             "and score rates against the paper's starting rates.")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--defender-strengths", type=float, nargs="+", default=[0.5, 0.75, 1.0])
     ap.add_argument("--goalie-strengths", type=float, nargs="+", default=[0.5, 0.75, 1.0])
@@ -447,27 +476,34 @@ def calibrate_main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=2)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    add_opponent_arguments(ap)
     ns = ap.parse_args(argv)
 
     def run() -> int:
         setup_logging("calibrate")
         rows = []
-        for ds in ns.defender_strengths:
-            for gs in ns.goalie_strengths:
-                cfg = StudyConfig(out=ns.out / f"defender_{ds:g}_goalie_{gs:g}", experiments=[1, 3],
-                                  trials=ns.trials, episodes=ns.episodes, jobs=ns.jobs, seed=ns.seed,
-                                  defender_strength=ds, goalie_strength=gs, frozen=True)
-                rc = run_study(cfg, figures=False)
-                if rc not in (0, 1):
-                    return rc
-                rows.extend(_calibration_rows(cfg, ds, gs))
+        if ns.opponents == "trilearn":   # one setting: the strengths are the planner's knob
+            grid = [(" ".join(ns.defender_arg) or "default", " ".join(ns.goalie_arg) or "default")]
+        else:
+            grid = [(ds, gs) for ds in ns.defender_strengths for gs in ns.goalie_strengths]
+        for ds, gs in grid:
+            trilearn = ns.opponents == "trilearn"
+            name = "trilearn" if trilearn else f"defender_{ds:g}_goalie_{gs:g}"
+            cfg = StudyConfig(out=ns.out / name, experiments=[1, 3], trials=ns.trials, episodes=ns.episodes,
+                              jobs=ns.jobs, seed=ns.seed, frozen=True, opponents=ns.opponents,
+                              defender_args=list(ns.defender_arg), goalie_args=list(ns.goalie_arg),
+                              **({} if trilearn else {"defender_strength": ds, "goalie_strength": gs}))
+            rc = run_study(cfg, figures=False)
+            if rc not in (0, 1):
+                return rc
+            rows.extend(_calibration_rows(cfg, ds, gs))
         _write_calibration(rows, ns.out)
         return 0
 
     return run_cli("freekick calibrate", run)
 
 
-def _calibration_rows(cfg: StudyConfig, defender: float, goalie: float) -> list[dict]:
+def _calibration_rows(cfg: StudyConfig, defender: float | str, goalie: float | str) -> list[dict]:
     from services.study.analysis import load_episodes
 
     path = cfg.out / "episodes.csv"
@@ -485,6 +521,10 @@ def _calibration_rows(cfg: StudyConfig, defender: float, goalie: float) -> list[
     return rows
 
 
+def _label(v: float | str) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 def _write_calibration(rows: list[dict], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     if not rows:
@@ -500,11 +540,11 @@ def _write_calibration(rows: list[dict], out: Path) -> None:
     best = min(by_s, key=by_s.get)
     lines = ["| defender | goalie | exp | episodes | pass | paper pass | score | paper score |",
              "|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['defender']:g} | {r['goalie']:g} | {r['experiment']} | {r['episodes']} | {r['pass_rate']:.3f} "
+    lines += [f"| {_label(r['defender'])} | {_label(r['goalie'])} | {r['experiment']} | {r['episodes']} | {r['pass_rate']:.3f} "
               f"| {r['paper_pass']} | {r['score_rate']:.3f} | {r['paper_score']} |" for r in rows]
     lines += ["", "Untrained play: weights frozen at their random initial values (U[10, 30]). Closest to the paper's "
               "starting rates (sum of absolute gaps in pass and score rate over Exp 1 and 3): "
-              f"defender {best[0]:g}, goalie {best[1]:g}"]
+              f"defender {_label(best[0])}, goalie {_label(best[1])}"]
     (out / "calibration.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
