@@ -146,6 +146,8 @@ class TrilearnAgent(Agent):
         self.rng = random.Random(int(np.random.SeedSequence([int(seed), int(trial), self.seed_tag]).generate_state(1)[0]))
         self.since_kick = 0
         self._last_ball: tuple[float, float, int] | None = None
+        self.decision = ""   # the rule that decided the last cycle (for tests and traces)
+        self.target: tuple[float, float] | None = None
 
     seed_tag = 0
 
@@ -192,7 +194,10 @@ class TrilearnAgent(Agent):
         v = (ball.vx, ball.vy, wm.cycle)
         last = self._last_ball
         self._last_ball = v
-        if last is None or ball.seen != wm.cycle:
+        if last is None:   # a first sighting: a moving ball counts as just kicked
+            self.since_kick = 0 if math.hypot(v[0], v[1]) > MOVING else self.since_kick + 1
+            return
+        if ball.seen != wm.cycle:
             self.since_kick += 1
             return
         steps = max(1, wm.cycle - last[2])
@@ -229,6 +234,7 @@ class TrilearnAgent(Agent):
         self.track_kicks()
         self.look(cmd)   # the neck tracks the ball (scans while it is stale)
         if self.ball_lost():
+            self.decision = "search"
             self.search_ball(cmd)
             return
         self.decide(cmd)

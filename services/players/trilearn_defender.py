@@ -18,8 +18,8 @@ The **strategic position** (Trilearn: the formation's home position shifted with
 home ``HOME_OUT`` metres out from its goal line on the centre line, pulled towards the ball by
 ``ATTRACTION`` (x, y), never nearer the ball than ``BALL_GAP`` along x towards the ball's side
 (it stays goal-side of the ball) and inside its half of the pitch width.  With the free kick at
-x = 28.5 the defender stands about 4-7 m goal-side of the kicker's line, between the ball and the
-goal centre, before the kick.
+x = 28.5 the defender stands 9.9 m goal-side of the kicker's line, between the ball and the
+goal centre, before the kick, and outside the 9.15 m the free kick keeps it from the ball (at y = 0).
 
     python -m services.players.trilearn_defender --run R --connect E [--reaction-delay N] [--confidence C]
            [--dash-power P] [--seed S --trial K]
@@ -35,8 +35,8 @@ from services.players.process import main_for, run_player
 from services.players.trilearn import TrilearnAgent, TrilearnKnobs, am_fastest
 from services.players.world_model import PITCH_HALF_LENGTH, PITCH_HALF_WIDTH
 
-HOME_OUT = 14.0
-ATTRACTION = (0.3, 0.4)
+HOME_OUT = 13.0
+ATTRACTION = (0.1, 0.4)
 BALL_GAP = 2.0
 #: stamina thresholds (rcssserver 19: recover_dec_thr 0.3 x stamina_max 8000)
 RECOVER_THRESHOLD = 0.3 * 8000.0
@@ -72,16 +72,21 @@ class TrilearnDefender(TrilearnAgent):
     def decide(self, cmd: PlayerCmd) -> None:
         wm, k = self.wm, self.k
         if wm.mode == "play_on" and wm.kickable():
-            cmd.body = skills.shoot(wm, *skills.trilearn_shot_target(-self.goal_x, wm.cycle))
+            self.decision, self.target = "kick", skills.trilearn_shot_target(-self.goal_x, wm.cycle)
+            cmd.body = skills.shoot(wm, *self.target)
             return
         if self.reacting() and am_fastest(wm, k.dash_power, "team"):
             power = k.dash_power if wm.stamina >= LOW_STAMINA else TIRED_POWER * RECOVERY
+            self.decision, self.target = "intercept", None
             cmd.body = skills.intercept(wm, power=power)
             return
         sx, sy = strategic_position(wm.ball.x, wm.ball.y, self.goal_x)
+        self.target = (sx, sy)
         if math.hypot(sx - wm.x, sy - wm.y) > 1.5 + abs(wm.x - wm.ball.x) / 10.0 and wm.stamina > HIGH_STAMINA:
+            self.decision = "position"
             cmd.body = skills.run_to(wm, sx, sy, tolerance=0.0, power=k.dash_power)
             return
+        self.decision = "face"
         self.face_ball(cmd)
 
 

@@ -48,6 +48,9 @@ SIDE = PENALTY_HALF_WIDTH / 2.0
 MIN_DEPTH = 1.0
 POSITION_TOLERANCE = 0.5
 INTERCEPT_TOLERANCE = 0.3
+#: the interception point is planned at this fraction of the steady dash speed (the straight-line
+#: estimate ignores the start-up and the turns, which a turn at speed makes long)
+PLAN_SPEED = 0.7
 #: the catch is tried this much inside catchable_area_l (the believed ball is noisy)
 CATCH_MARGIN = 0.1
 #: the clear: this far out from the goal line, at this |y| on the ball's side
@@ -85,7 +88,6 @@ class TrilearnGoalie(TrilearnAgent):
     def __init__(self, side: str, unum: int, knobs: TrilearnKnobs | None = None, seed: int = 0, trial: int = 0):
         super().__init__(side, unum, knobs, seed, trial)
         self.ban_until = -1
-        self.fumbles = 0
 
     @classmethod
     def add_arguments(cls, parser) -> None:
@@ -137,26 +139,31 @@ class TrilearnGoalie(TrilearnAgent):
             if ok:
                 self.ban_until = wm.cycle + CATCH_BAN
                 if self.rng.random() < k.catch_probability:
+                    self.decision = "catch"
                     cmd.body = ["catch", round(direction, 1)]
                 else:
-                    self.fumbles += 1
+                    self.decision = "fumble"
                 return
             if wm.kickable():
+                self.decision = "clear"
                 cmd.body = self.clear()
                 return
             if self.reacting():
                 reach = wm.params["catchable_area_l"] - CATCH_MARGIN   # it intercepts to catch
-                _, ix, iy = skills.intercept_point(wm, horizon=self.cycles_to_goal_line(), speed=dash_speed(k.dash_power, wm),
-                                                   radius=reach)
+                _, ix, iy = skills.intercept_point(wm, horizon=self.cycles_to_goal_line(),
+                                                   speed=PLAN_SPEED * dash_speed(k.dash_power, wm), radius=reach)
                 if in_penalty_area(ix, iy, self.goal_x) and am_fastest(wm, k.dash_power, "all"):
                     # like its positioning: back and side dashes where they avoid a turn
+                    self.decision, self.target = "intercept", (ix, iy)
                     cmd.body = skills.move_to(wm, ix, iy, tolerance=INTERCEPT_TOLERANCE, power=k.dash_power)
                     if cmd.body is None:
                         self.face_ball(cmd)
                     return
         tx, ty = rectangle_position(wm.ball.x, wm.ball.y, self.goal_x)
+        self.decision, self.target = "position", (tx, ty)
         cmd.body = skills.move_to(wm, tx, ty, tolerance=POSITION_TOLERANCE, power=k.dash_power)
         if cmd.body is None:
+            self.decision = "face"
             self.face_ball(cmd)
 
     def on_setup(self, ev, cmd) -> None:
