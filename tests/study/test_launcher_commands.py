@@ -20,13 +20,28 @@ def test_embedded_topology_server_hosts_the_router_with_no_half_time():
 
 
 def test_connect_turns_lowlatency_off_and_frozen_reaches_the_learners():
-    cfg = TrainingConfig(connect="tcp/127.0.0.1:7447", frozen=True, defender_strength=0.3, fullstate=True)
+    cfg = TrainingConfig(connect="tcp/127.0.0.1:7447", frozen=True, defender_strength=0.3, fullstate=True,
+                         opponents="planner")
     cmds = commands(cfg, cfg.connect)
     assert all("--lowlatency" not in c for c in cmds.values())
     assert "--frozen" in cmds["kicker"] and "--frozen" in cmds["receiver"] and "--frozen" not in cmds["trainer"]
     assert cmds["defender"][cmds["defender"].index("--strength") + 1] == "0.3"
     assert "--fullstate" in cmds["server"]
     assert cfg.run() == "e1t0s0"
+
+
+def test_the_opponent_model_picks_the_opponents_processes_and_the_receivers_shot():
+    tri = commands(TrainingConfig(seed=4, trial=1, goalie_args=["--catch-probability=0.8"]), "tcp/127.0.0.1:5555")
+    assert tri["goalie"][:2] == ["-m", "services.players.trilearn_goalie"]
+    assert tri["defender"][:2] == ["-m", "services.players.trilearn_defender"]
+    g = tri["goalie"]
+    assert g[g.index("--seed") + 1] == "4" and g[g.index("--trial") + 1] == "1" and "--catch-probability=0.8" in g
+    assert "--strength" not in g and "--shot" not in tri["receiver"]
+    old = commands(TrainingConfig(opponents="planner"), "tcp/127.0.0.1:5555")
+    assert old["goalie"][:2] == ["-m", "services.players.goalie"] and "--strength" in old["goalie"]
+    assert old["defender"][:2] == ["-m", "services.players.defender"]
+    r = old["receiver"]
+    assert r[r.index("--shot") + 1] == "farthest"
 
 
 def test_peer_topology_links_the_learners_to_the_trainer():
@@ -37,7 +52,8 @@ def test_peer_topology_links_the_learners_to_the_trainer():
 
 
 @pytest.mark.parametrize("bad", [dict(experiment=9), dict(episodes=0), dict(topology="mesh"), dict(run_id="a b"),
-                                 dict(goalie_strength=2.0), dict(connect="nonsense")])
+                                 dict(goalie_strength=2.0), dict(connect="nonsense"), dict(opponents="mystery"),
+                                 dict(opponents="planner", defender_args=["--dash-power=50"])])
 def test_bad_configs_are_one_line_launch_errors(bad):
     with pytest.raises(LaunchError) as info:
         TrainingConfig(**bad).validate()
