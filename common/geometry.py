@@ -48,6 +48,11 @@ class Area:
     x_max: float
     half_width: float
 
+    @property
+    def depth(self) -> float:
+        """How far the area reaches out from the goal line (x_max is the goal line)."""
+        return self.x_max - self.x_min
+
     def contains(self, x: float, y: float, sign: float = 1.0) -> bool:
         """(x, y) lies in the area of the goal on the side ``sign`` (+1: x > 0, -1: x < 0)."""
         sx = sign * x

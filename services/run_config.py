@@ -38,6 +38,9 @@ class ConfigError(UsageError):
 DEFAULT_STRENGTH = {"defender": 0.75, "goalie": 1.0}
 #: how a study's trials reach its router (StudyConfig.bus)
 BUSES = ("linked", "shared")
+#: the opponent models (docs/opponents.md): UvA Trilearn Base's rules (the default), or the older
+#: planner goalie and defender with their strength knob
+OPPONENTS = ("trilearn", "planner")
 
 
 # ---------------------------------------------------------------------------------------- checks
@@ -95,8 +98,20 @@ class RunConfig:
     goalie_strength: float = DEFAULT_STRENGTH["goalie"]
     fullstate: bool = False      # the players get exact state (the server's fullstate)
     frozen: bool = False         # the learners never update (untrained play, for calibration)
+    opponents: str = "trilearn"  # OPPONENTS
+    defender_args: tuple[str, ...] = ()   # extra flags of the trilearn defender (its knobs)
+    goalie_args: tuple[str, ...] = ()     # extra flags of the trilearn goalie
 
     def __post_init__(self) -> None:
+        if self.opponents not in OPPONENTS:
+            raise ConfigError(f"--opponents must be one of {', '.join(OPPONENTS)}, got {self.opponents!r}")
+        for name in ("defender_args", "goalie_args"):
+            value = getattr(self, name)
+            if isinstance(value, str) or not all(isinstance(a, str) for a in value):
+                raise ConfigError(f"{FLAGS[name][0]} takes one flag per use, got {value!r}")
+            object.__setattr__(self, name, tuple(value))
+            if value and self.opponents != "trilearn":
+                raise ConfigError(f"{FLAGS[name][0]} is a flag of the trilearn opponents only")
         check_experiment(self.experiment, FLAGS["experiment"][0])
         check_at_least(self.episodes, FLAGS["episodes"][0], 1)
         check_at_least(self.trial, FLAGS["trial"][0], 0)
@@ -121,6 +136,8 @@ class RunConfig:
             flag, value = FLAGS[name][0], getattr(self, name)
             if isinstance(value, bool):
                 out += [flag] if value else []
+            elif isinstance(value, tuple):   # a repeatable flag
+                out += [f"{flag}={v}" for v in value]
             else:
                 out += [flag, str(value)]
         return out
@@ -138,6 +155,12 @@ FLAGS: dict[str, tuple[str, str]] = {
                         f"(default {DEFAULT_STRENGTH['goalie']:g}, the calibration's)"),
     "fullstate": ("--fullstate", "players get exact state (the server's fullstate)"),
     "frozen": ("--frozen", "learners keep their initial weights (calibration)"),
+    "opponents": ("--opponents", "the opponent model: trilearn (default; UvA Trilearn Base's rules) or planner "
+                                 "(the older goalie and defender, with their --*-strength)"),
+    "defender_args": ("--defender-arg", "extra flag of the trilearn defender, e.g. --defender-arg=--reaction-delay=2 "
+                                        "(repeatable)"),
+    "goalie_args": ("--goalie-arg", "extra flag of the trilearn goalie, e.g. "
+                                    "--goalie-arg=--catch-probability=0.8 (repeatable)"),
 }
 _DEFAULTS = {f.name: f.default for f in fields(RunConfig)}
 assert set(FLAGS) == set(_DEFAULTS), "every RunConfig field has its flag"
@@ -151,6 +174,10 @@ def add_run_arguments(parser, *names: str, **defaults: Any) -> None:
         default = defaults.get(name, _DEFAULTS[name])
         if isinstance(_DEFAULTS[name], bool):
             parser.add_argument(flag, action="store_true", help=text)
+        elif isinstance(_DEFAULTS[name], tuple):
+            parser.add_argument(flag, action="append", dest=name, default=list(default), metavar="ARG", help=text)
+        elif name == "opponents":
+            parser.add_argument(flag, choices=OPPONENTS, default=default, help=text)
         else:
             parser.add_argument(flag, type=flag_type(flag, type(_DEFAULTS[name])), default=default, help=text)
 
@@ -159,6 +186,7 @@ def run_config_from_args(ns, **values: Any) -> RunConfig:
     """The RunConfig of parsed flags (those :func:`add_run_arguments` declared); a field without
     a flag takes ``values[name]`` or its default.  ConfigError when a value is out of range."""
     given = {name: getattr(ns, name) for name in FLAGS if hasattr(ns, name)}
+    given = {k: tuple(v) if isinstance(v, list) else v for k, v in given.items()}
     return RunConfig(**{**given, **values})
 
 

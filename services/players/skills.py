@@ -17,7 +17,11 @@ from __future__ import annotations
 
 import math
 
+from common.geometry import PITCH
 from services.players.world_model import WorldModel, norm_deg
+
+#: Trilearn's shot: +- this fraction of the goal width on the goal line
+SHOT_WIDTH = 0.4
 
 # ---------------------------------------------------------------------------- kicking
 
@@ -101,6 +105,14 @@ def shoot_target(wm: WorldModel, goal_x: float, targets: list[tuple[float, float
     return max(targets, key=lambda t: abs(norm_deg(wm.dir_to(*t) - gdir)))
 
 
+def trilearn_shot_target(goal_x: float, cycle: int,
+                         goal_half_width: float = PITCH.goal_half_width) -> tuple[float, float]:
+    """UvA Trilearn Base's shot target: the point of the goal line at ``goal_x`` at y = +-``SHOT_WIDTH``
+    x goal width, + on even cycles, - on odd ones (kick it with :func:`shoot`)."""
+    y = SHOT_WIDTH * 2.0 * goal_half_width
+    return goal_x, (y if cycle % 2 == 0 else -y)
+
+
 def shoot(wm: WorldModel, tx: float, ty: float) -> list:
     """Kick as hard as possible towards (tx, ty)."""
     p = wm.params
@@ -130,6 +142,23 @@ def run_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.6, power: 
     if abs(rel) > angle_tol:
         return ["turn", round(turn_moment(wm, rel), 2)]
     return ["dash", round(power, 1), 0.0]
+
+
+def move_to(wm: WorldModel, tx: float, ty: float, tolerance: float = 0.5, power: float = 100.0,
+            back_cone: float = 40.0, side_within: float = 4.0) -> list | None:
+    """Like :func:`run_to`, but without turning where a dash direction does: a target behind the
+    body is reached by a backward dash (direction 180, 0.7 of the effect), a near target off to
+    the side by a side dash (direction = its bearing; 0.4 of the effect at 90 degrees).  A goalie
+    standing sideways to the shot can so move either way at once."""
+    d = math.hypot(tx - wm.x, ty - wm.y)
+    if d <= tolerance:
+        return None
+    rel = wm.rel_dir_to(tx, ty)
+    if d < side_within:
+        return ["dash", round(power, 1), round(rel, 1)]   # any direction: slower to the side, but no turn
+    if abs(rel) >= 180.0 - back_cone:
+        return ["dash", round(power, 1), 180.0]
+    return run_to(wm, tx, ty, tolerance=tolerance, power=power, angle_tol=max(15.0, math.degrees(math.atan2(1.0, d))))
 
 
 def reach_cycles(wm: WorldModel, tx: float, ty: float, radius: float, speed: float = 1.0) -> float:

@@ -2,12 +2,19 @@
 
     freekick train --experiment N --episodes 2000 --trial K --seed S --out DIR
                    [--fullstate] [--topology embedded|router|peer] [--connect E] [--run-id R]
+                   [--opponents trilearn|planner] [--defender-arg A]... [--goalie-arg A]...
                    [--defender-strength X] [--goalie-strength X] [--start-episode K0] [--timeout SECONDS]
                    [--uplink E] [--cpu N] [--frozen]
 
 The run parameters (``--experiment`` ... ``--frozen``) are a :class:`services.run_config.RunConfig`,
 checked once there; :func:`commands` gives each process its part of it as flags, which the
 process parses back into a RunConfig.  Bad input of any kind: one line and exit code 2.
+
+Opponents (docs/opponents.md): ``trilearn`` (default) runs services.players.trilearn_defender and
+trilearn_goalie (UvA Trilearn Base's rules; their knobs are their own flags, ``--defender-arg`` /
+``--goalie-arg`` pass extra ones, e.g. ``--goalie-arg=--dash-power=80``) and the receiver's Trilearn
+shot; ``planner`` runs services.players.defender and goalie at ``--defender-strength`` /
+``--goalie-strength`` and the receiver's old shot (``--shot farthest``), as before the Trilearn model.
 
 Topologies (how the zenoh bus is hosted):
 
@@ -72,6 +79,12 @@ class LaunchError(Exception):
 
 class Interrupted(LaunchError):
     """SIGINT/SIGTERM stopped the run (children stopped, the episode log kept)."""
+
+
+#: the opponent models' processes (services.run_config.OPPONENTS; docs/opponents.md)
+OPPONENT_MODULES = {"trilearn": {"defender": "services.players.trilearn_defender",
+                                 "goalie": "services.players.trilearn_goalie"},
+                    "planner": {"defender": "services.players.defender", "goalie": "services.players.goalie"}}
 
 
 @dataclass(frozen=True)
@@ -242,6 +255,14 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
               # one at once, by its liveliness token)
               "--param", f"synch_timeout_ms={SYNCH_TIMEOUT_MS}", *play.flags("fullstate"), *cfg.server_args]
     learn = play.flags("experiment", "seed", "trial", "frozen")
+    modules = OPPONENT_MODULES[play.opponents]
+    if play.opponents == "planner":   # the older opponents at their strength, and the receiver's old shot
+        defender_own = ["--strength", str(play.defender_strength)]
+        goalie_own = ["--strength", str(play.goalie_strength)]
+        receiver_own = ["--shot", "farthest"]
+    else:   # the trilearn opponents draw (their catch) from the run's seed; their knobs are their flags
+        seeded = play.flags("seed", "trial")
+        defender_own, goalie_own, receiver_own = [*seeded, *play.defender_args], [*seeded, *play.goalie_args], []
     cmds = {
         "server": server,
         "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus,
@@ -251,11 +272,9 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.jsonl")],
         "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
-                     "--state", str(out / "state_receiver.jsonl")],
-        "defender": ["-m", "services.players.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
-                     "--strength", str(play.defender_strength)],
-        "goalie": ["-m", "services.players.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
-                   "--strength", str(play.goalie_strength)],
+                     "--state", str(out / "state_receiver.jsonl"), *receiver_own],
+        "defender": ["-m", modules["defender"], "--run", run, *bus, "--side", "r", "--unum", "2", *defender_own],
+        "goalie": ["-m", modules["goalie"], "--run", run, *bus, "--side", "r", "--unum", "1", *goalie_own],
     }
     return cmds
 

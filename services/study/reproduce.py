@@ -249,7 +249,8 @@ def _parser() -> ArgumentParser:
                     help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
-    add_run_arguments(ap, "seed", "defender_strength", "goalie_strength", "fullstate", seed=DEFAULT_SEED)
+    add_run_arguments(ap, "seed", "defender_strength", "goalie_strength", "fullstate", "opponents", "defender_args",
+                      "goalie_args", seed=DEFAULT_SEED)
     ap.add_argument("--bus", choices=BUSES, default="linked",
                     help="linked (default): each run hosts its own router, linked to the study router; "
                          "shared: every run's processes are clients of the study router")
@@ -276,6 +277,9 @@ def main(argv: list[str] | None = None) -> int:
             ns.experiments = saved.get("experiments", ns.experiments)
             ns.defender_strength = saved.get("defender_strength", ns.defender_strength)
             ns.goalie_strength = saved.get("goalie_strength", ns.goalie_strength)
+            ns.opponents = saved.get("opponents", "planner")   # a study from before the opponent models
+            ns.defender_args = saved.get("defender_args", ns.defender_args)
+            ns.goalie_args = saved.get("goalie_args", ns.goalie_args)
         cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
                           trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
                           run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
@@ -360,18 +364,19 @@ def _saved_study(out: Path) -> dict:
 def _check_study_file(cfg: StudyConfig) -> None:
     """Refuse to mix studies: a directory remembers the parameters it was started with."""
     path = cfg.out / "study.json"
-    record = cfg.record()
+    record = json.loads(json.dumps(cfg.record()))   # as study.json holds it (tuples as lists)
     mine = {k: record[k] for k in ("experiments", "trials", "episodes", "seed", "defender_strength",
-                                   "goalie_strength", "fullstate")}
+                                   "goalie_strength", "fullstate", "opponents", "defender_args", "goalie_args")}
     if path.exists():
         try:
             old = json.loads(path.read_text())
         except json.JSONDecodeError:
             old = None
         if old is not None:
-            same_runs = {k: old.get(k) for k in ("episodes", "seed", "defender_strength", "goalie_strength",
-                                                 "fullstate")} == {k: mine[k] for k in ("episodes", "seed",
-                                                 "defender_strength", "goalie_strength", "fullstate")}
+            keys = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
+                    "defender_args", "goalie_args")
+            old = {"opponents": "planner", "defender_args": [], "goalie_args": [], **old}   # older study files
+            same_runs = {k: old.get(k) for k in keys} == {k: mine[k] for k in keys}
             if not same_runs:
                 raise UsageError(f"{cfg.out} holds a study with other parameters ({path}); use another --out")
     path.write_text(json.dumps(mine, indent=2))
