@@ -74,6 +74,14 @@ def parse_weights(text: str | None) -> list[float | None] | None:
     return out
 
 
+def policy_concentration(pi: np.ndarray) -> dict[str, float]:
+    """How concentrated the episode's policy over the 35 cells was: its largest probability and its
+    entropy in nats (log 35 = 3.56 for a uniform policy, 0 for a greedy one)."""
+    p = np.asarray(pi, dtype=float)
+    nz = p[p > 0.0]
+    return {"max_pi": round(float(p.max()), 6), "entropy": round(float(-(nz * np.log(nz)).sum()), 6)}
+
+
 class LearnerAgent(Agent):
     """Base of the kicker and the receiver (subclasses implement ``play``)."""
 
@@ -238,14 +246,16 @@ class LearnerAgent(Agent):
             # not the episode being played, or not one of the paper's rewards: no update from it
             log.warning("%s: ignored an end event %r (episode %d)", self.role, ev, self.episode)
             return
-        cell = self.learner.decision.cell
+        decision = self.learner.decision
+        cell = decision.cell
+        concentration = policy_concentration(decision.pi)
         if self.frozen:   # calibration runs: play with the initial weights, never update
             self.learner.decision = None
         else:
             self.learner.end_episode(float(reward))
         self.last_episode = self.episode
         if self.report_fn is not None:
-            self.report_fn({"ep": self.episode, "cell": cell, "weights": self.learner.weights,
+            self.report_fn({"ep": self.episode, "cell": cell, "weights": self.learner.weights, **concentration,
                             "teammate": list(self.learner.teammate.weights),
                             "teammate_updates": self.learner.teammate.updates})
         self.save_state()

@@ -37,7 +37,7 @@ from services.players.trilearn import TrilearnKnobs
 from services.players.trilearn_defender import TrilearnDefender
 from services.players.trilearn_goalie import TrilearnGoalie
 from services.run_config import DEFAULT_STRENGTH, RunConfig
-from services.trainer.trainer import Trainer, TrainerConfig
+from services.trainer.trainer import COLUMNS, Trainer, TrainerConfig
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
 from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode_trainer_cmd
@@ -45,6 +45,9 @@ from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode
 #: the run's players in the launcher's join order: (player id, side, unum, role, goalie)
 ROSTER = (("l1", "l", 1, "kicker", False), ("l2", "l", 2, "receiver", False),
           ("r2", "r", 2, "defender", False), ("r1", "r", 1, "goalie", True))
+#: the episode log's columns a digest covers: all up to ``run`` (the later ones, the learners' policy
+#: concentration, are logging only and follow from the logged weights)
+DIGEST_COLUMNS = COLUMNS[:COLUMNS.index("run") + 1]
 ROLES = ("trainer", "kicker", "receiver", "defender", "goalie")
 
 
@@ -131,6 +134,6 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
             sim.end_step()
             cycles += 1
         log = (out_dir / "episodes.csv").read_text().splitlines()[1:]
-        for line in log:
-            h.update(line.encode())
+        for line in log:   # the game's columns: the policy-concentration ones follow from the weights
+            h.update(",".join(line.split(",")[:len(DIGEST_COLUMNS)]).encode())
     return GameResult(cycles=cycles, episodes=len(log), digest=h.hexdigest(), seconds=spent, rows=log)

@@ -60,13 +60,15 @@ log = logging.getLogger("services.trainer")
 
 COLUMNS = ["experiment", "trial", "episode", "kicker_cell", "receiver_cell", "outcome", "pass", "shot", "reward",
            "cycles", "wk1", "wk2", "wk3", "wk4", "wk5", "wr1", "wr2", "wr3", "wr4", "wr5",
-           "end", "direct", "by", "pass_cycle", "start_cycle", "seed", "run"]
+           "end", "direct", "by", "pass_cycle", "start_cycle", "seed", "run",
+           "kicker_max_pi", "kicker_entropy", "receiver_max_pi", "receiver_entropy"]
 PLAYERS = ("l1", "l2", "r1", "r2")
 KICKER, RECEIVER = "l1", "l2"
 REPORT_WAIT = 20   # cycles a row waits for the learners' reports ...
 REPORT_WAIT_S = 10.0   # ... and at least this many seconds (a loaded machine may delay a report)
-_REPORT_FIELDS = tuple((pid, cellcol, tuple(f"{prefix}{j + 1}" for j in range(5)))
-                       for pid, prefix, cellcol in ((KICKER, "wk", "kicker_cell"), (RECEIVER, "wr", "receiver_cell")))
+_REPORT_FIELDS = tuple((pid, cellcol, tuple(f"{prefix}{j + 1}" for j in range(5)), role)
+                       for pid, prefix, cellcol, role in ((KICKER, "wk", "kicker_cell", "kicker"),
+                                                          (RECEIVER, "wr", "receiver_cell", "receiver")))
 
 
 def episode_rng(seed: int, trial: int, episode: int) -> np.random.Generator:
@@ -281,10 +283,14 @@ class Trainer:
                     if now - row["_t"] < REPORT_WAIT_S:
                         still.append(row)
                         continue
-                for pid, cellcol, wcols in _REPORT_FIELDS:
-                    rep = reps.get(pid)
-                    ws = (rep or {}).get("weights") or [None] * 5
-                    row[cellcol] = (rep or {}).get("cell")
+                for pid, cellcol, wcols, role in _REPORT_FIELDS:
+                    rep = reps.get(pid) or {}
+                    ws = rep.get("weights") or [None] * 5
+                    cell = rep.get("cell")
+                    row[cellcol] = cell if type(cell) is int and 0 <= cell < 35 else None
+                    for key in ("max_pi", "entropy"):   # the policy's concentration (logging only)
+                        v = rep.get(key)
+                        row[f"{role}_{key}"] = v if isinstance(v, float) and math.isfinite(v) else None
                     for j, col in enumerate(wcols):
                         w = ws[j] if j < len(ws) else None
                         row[col] = w if isinstance(w, (int, float)) and math.isfinite(w) else None

@@ -104,3 +104,18 @@ if __name__ == "__main__":
         r = play_game(episodes=EPISODES, experiment=exp, fullstate=fs, seed=seed, strength={"defender": d, "goalie": g},
                       opponents="planner")
         print(f"    ({exp}, {fs}, {seed}, {d}, {g}): {r.digest!r},")
+
+
+def test_rows_log_the_policys_concentration():
+    """Each row carries both learners' max pi and entropy of the episode's policy over the 35 cells."""
+    import csv
+    import math
+
+    from services.study.offline_game import play_game
+    from services.trainer.trainer import COLUMNS
+
+    res = play_game(episodes=6, experiment=1, seed=3)
+    for row in csv.DictReader(res.rows, fieldnames=COLUMNS):
+        for role in ("kicker", "receiver"):
+            top, ent = float(row[f"{role}_max_pi"]), float(row[f"{role}_entropy"])
+            assert 1 / 35 <= top <= 1.0 and 0.0 <= ent <= math.log(35) + 1e-9
