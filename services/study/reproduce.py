@@ -66,7 +66,7 @@ class Study:
         self.cfg = cfg
         # deterministic, so that the run column of episodes.csv replays too (every run has a router
         # of its own, linked to this study's: two studies never share run ids on one bus)
-        self.study_id = study_id or f"s{cfg.seed}"
+        self.study_id = study_id or f"s{cfg.run.seed}"
         self.runs_dir = cfg.out / "runs"
         self.lock = threading.Lock()
         self.running: dict[str, subprocess.Popen] = {}
