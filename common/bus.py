@@ -5,6 +5,17 @@ same flags (:func:`add_bus_arguments`): ``--connect``, ``--listen``, ``--mode`` 
 ``--multicast-scouting`` (multicast scouting is off unless asked, so nothing leaves loopback by
 accident).  :func:`open_session` retries a client's connection for a bounded time, so services
 started before their router (docker compose) come up once it does.
+
+Authentication (:mod:`common.auth`): ``--auth-file FILE`` is who this process is (zenoh usrpwd user and
+password, presented when it connects); ``--auth-users FILE`` makes a process that accepts connections
+admit only those users and enforce the run's ACL.  ``--insecure-bus`` says explicitly that this process
+uses an open bus (it ignores ``FK_AUTH_FILE``/``FK_AUTH_USERS``).
+
+``--bus-config FILE`` (or ``ZENOH_CONFIG``): a zenoh configuration (JSON5) as the base.  The project's
+settings are applied on top of it, so they win: the mode, scouting, retry, open timeout, gossip (peer
+mode), lowlatency/QoS (with ``--lowlatency``), the lease (with ``--lease-ms``), the auth keys (with
+``--auth-file``/``--auth-users``), and the connect/listen endpoints when given (without a base file,
+none given means none).  Everything else (TLS certificates, buffer sizes, ...) comes from the file.
 """
 
 from __future__ import annotations
@@ -21,6 +32,8 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import zenoh
+
+from common.auth import AuthError, BusAuth, load_bus_auth
 
 log = logging.getLogger(__name__)
 
@@ -97,6 +110,10 @@ class BusConfig:
         ``transport.unicast.lowlatency`` with QoS off; every node of a link must agree.
     lease_ms : int or None
         Transport lease; a frozen process's liveliness token vanishes after about this long.
+    base_config : str or None
+        A zenoh configuration file (JSON5) the project's settings are applied on top of.
+    auth : BusAuth or None
+        usrpwd credentials and, for a process that accepts connections, its users and ACL.
     """
 
     mode: str = "client"
@@ -105,26 +122,36 @@ class BusConfig:
     multicast: bool = False
     lowlatency: bool = False
     lease_ms: int | None = None
+    base_config: str | None = None
+    auth: BusAuth | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise BusError(f"unknown zenoh mode {self.mode!r}: use one of {', '.join(MODES)}")
         self.connect = _split_endpoints(self.connect)
         self.listen = _split_endpoints(self.listen)
-        if self.mode == "client" and not self.connect:
+        if self.mode == "client" and not self.connect and not self.base_config:
             raise BusError("client mode needs --connect ENDPOINT (or ZENOH_CONNECT)")
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:
-    """Build the zenoh configuration for ``cfg`` (the one place that knows zenoh's config keys)."""
-    zc = zenoh.Config()
+    """Build the zenoh configuration for ``cfg`` (the one place that knows zenoh's config keys).
+
+    Raises BusError when the base file cannot be read or the auth files are wrong.
+    """
+    zc = _base_config(cfg.base_config)
 
     def put(key: str, value: object) -> None:
-        zc.insert_json5(key, json.dumps(value))
+        try:
+            zc.insert_json5(key, json.dumps(value))
+        except Exception as exc:  # zenoh.ZError: a value the base file's schema rejects
+            raise BusError(f"zenoh config {key}: {str(exc).split(' at /')[0]}") from None
 
     put("mode", cfg.mode)
-    put("connect/endpoints", cfg.connect)
-    put("listen/endpoints", cfg.listen)
+    if cfg.connect or not cfg.base_config:
+        put("connect/endpoints", cfg.connect)
+    if cfg.listen or not cfg.base_config:
+        put("listen/endpoints", cfg.listen)
     put("scouting/multicast/enabled", cfg.multicast)
     put("connect/retry", FAST_RETRY)
     # a reconnect to a vanished container address otherwise waits out the 10 s default, and closing
@@ -138,7 +165,25 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         put("transport/unicast/qos/enabled", False)
     if cfg.lease_ms is not None:
         put("transport/link/tx/lease", int(cfg.lease_ms))
+    if cfg.auth is not None:
+        try:
+            settings = cfg.auth.zenoh_settings()
+        except AuthError as exc:
+            raise BusError(str(exc)) from None
+        for key, value in settings.items():
+            put(key, value)
     return zc
+
+
+def _base_config(path: str | None) -> zenoh.Config:
+    if not path:
+        return zenoh.Config()
+    if not os.path.isfile(path):
+        raise BusError(f"cannot read the zenoh config {path}: no such file")
+    try:
+        return zenoh.Config.from_file(path)
+    except Exception as exc:  # zenoh.ZError: JSON5 syntax or schema
+        raise BusError(f"zenoh config {path}: {str(exc).split(' at /')[0]}") from None
 
 
 _log_initialised = False
@@ -159,7 +204,9 @@ def _explain(exc: Exception, cfg: BusConfig) -> str:
     if "Address already in use" in text or "Can not create a new TCP listener" in text:
         return f"cannot listen on {', '.join(cfg.listen)}: address already in use"
     if "Unable to connect" in text:
-        return f"no zenoh router answers at {', '.join(cfg.connect)}"
+        who = cfg.auth.credential if cfg.auth is not None else None
+        refused = f" (or it refused the credentials of {who.user})" if who is not None else ""
+        return f"no zenoh router answers at {', '.join(cfg.connect) or 'the configured endpoints'}{refused}"
     return f"zenoh: {text}"
 
 
@@ -204,14 +251,49 @@ def add_bus_arguments(parser: argparse.ArgumentParser, default_mode: str = "clie
     g.add_argument("--lease-ms", type=int, default=None, help="zenoh transport lease in ms (presence timeout)")
     g.add_argument("--connect-wait", type=float, default=float(os.environ.get("FK_CONNECT_WAIT", "30")),
                    metavar="SECONDS", help="how long a client retries to reach its router (default 30)")
+    add_auth_arguments(g)
+
+
+def add_auth_arguments(g) -> None:
+    """``--bus-config``, ``--auth-file``, ``--auth-users``, ``--insecure-bus`` (also for ``freekick router``)."""
+    g.add_argument("--bus-config", default=None, metavar="FILE",
+                   help="zenoh config file (JSON5) as the base; the project's settings win (default $ZENOH_CONFIG)")
+    g.add_argument("--auth-file", default=None, metavar="FILE",
+                   help="this process's bus credentials, JSON {user, password} (default $FK_AUTH_FILE)")
+    g.add_argument("--auth-users", default=None, metavar="FILE",
+                   help="accept only these users (user:password lines) and enforce the run's ACL "
+                        "(default $FK_AUTH_USERS)")
+    g.add_argument("--insecure-bus", action="store_true",
+                   help="use the bus without credentials, even if FK_AUTH_FILE/FK_AUTH_USERS are set")
+
+
+def bus_auth_from_args(ns: argparse.Namespace, peer_acl: bool = False) -> BusAuth | None:
+    """The :class:`BusAuth` of parsed :func:`add_auth_arguments` flags (None: an open bus)."""
+    auth_file, users = getattr(ns, "auth_file", None), getattr(ns, "auth_users", None)
+    if getattr(ns, "insecure_bus", False):
+        if auth_file or users:
+            raise BusError("--insecure-bus contradicts --auth-file/--auth-users")
+        return None
+    try:
+        return load_bus_auth(auth_file or os.environ.get("FK_AUTH_FILE") or None,
+                             users or os.environ.get("FK_AUTH_USERS") or None, peer_acl)
+    except AuthError as exc:
+        raise BusError(str(exc)) from None
+
+
+def base_config_from_args(ns: argparse.Namespace) -> str | None:
+    return getattr(ns, "bus_config", None) or os.environ.get("ZENOH_CONFIG") or None
 
 
 def bus_config_from_args(ns: argparse.Namespace) -> BusConfig:
     """The :class:`BusConfig` for parsed :func:`add_bus_arguments` flags; raises BusError when invalid."""
     connect = ns.connect if ns.connect else _env_list("ZENOH_CONNECT")
     listen = ns.listen if ns.listen else _env_list("ZENOH_LISTEN")
+    # a peer that listens and also connects out cannot name the peer it connected to (common.auth)
+    peer_acl = ns.mode == "peer" and bool(connect)
     return BusConfig(mode=ns.mode, connect=connect, listen=listen, multicast=ns.multicast_scouting,
-                     lowlatency=getattr(ns, "lowlatency", False), lease_ms=getattr(ns, "lease_ms", None))
+                     lowlatency=getattr(ns, "lowlatency", False), lease_ms=getattr(ns, "lease_ms", None),
+                     base_config=base_config_from_args(ns), auth=bus_auth_from_args(ns, peer_acl))
 
 
 def _env_list(name: str) -> list[str]:

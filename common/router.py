@@ -2,6 +2,10 @@
 
 Usable standalone (``freekick router --listen tcp/127.0.0.1:7447``), by tests, and embedded by
 the launcher (:func:`start_router`).  Prints ``READY <endpoints>`` on stdout once it listens.
+
+``--auth-users FILE`` (or ``FK_AUTH_USERS``): admit only the users of that usrpwd dictionary and
+enforce the ACL :func:`common.auth.acl_for` derives from their names; without it the router is open.
+``--auth-file`` is what it presents when it links to other routers; ``--bus-config`` a base zenoh config.
 """
 
 from __future__ import annotations
@@ -11,17 +15,26 @@ import sys
 
 import zenoh
 
-from common.bus import BusConfig, close_quietly, open_session
+from common.auth import BusAuth
+from common.bus import (
+    BusConfig,
+    add_auth_arguments,
+    base_config_from_args,
+    bus_auth_from_args,
+    close_quietly,
+    open_session,
+)
 from common.runtime import run_cli, setup_logging, stop_event
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
 
 def start_router(listen: list[str], connect: list[str] | None = None, multicast: bool = False,
-                 lowlatency: bool = False) -> zenoh.Session:
+                 lowlatency: bool = False, auth: BusAuth | None = None,
+                 base_config: str | None = None) -> zenoh.Session:
     """Open a router-mode session listening on ``listen``; raises BusError (e.g. port in use)."""
     cfg = BusConfig(mode="router", listen=list(listen), connect=list(connect or []), multicast=multicast,
-                    lowlatency=lowlatency)
+                    lowlatency=lowlatency, auth=auth, base_config=base_config)
     return open_session(cfg, wait_s=0)
 
 
@@ -34,13 +47,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--multicast-scouting", action="store_true", help="enable multicast scouting")
     parser.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport")
     parser.add_argument("--log-level", default=None)
+    add_auth_arguments(parser)
     ns = parser.parse_args(argv)
 
     def run() -> int:
         setup_logging("router", ns.log_level)
         stop = stop_event()
         listen = ns.listen or [DEFAULT_LISTEN]
-        session = start_router(listen, ns.connect, ns.multicast_scouting, ns.lowlatency)
+        session = start_router(listen, ns.connect, ns.multicast_scouting, ns.lowlatency, bus_auth_from_args(ns),
+                               base_config_from_args(ns))
         try:
             print("READY " + " ".join(listen), flush=True)
             while not stop.wait(0.5):

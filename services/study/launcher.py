@@ -43,6 +43,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from common.auth import RUN_ROLES, AuthError, CredentialStore
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
 from common.runtime import die_with_parent, stop_processes
@@ -91,6 +92,10 @@ class TrainingConfig:
     setup_cycles: int = 2
     progress: int = 50
     timeout: float | None = None          # wall-clock bound of the whole run (None: none)
+    auth_dir: Path | None = None          # credential store to use (common.auth); None: a fresh one in
+    #                                       out/auth, or none with --connect (that router's business)
+    insecure_bus: bool = False            # an open bus: no credentials, no ACL
+    bus_config: str | None = None         # a zenoh config file every process starts from (common.bus)
     server_args: list[str] = field(default_factory=list)
     python: str = sys.executable
 
@@ -209,9 +214,11 @@ def _fresh(out: Path) -> None:
             pass
 
 
-def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None) -> dict[str, list[str]]:
+def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None,
+             auth: CredentialStore | None = None) -> dict[str, list[str]]:
     """The command line of every process of the run (without the interpreter)."""
     run, out = cfg.run(), Path(cfg.out)
+    hosts = cfg.connect is None and cfg.topology != "router"   # the server accepts the others' connections
     ll = ["--lowlatency"] if cfg.use_lowlatency() else []
     trainer_bus = learner_bus = None
     if cfg.connect is not None or cfg.topology == "router":
@@ -230,6 +237,17 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     trainer_bus = (trainer_bus or bus) + ll
     learner_bus = (learner_bus or bus) + ll
     server_bus, bus = server_bus + ll, bus + ll
+    if cfg.bus_config:
+        base = ["--bus-config", str(cfg.bus_config)]
+        server_bus, bus, trainer_bus, learner_bus = server_bus + base, bus + base, trainer_bus + base, learner_bus + base
+    if auth is not None:
+        # the embedded server presents a user only on its uplink (a secured study router knows it)
+        server_bus += auth.flags(run, ("uplink" if auth.has(run, "uplink") else None) if hosts else "server",
+                                 serve=hosts)
+        trainer_bus += auth.flags(run, "trainer", serve=cfg.topology == "peer" and cfg.connect is None)
+    pauth = {pid: auth.flags(run, pid) if auth is not None else [] for pid in ("l1", "l2", "r1", "r2")}
+    # peers do not route: the trainer sees a player's liveliness token only over a direct link
+    opp_bus = learner_bus if cfg.topology == "peer" and cfg.connect is None else bus
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(cfg.seed * 1000 + cfg.trial),
               "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2", *(["--fullstate"] if cfg.fullstate else []), *cfg.server_args]
     learn = ["--experiment", str(cfg.experiment), "--seed", str(cfg.seed), "--trial", str(cfg.trial),
@@ -240,16 +258,34 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                     "--episodes", str(cfg.episodes), "--trial", str(cfg.trial), "--seed", str(cfg.seed),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
-        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
+        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, *pauth["l1"], "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.jsonl")],
-        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
+        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, *pauth["l2"], "--side", "l", "--unum", "2", *learn,
                      "--state", str(out / "state_receiver.jsonl")],
-        "defender": ["-m", "services.players.defender", "--run", run, *bus, "--side", "r", "--unum", "2",
+        "defender": ["-m", "services.players.defender", "--run", run, *opp_bus, *pauth["r2"], "--side", "r", "--unum", "2",
                      "--strength", str(cfg.defender_strength)],
-        "goalie": ["-m", "services.players.goalie", "--run", run, *bus, "--side", "r", "--unum", "1",
+        "goalie": ["-m", "services.players.goalie", "--run", run, *opp_bus, *pauth["r1"], "--side", "r", "--unum", "1",
                    "--strength", str(cfg.goalie_strength)],
     }
     return cmds
+
+
+def run_credentials(cfg: TrainingConfig) -> CredentialStore | None:
+    """The run's credential store (common.auth): ``auth_dir``, else fresh ones in out/auth when the run
+    hosts its bus; None for ``insecure_bus`` or ``--connect`` without ``auth_dir``."""
+    try:
+        if cfg.insecure_bus:
+            return None
+        if cfg.auth_dir is not None:
+            store = CredentialStore(cfg.auth_dir)
+            for role in RUN_ROLES:
+                store.auth_file(cfg.run(), role)
+            return store
+        if cfg.connect is not None:
+            return None
+        return CredentialStore.create(Path(cfg.out) / "auth", {cfg.run(): RUN_ROLES})
+    except AuthError as exc:
+        raise LaunchError(str(exc)) from None
 
 
 def run_training(cfg: TrainingConfig) -> Path:
@@ -292,12 +328,16 @@ def _run_training(cfg: TrainingConfig) -> Path:
         if _main_thread() else {}
     try:
         endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
+        auth = run_credentials(cfg)
         if cfg.connect is None and cfg.topology == "router":
             router = sup.start("router", ["-m", "common.router", "--listen", endpoint,
-                                          *(["--lowlatency"] if cfg.use_lowlatency() else [])], cfg.python,
+                                          *(["--lowlatency"] if cfg.use_lowlatency() else []),
+                                          *(auth.flags(cfg.run(), None, serve=True) if auth else []),
+                                          *(["--bus-config", str(cfg.bus_config)] if cfg.bus_config else [])],
+                               cfg.python,
                                stdout=subprocess.PIPE)
             _wait_ready(router, 20.0)
-        cmds = commands(cfg, endpoint)
+        cmds = commands(cfg, endpoint, auth=auth)
         sup.start("server", cmds["server"], cfg.python)
         for name in ("trainer", "kicker", "receiver", "defender", "goalie"):
             sup.start(name, cmds[name], cfg.python, inherit_stderr=(name == "trainer"))
@@ -365,6 +405,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--progress", type=int, default=50, help="progress line every N episodes (0: none)")
     p.add_argument("--timeout", type=float, default=None, help="wall-clock limit of the run in seconds")
     p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
+    p.add_argument("--auth-dir", default=None, metavar="DIR",
+                   help="credential store of the bus (common.auth; default: fresh per-run credentials in "
+                        "DIR/auth, none with --connect)")
+    p.add_argument("--insecure-bus", action="store_true", help="open bus: no credentials, no access control")
+    p.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
+                   help="zenoh config (JSON5) every process starts from; the project's settings win "
+                        "(default $ZENOH_CONFIG)")
     return p
 
 
@@ -377,7 +424,9 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
                           start_episode=ns.start_episode,
                           fresh=ns.fresh,
                           setup_cycles=ns.setup_cycles, progress=ns.progress, timeout=ns.timeout,
-                          server_args=list(ns.server_arg))
+                          server_args=list(ns.server_arg),
+                          auth_dir=Path(ns.auth_dir) if ns.auth_dir else None, insecure_bus=ns.insecure_bus,
+                          bus_config=ns.bus_config)
 
 
 def train_main(argv: list[str] | None = None) -> int:

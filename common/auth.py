@@ -1,0 +1,301 @@
+"""Authentication and access control of the bus: per-run credentials, the router's user list, the ACL.
+
+Every user of a run is named ``<run>.<role>``: ``role`` is ``server``, ``trainer``, a player id
+(``l1`` ... ``r11``), ``uplink`` (a run's own router linked to a study router) or ``observer``
+(read-only).  A *credential store* is a directory (mode 0700) of 0600 files:
+
+* ``users.txt``: zenoh's usrpwd dictionary, one ``user:password`` a line.  A process that accepts
+  connections (a router, the sim server hosting one, a listening peer) is given it with
+  ``--auth-users``; it admits only these users and enforces the ACL that :func:`acl_for` derives
+  from their names;
+* ``<user>.json``: one process's identity ``{"user": ..., "password": ...}``, given with
+  ``--auth-file``; it is what the process presents when it connects.
+
+The ACL (default deny) lets each role send only what it owns (``docs/deployment.md`` has the table):
+the server puts ``sense``, ``error``, ``look`` and ``monitor`` and replies to ``server/init`` and
+``server/status``; the trainer puts ``trainer/cmd``; player X puts ``player/X/cmd`` and
+``player/X/report``; each declares only its own liveliness token.  Every user of a run may receive
+anything under ``fk/<run>/``, subscribe and query there, and may send nothing outside it.  An
+``uplink`` user may send anything under its run's keys: it is a router that enforced the run's ACL
+on its own clients already.
+
+A peer that *connects* cannot name the peer it connected to (usrpwd authenticates the connecting side
+only), so a listening peer that also connects out (the trainer of the peer topology) uses
+:func:`peer_acl_for`: default allow, with the run's players denied everything the trainer reads
+unless it is theirs.  Peers do not route for each other, so that covers what reaches it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import tempfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from common.keys import PLAYER_ID, RUN_ID, Keys
+
+SERVER, TRAINER, UPLINK, OBSERVER = "server", "trainer", "uplink", "observer"
+#: the roles of one training run (the server, the trainer and the four players)
+RUN_ROLES = (SERVER, TRAINER, "l1", "l2", "r1", "r2")
+USERS_FILE = "users.txt"
+ALL_PLAYERS = tuple(f"{side}{n}" for side in "lr" for n in range(1, 12))
+#: every zenoh message type the ACL knows (zenoh 1.x)
+MESSAGES = ("put", "delete", "declare_subscriber", "query", "reply", "declare_queryable", "liveliness_token",
+            "declare_liveliness_subscriber", "liveliness_query")
+READ_MESSAGES = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
+
+
+class AuthError(Exception):
+    """A credential problem with a one-line message meant for the user."""
+
+
+@dataclass(frozen=True, slots=True)
+class Credential:
+    """What one process presents when it connects (zenoh ``transport.auth.usrpwd``)."""
+
+    user: str
+    password: str
+
+    def __repr__(self) -> str:  # never print the password
+        return f"Credential(user={self.user!r})"
+
+
+def check_role(role: str) -> str:
+    if role in (SERVER, TRAINER, UPLINK, OBSERVER) or PLAYER_ID.match(role or ""):
+        return role
+    raise AuthError(f"unknown role {role!r}: use server, trainer, uplink, observer or a player id such as l1")
+
+
+def username(run: str, role: str) -> str:
+    """``("e1t0s0", "l1") -> "e1t0s0.l1"``."""
+    if not RUN_ID.match(run or ""):
+        raise AuthError(f"bad run id {run!r}: use 1-64 characters of [A-Za-z0-9_-]")
+    return f"{run}.{check_role(role)}"
+
+
+def parse_username(user: str) -> tuple[str, str]:
+    """``"e1t0s0.l1" -> ("e1t0s0", "l1")``; AuthError for a name that is not ``<run>.<role>``."""
+    run, dot, role = str(user).rpartition(".")
+    if not dot or not RUN_ID.match(run):
+        raise AuthError(f"user name {user!r} is not <run>.<role>")
+    return run, check_role(role)
+
+
+def new_password() -> str:
+    return secrets.token_urlsafe(24)
+
+
+def _write_private(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` with mode 0600 from the first byte on (temporary file, then rename)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        os.fchmod(fd, 0o600)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _read(path: Path, what: str) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError as exc:
+        raise AuthError(f"cannot read the {what} {path}: {exc.strerror or exc}") from None
+
+
+def load_credential(path: str | os.PathLike) -> Credential:
+    """Read an ``--auth-file``: JSON ``{"user": ..., "password": ...}``."""
+    text = _read(Path(path), "auth file")
+    try:
+        data = json.loads(text)
+        user, password = data["user"], data["password"]
+    except (ValueError, KeyError, TypeError):
+        raise AuthError(f"auth file {path}: expected JSON {{\"user\": ..., \"password\": ...}}") from None
+    if not isinstance(user, str) or not isinstance(password, str) or not user or not password or ":" in user:
+        raise AuthError(f"auth file {path}: user and password must be non-empty strings (no ':' in the user)")
+    return Credential(user, password)
+
+
+def read_users(path: str | os.PathLike) -> dict[str, str]:
+    """Read a usrpwd dictionary (``user:password`` lines); AuthError naming the first bad line."""
+    users: dict[str, str] = {}
+    for n, line in enumerate(_read(Path(path), "users file").splitlines(), 1):
+        if not line.strip():
+            continue
+        user, colon, password = line.partition(":")
+        if not colon or not user or not password:
+            raise AuthError(f"users file {path} line {n}: expected user:password")
+        parse_username(user)
+        users[user] = password
+    if not users:
+        raise AuthError(f"users file {path} lists no user")
+    return users
+
+
+def _rule(rid: str, messages: Iterable[str], flows: Iterable[str], keys: Iterable[str],
+          permission: str = "allow") -> dict:
+    return {"id": rid, "messages": list(messages), "flows": list(flows), "permission": permission,
+            "key_exprs": list(keys)}
+
+
+def _sends(keys: Keys, role: str) -> dict[str, list[str]]:
+    """What ``role`` may send, message type -> key expressions (ingress at the node that enforces)."""
+    if role == SERVER:
+        return {"put": [keys.sense("*"), keys.error("*"), keys.look, keys.monitor],
+                "declare_queryable": [keys.init, keys.status], "reply": [keys.init, keys.status]}
+    if role == TRAINER:
+        return {"put": [keys.trainer_cmd], "liveliness_token": [keys.alive_trainer]}
+    if role == UPLINK:
+        return {m: [f"{keys.root}/**"] for m in MESSAGES}
+    if role == OBSERVER:
+        return {}
+    return {"put": [keys.cmd(role), keys.report(role)], "liveliness_token": [keys.alive(role)]}
+
+
+def acl_for(users: Iterable[str]) -> dict:
+    """The ``access_control`` section (default deny) for the ``<run>.<role>`` users of ``users``."""
+    rules: list[dict] = []
+    subjects: list[dict] = []
+    policies: list[dict] = []
+    by_run: dict[str, list[tuple[str, str]]] = {}
+    for user in sorted(set(users)):
+        run, role = parse_username(user)
+        by_run.setdefault(run, []).append((user, role))
+    for run, members in sorted(by_run.items()):
+        keys = Keys(run)
+        every = f"{run}:all"
+        subjects.append({"id": every, "usernames": [u for u, _ in members]})
+        rules.append(_rule(f"{run}:receive", MESSAGES, ["egress"], [f"{keys.root}/**"]))
+        rules.append(_rule(f"{run}:read", READ_MESSAGES, ["ingress"], [f"{keys.root}/**"]))
+        rules.append(_rule(f"{run}:ask", ["query"], ["ingress"], [keys.init, keys.status]))
+        policies.append({"id": every, "rules": [f"{run}:receive", f"{run}:read", f"{run}:ask"], "subjects": [every]})
+        for user, role in members:
+            sends = _sends(keys, role)
+            if not sends:
+                continue
+            ids = []
+            for message, exprs in sorted(sends.items()):
+                ids.append(f"{user}:{message}")
+                rules.append(_rule(ids[-1], [message], ["ingress"], exprs))
+            subjects.append({"id": user, "usernames": [user]})
+            policies.append({"id": user, "rules": ids, "subjects": [user]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def peer_acl_for(users: Iterable[str]) -> dict:
+    """The ACL of a listening peer that also connects out (default allow, see the module docstring).
+
+    The run's players may not put on the trainer's keys or on another player's, nor declare another
+    participant's liveliness token; the peer it connected to (no user name) is not restricted.
+    """
+    rules: list[dict] = []
+    subjects: list[dict] = []
+    policies: list[dict] = []
+    for user in sorted(set(users)):
+        run, role = parse_username(user)
+        if not PLAYER_ID.match(role):
+            continue
+        keys = Keys(run)
+        others = [p for p in ALL_PLAYERS if p != role]
+        foreign = [keys.look, keys.trainer_cmd, keys.monitor, keys.sense("*"), keys.error("*"),
+                   *(keys.cmd(p) for p in others), *(keys.report(p) for p in others)]
+        tokens = [keys.alive_trainer, keys.alive(SERVER), *(keys.alive(p) for p in others)]
+        rules.append(_rule(f"{user}:no-put", ["put", "delete"], ["ingress"], foreign, "deny"))
+        rules.append(_rule(f"{user}:no-token", ["liveliness_token"], ["ingress"], tokens, "deny"))
+        rules.append(_rule(f"{user}:no-serve", ["declare_queryable", "reply"], ["ingress"], [f"{keys.root}/**"], "deny"))
+        subjects.append({"id": user, "usernames": [user]})
+        policies.append({"id": user, "rules": [f"{user}:no-put", f"{user}:no-token", f"{user}:no-serve"],
+                         "subjects": [user]})
+    return {"enabled": True, "default_permission": "allow", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+@dataclass(frozen=True, slots=True)
+class BusAuth:
+    """A process's auth settings: who it is (``credential``), whom it admits (``users_file``).
+
+    ``peer_acl``: the process connects out as a peer as well as listening (see :func:`peer_acl_for`).
+    """
+
+    credential: Credential | None = None
+    users_file: Path | None = None
+    peer_acl: bool = False
+
+    def zenoh_settings(self) -> dict[str, object]:
+        """Config key -> value (``transport/auth/usrpwd``, ``access_control``) for zenoh."""
+        usrpwd: dict[str, str] = {}
+        out: dict[str, object] = {}
+        if self.credential is not None:
+            usrpwd.update(user=self.credential.user, password=self.credential.password)
+        if self.users_file is not None:
+            users = read_users(self.users_file)
+            usrpwd["dictionary_file"] = str(Path(self.users_file).resolve())
+            out["access_control"] = peer_acl_for(users) if self.peer_acl else acl_for(users)
+        if usrpwd:
+            out["transport/auth/usrpwd"] = usrpwd
+        return out
+
+
+def load_bus_auth(auth_file: str | None, users_file: str | None, peer_acl: bool = False) -> BusAuth | None:
+    """The :class:`BusAuth` of ``--auth-file``/``--auth-users`` (None when neither is given)."""
+    if not auth_file and not users_file:
+        return None
+    cred = load_credential(auth_file) if auth_file else None
+    users = Path(users_file) if users_file else None
+    if users is not None:
+        read_users(users)   # fail now, with the file's name, not inside zenoh
+    return BusAuth(cred, users, peer_acl)
+
+
+class CredentialStore:
+    """A directory of per-user credentials (see the module docstring); create with :meth:`create`."""
+
+    def __init__(self, root: str | os.PathLike) -> None:
+        self.root = Path(root)
+
+    @property
+    def users_file(self) -> Path:
+        return self.root / USERS_FILE
+
+    @classmethod
+    def create(cls, root: str | os.PathLike, runs: Mapping[str, Iterable[str]]) -> CredentialStore:
+        """Fresh passwords for every ``run -> roles`` user: users.txt and one <user>.json each."""
+        store = cls(root)
+        try:
+            store.root.mkdir(parents=True, exist_ok=True)
+            os.chmod(store.root, 0o700)
+            users = {username(run, role): new_password() for run, roles in runs.items() for role in roles}
+            for old in store.root.glob("*.json"):
+                old.unlink()
+            for user, password in users.items():
+                _write_private(store.root / f"{user}.json", json.dumps({"user": user, "password": password}) + "\n")
+            _write_private(store.users_file, "".join(f"{u}:{p}\n" for u, p in users.items()))
+        except OSError as exc:
+            raise AuthError(f"cannot write credentials to {store.root}: {exc.strerror or exc}") from None
+        return store
+
+    def auth_file(self, run: str, role: str) -> Path:
+        """The ``--auth-file`` of ``run``'s ``role``; AuthError when the store has none."""
+        path = self.root / f"{username(run, role)}.json"
+        if not path.is_file():
+            raise AuthError(f"the credential store {self.root} has no user {username(run, role)}")
+        return path
+
+    def users(self) -> dict[str, str]:
+        return read_users(self.users_file)
+
+    def has(self, run: str, role: str) -> bool:
+        return (self.root / f"{username(run, role)}.json").is_file()
+
+    def flags(self, run: str, role: str | None, serve: bool = False) -> list[str]:
+        """The bus flags of one process: ``--auth-file`` of ``role`` (None: present nothing) and, for a
+        process that accepts connections (``serve``), ``--auth-users``.  Paths only: no secret on a
+        command line."""
+        out = ["--auth-file", str(self.auth_file(run, role))] if role is not None else []
+        return out + (["--auth-users", str(self.users_file)] if serve else [])
