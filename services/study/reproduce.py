@@ -24,6 +24,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from common.auth import RUN_ROLES, UPLINK, AuthError, BusAuth, CredentialStore
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import UsageError, die_with_parent, run_cli, setup_logging
@@ -114,8 +115,10 @@ def trial_complete(d: Path, episodes: int) -> bool:
 class Study:
     """Runs the trials of a :class:`StudyConfig` on one router, ``jobs`` at a time, with one progress line."""
 
-    def __init__(self, cfg: StudyConfig, study_id: str | None = None) -> None:
+    def __init__(self, cfg: StudyConfig, study_id: str | None = None, auth_dir: Path | None = None,
+                 bus_config: str | None = None) -> None:
         self.cfg = cfg
+        self.auth_dir, self.bus_config = auth_dir, bus_config   # None: an open bus (--insecure-bus)
         # deterministic, so that the run column of episodes.csv replays too (every run has a router
         # of its own, linked to this study's: two studies never share run ids on one bus)
         self.study_id = study_id or f"s{cfg.seed}"
@@ -162,7 +165,8 @@ class Study:
             cmd.append("--fullstate")
         if cpu is not None:
             cmd += ["--cpu", str(cpu)]
-        return cmd
+        cmd += ["--auth-dir", str(self.auth_dir)] if self.auth_dir is not None else ["--insecure-bus"]
+        return cmd + (["--bus-config", self.bus_config] if self.bus_config else [])
 
     def _prepare(self, spec: TrialSpec) -> None:
         d = self.trial_dir(spec)
@@ -317,6 +321,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
+    ap.add_argument("--insecure-bus", action="store_true", help="open bus: no credentials, no access control")
+    ap.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
+                    help="zenoh config (JSON5) of every process; the project's settings win (default $ZENOH_CONFIG)")
     ap.add_argument("--log-level", default=None)
     return ap
 
@@ -345,17 +352,23 @@ def main(argv: list[str] | None = None) -> int:
 
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
-        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures)
+        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, insecure=ns.insecure_bus,
+                         bus_config=ns.bus_config)
 
     return run_cli("freekick reproduce", run)
 
 
-def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True) -> int:
+def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True, insecure: bool = False,
+              bus_config: str | None = None) -> int:
     cfg.out.mkdir(parents=True, exist_ok=True)
     _check_study_file(cfg)
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = start_router([endpoint], lowlatency=True)  # every run's processes use lowlatency too
-    study = Study(cfg)
+    study = Study(cfg, bus_config=bus_config)
+    # fresh credentials for every run of the study (its roles, and its router's uplink to this one)
+    store = None if insecure else study_credentials(study)
+    router = start_router([endpoint], lowlatency=True,  # every run's processes use lowlatency too
+                          auth=BusAuth(users_file=store.users_file) if store else None, base_config=bus_config)
+    study.auth_dir = store.root if store else None
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def on_signal(signum, frame):
@@ -386,6 +399,15 @@ def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True)
         write_outputs(cfg, wall)
     print(f"[reproduce] {n} episodes in {cfg.out / 'episodes.csv'}; wall time {wall:.0f} s", file=sys.stderr)
     return 1 if study.failed else 0
+
+
+def study_credentials(study: Study) -> CredentialStore:
+    """A fresh credential store in DIR/auth for every run of the study (common.auth)."""
+    runs = {spec.run_id(study.study_id): (*RUN_ROLES, UPLINK) for spec in study.cfg.specs}
+    try:
+        return CredentialStore.create(study.cfg.out / "auth", runs)
+    except AuthError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _saved_study(out: Path) -> dict:
