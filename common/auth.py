@@ -14,8 +14,10 @@ Every user of a run is named ``<run>.<role>``: ``role`` is ``server``, ``trainer
 The ACL (default deny) lets each role send only what it owns (``docs/deployment.md`` has the table):
 the server puts ``sense``, ``error``, ``look`` and ``monitor`` and replies to ``server/init`` and
 ``server/status``; the trainer puts ``trainer/cmd``; player X puts ``player/X/cmd`` and
-``player/X/report``; each declares only its own liveliness token.  Every user of a run may receive
-anything under ``fk/<run>/``, subscribe and query there, and may send nothing outside it.  An
+``player/X/report``; each declares only its own liveliness token.  Every user may receive anything
+under the ``fk/<run>/`` of the runs the users file names, subscribe and ask the server there (so may
+the links a router opens itself, which carry no user name: a run's router linked up to a study
+router), and may send nothing outside its own run.  An
 ``uplink`` user may send anything under its run's keys: it is a router that enforced the run's ACL
 on its own clients already.
 
@@ -184,6 +186,12 @@ def acl_for(users: Iterable[str]) -> dict:
                 rules.append(_rule(ids[-1], [message], ["ingress"], exprs))
             subjects.append({"id": user, "usernames": [user]})
             policies.append({"id": user, "rules": ids, "subjects": [user]})
+    # links this node opened itself (a run's router linked up to a study router) carry no user name: they
+    # may look in like an observer (receive, subscribe, ask the server), never send; an empty subject
+    # matches every link, so every authenticated user gets the same read rights on every run here
+    subjects.append({"id": "links"})
+    policies.append({"id": "links", "subjects": ["links"],
+                     "rules": [f"{run}:{what}" for run in sorted(by_run) for what in ("receive", "read", "ask")]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 
