@@ -32,12 +32,13 @@ ENV PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     VIRTUAL_ENV=/opt/freekick \
     PATH=/opt/freekick/bin:$PATH
-# /data is where the trainer writes its episode log (a named volume or a bind mount in compose).
+# /data is where the trainer writes its episode log (a named volume or a bind mount in compose);
+# /auth holds the bus credentials the compose router writes (the `auth` volume, docs/deployment.md).
 RUN groupadd --gid "${FK_UID}" freekick \
  && useradd --no-log-init --uid "${FK_UID}" --gid freekick --home-dir /home/freekick \
         --create-home --shell /usr/sbin/nologin freekick \
- && mkdir -p /data \
- && chown freekick:freekick /data
+ && mkdir -p /data /auth \
+ && chown freekick:freekick /data /auth
 COPY --from=build /opt/freekick /opt/freekick
 
 USER freekick

@@ -17,12 +17,25 @@
 #   FK_DATA=episodes    where /data comes from: the named volume, or a host path (bind mount)
 #   FK_IMAGE=localhost/freekick:latest   the project image's tag
 #   FK_BASE=python:3.11-slim             the base image the project image is built on
+#   FK_INSECURE_BUS=1   an open bus: no credentials, no access control (off unless asked)
+#
+# Authentication and access control are on: the router writes per-run credentials (zenoh
+# user/password per role, 0600 files) into the `auth` volume on its first start and keeps them
+# afterwards (`down -v` drops them); every other service reads its own file there
+# (FK_AUTH_FILE=/auth/<run>.<role>.json) and waits for it like it waits for the router.  The router
+# admits only those users and lets each role send only on its own keys (docs/deployment.md).
 #
 # Overrides: docker-compose.zenohd.yml (official eclipse/zenoh router instead of the project's),
 # docker-compose.publish.yml (router port on the host), docker-compose.shared-router.yml
 # (several runs, i.e. compose projects, on one router).
 
 name: freekick
+
+x-env: &env
+  ZENOH_CONNECT: ${ZENOH_CONNECT:-tcp/router:7447}
+  FK_RUN: ${FK_RUN:-run1}
+  FK_LOG_LEVEL: ${FK_LOG_LEVEL:-WARNING}
+  FK_INSECURE_BUS: ${FK_INSECURE_BUS:-0}
 
 x-freekick: &freekick
   image: ${FK_IMAGE:-localhost/freekick:latest}
@@ -31,10 +44,9 @@ x-freekick: &freekick
   init: true
   stop_grace_period: 5s
   restart: "no"
-  environment:
-    ZENOH_CONNECT: ${ZENOH_CONNECT:-tcp/router:7447}
-    FK_RUN: ${FK_RUN:-run1}
-    FK_LOG_LEVEL: ${FK_LOG_LEVEL:-WARNING}
+  environment: *env
+  volumes:
+    - auth:/auth
   # No depends_on: every process retries its connection to the router for a bounded time
   # (common.bus.open_session), so start order does not matter, and a subset of services can
   # be started against a router elsewhere (docs/deployment.md).
@@ -42,10 +54,16 @@ x-freekick: &freekick
 services:
   router:
     <<: *freekick
-    command: ["python", "-m", "common.router", "--listen", "tcp/0.0.0.0:7447"]
+    environment:
+      <<: *env
+      FK_AUTH_USERS: /auth/users.txt
+    command: ["python", "-m", "common.router", "--listen", "tcp/0.0.0.0:7447", "--auth-create", "${FK_RUN:-run1}"]
 
   server:
     <<: *freekick
+    environment:
+      <<: *env
+      FK_AUTH_FILE: /auth/${FK_RUN:-run1}.server.json
     # The only service with a build section: the others use the image it builds
     # (building it once, not once per service).
     build:
@@ -70,6 +88,9 @@ services:
 
   trainer:
     <<: *freekick
+    environment:
+      <<: *env
+      FK_AUTH_FILE: /auth/${FK_RUN:-run1}.trainer.json
     command:
       - python
       - -m
@@ -90,9 +111,13 @@ services:
       - /data/${FK_RUN:-run1}
     volumes:
       - ${FK_DATA:-episodes}:/data
+      - auth:/auth
 
   kicker:
     <<: *freekick
+    environment:
+      <<: *env
+      FK_AUTH_FILE: /auth/${FK_RUN:-run1}.l1.json
     command:
       - python
       - -m
@@ -112,6 +137,9 @@ services:
 
   receiver:
     <<: *freekick
+    environment:
+      <<: *env
+      FK_AUTH_FILE: /auth/${FK_RUN:-run1}.l2.json
     command:
       - python
       - -m
@@ -131,6 +159,9 @@ services:
 
   defender:
     <<: *freekick
+    environment:
+      <<: *env
+      FK_AUTH_FILE: /auth/${FK_RUN:-run1}.r2.json
     command:
       - python
       - -m
@@ -146,6 +177,9 @@ services:
 
   goalie:
     <<: *freekick
+    environment:
+      <<: *env
+      FK_AUTH_FILE: /auth/${FK_RUN:-run1}.r1.json
     command:
       - python
       - -m
@@ -161,3 +195,4 @@ services:
 
 volumes:
   episodes: {}
+  auth: {}

@@ -81,6 +81,7 @@ clean_projects() {
     left=$(podman ps -aq --filter "label=io.podman.compose.project=$p" 2>/dev/null || true)
     if [[ -n $left ]]; then timeout 60 podman rm -f -t 5 $left >/dev/null 2>&1 || true; fi
     timeout 30 podman volume rm -f "${p}_episodes" >/dev/null 2>&1 || true
+    timeout 30 podman volume rm -f "${p}_auth" "${p}-auth" >/dev/null 2>&1 || true
     timeout 30 podman network rm -f "${p}_default" >/dev/null 2>&1 || true
   done
   timeout 30 podman network rm -f "${PROJECT}-bus" >/dev/null 2>&1 || true
@@ -273,7 +274,9 @@ if [[ $MODE == full ]]; then
     SHARED_NET="${PROJECT}-bus"
     SHARED_EPISODES=${FK_CI_SHARED_EPISODES:-10}
     podman network exists "$SHARED_NET" || timeout 30 podman network create "$SHARED_NET" >/dev/null
-    SHARED_PC=(env "FK_NETWORK=$SHARED_NET" "$PC" -f "$COMPOSE_FILE" -f "$ROOT/docker-compose.shared-router.yml")
+    # the router writes both runs' credentials into one auth volume the run projects share
+    SHARED_PC=(env "FK_NETWORK=$SHARED_NET" "FK_RUNS=$FK_RUN-a,$FK_RUN-b" "FK_AUTH_VOLUME=${PROJECT}-auth"
+               "$PC" -f "$COMPOSE_FILE" -f "$ROOT/docker-compose.shared-router.yml")
     timeout 120 "${SHARED_PC[@]}" -p "${PROJECT}-bus" up --no-build -d router 2>&1 | grep -v -E '^[0-9a-f]{64}$' || true
     for r in a b; do
       FK_RUN="$FK_RUN-$r" FK_EPISODES=$SHARED_EPISODES timeout 120 "${SHARED_PC[@]}" -p "${PROJECT}-$r" up --no-build -d \

@@ -272,17 +272,28 @@ class CredentialStore:
         return self.root / USERS_FILE
 
     @classmethod
-    def create(cls, root: str | os.PathLike, runs: Mapping[str, Iterable[str]]) -> CredentialStore:
-        """Fresh passwords for every ``run -> roles`` user: users.txt and one <user>.json each."""
+    def create(cls, root: str | os.PathLike, runs: Mapping[str, Iterable[str]], keep: bool = False) -> CredentialStore:
+        """Passwords for every ``run -> roles`` user: users.txt and one <user>.json each.
+
+        Fresh ones replace the store's old users; with ``keep`` the users already there keep their
+        passwords (a restarted router keeps its clients' credentials) and only missing ones are added.
+        """
         store = cls(root)
         try:
             store.root.mkdir(parents=True, exist_ok=True)
             os.chmod(store.root, 0o700)
-            users = {username(run, role): new_password() for run, roles in runs.items() for role in roles}
-            for old in store.root.glob("*.json"):
-                old.unlink()
+            old = store.users() if keep and store.users_file.is_file() else {}
+            users = dict(old)
+            for run, roles in runs.items():
+                for role in roles:
+                    users.setdefault(username(run, role), new_password())
+            if not keep:
+                for path in store.root.glob("*.json"):
+                    path.unlink()
             for user, password in users.items():
-                _write_private(store.root / f"{user}.json", json.dumps({"user": user, "password": password}) + "\n")
+                path = store.root / f"{user}.json"
+                if user not in old or not path.is_file():
+                    _write_private(path, json.dumps({"user": user, "password": password}) + "\n")
             _write_private(store.users_file, "".join(f"{u}:{p}\n" for u, p in users.items()))
         except OSError as exc:
             raise AuthError(f"cannot write credentials to {store.root}: {exc.strerror or exc}") from None
@@ -307,3 +318,60 @@ class CredentialStore:
         command line."""
         out = ["--auth-file", str(self.auth_file(run, role))] if role is not None else []
         return out + (["--auth-users", str(self.users_file)] if serve else [])
+
+
+def zenohd_config(users_file: str | os.PathLike, listen: list[str]) -> dict:
+    """A zenohd configuration for the official router (eclipse/zenoh): the users and the ACL of
+    ``users_file``, listening on ``listen``, multicast scouting off."""
+    users = read_users(users_file)
+    return {"mode": "router", "listen": {"endpoints": list(listen)}, "scouting": {"multicast": {"enabled": False}},
+            "transport": {"auth": {"usrpwd": {"dictionary_file": str(users_file)}}},
+            "access_control": acl_for(users)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m common.auth create --dir D --run R [--run R2 ...]``: write a credential store."""
+    import argparse
+
+    from common.runtime import UsageError, run_cli
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message: str) -> None:  # type: ignore[override]
+            raise UsageError(message)
+
+    ap = Parser(prog="python -m common.auth", description="Write per-run bus credentials (common.auth).")
+    sub = ap.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("create", help="a credential store for the given runs")
+    c.add_argument("--dir", required=True, help="the store's directory (created mode 0700)")
+    c.add_argument("--run", action="append", required=True, help="run id (repeatable, or comma-separated)")
+    c.add_argument("--roles", default=",".join(RUN_ROLES),
+                   help=f"roles of every run (default {','.join(RUN_ROLES)}; also uplink, observer, l3..r11)")
+    c.add_argument("--keep", action="store_true", help="users already in the store keep their passwords")
+    c.add_argument("--zenohd-config", default=None, metavar="FILE",
+                   help="also write a zenohd config (JSON5) admitting these users with the ACL")
+    c.add_argument("--users-path", default=None, metavar="PATH",
+                   help="the users file's path as zenohd will see it (default: its path here)")
+    c.add_argument("--listen", action="append", default=None, help="zenohd listen endpoint (default tcp/[::]:7447)")
+    ns = ap.parse_args(argv)
+
+    def run() -> int:
+        runs = [r.strip() for v in ns.run for r in v.split(",") if r.strip()]
+        roles = [r.strip() for r in ns.roles.split(",") if r.strip()]
+        try:
+            store = CredentialStore.create(ns.dir, {r: roles for r in runs}, keep=ns.keep)
+            if ns.zenohd_config:
+                cfg = zenohd_config(store.users_file, ns.listen or ["tcp/[::]:7447"])
+                cfg["transport"]["auth"]["usrpwd"]["dictionary_file"] = ns.users_path or str(store.users_file)
+                _write_private(Path(ns.zenohd_config), json.dumps(cfg, indent=1) + "\n")
+        except AuthError as exc:
+            raise UsageError(str(exc)) from None
+        except OSError as exc:
+            raise UsageError(f"cannot write {ns.zenohd_config}: {exc.strerror or exc}") from None
+        print(f"credentials for {len(store.users())} users in {store.root}")
+        return 0
+
+    return run_cli("python -m common.auth", run)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -9,7 +9,7 @@ started before their router (docker compose) come up once it does.
 Authentication (:mod:`common.auth`): ``--auth-file FILE`` is who this process is (zenoh usrpwd user and
 password, presented when it connects); ``--auth-users FILE`` makes a process that accepts connections
 admit only those users and enforce the run's ACL.  ``--insecure-bus`` says explicitly that this process
-uses an open bus (it ignores ``FK_AUTH_FILE``/``FK_AUTH_USERS``).
+uses an open bus (it ignores ``FK_AUTH_FILE``/``FK_AUTH_USERS``; ``FK_INSECURE_BUS=1`` does the same).
 
 ``--bus-config FILE`` (or ``ZENOH_CONFIG``): a zenoh configuration (JSON5) as the base.  The project's
 settings are applied on top of it, so they win: the mode, scouting, retry, open timeout, gossip (peer
@@ -264,21 +264,32 @@ def add_auth_arguments(g) -> None:
                    help="accept only these users (user:password lines) and enforce the run's ACL "
                         "(default $FK_AUTH_USERS)")
     g.add_argument("--insecure-bus", action="store_true",
-                   help="use the bus without credentials, even if FK_AUTH_FILE/FK_AUTH_USERS are set")
+                   help="use the bus without credentials, even if FK_AUTH_FILE/FK_AUTH_USERS are set "
+                        "(also FK_INSECURE_BUS=1)")
 
 
 def bus_auth_from_args(ns: argparse.Namespace, peer_acl: bool = False) -> BusAuth | None:
     """The :class:`BusAuth` of parsed :func:`add_auth_arguments` flags (None: an open bus)."""
     auth_file, users = getattr(ns, "auth_file", None), getattr(ns, "auth_users", None)
-    if getattr(ns, "insecure_bus", False):
+    if insecure_from_args(ns):
         if auth_file or users:
-            raise BusError("--insecure-bus contradicts --auth-file/--auth-users")
+            raise BusError("--insecure-bus (or FK_INSECURE_BUS=1) contradicts --auth-file/--auth-users")
         return None
+    auth_file = auth_file or os.environ.get("FK_AUTH_FILE") or None
+    users = users or os.environ.get("FK_AUTH_USERS") or None
+    # like its router, a process's credentials may come up after it (compose: the router writes them)
+    deadline = time.monotonic() + max(0.0, float(getattr(ns, "connect_wait", 0) or 0))
+    while any(p and not os.path.exists(p) for p in (auth_file, users)) and time.monotonic() < deadline:
+        time.sleep(0.2)
     try:
-        return load_bus_auth(auth_file or os.environ.get("FK_AUTH_FILE") or None,
-                             users or os.environ.get("FK_AUTH_USERS") or None, peer_acl)
+        return load_bus_auth(auth_file, users, peer_acl)
     except AuthError as exc:
         raise BusError(str(exc)) from None
+
+
+def insecure_from_args(ns: argparse.Namespace) -> bool:
+    """``--insecure-bus`` or ``FK_INSECURE_BUS=1``: an open bus, asked for explicitly."""
+    return bool(getattr(ns, "insecure_bus", False)) or os.environ.get("FK_INSECURE_BUS", "") == "1"
 
 
 def base_config_from_args(ns: argparse.Namespace) -> str | None:

@@ -1,0 +1,75 @@
+"""The cost of authentication and access control: ``freekick train`` runs with auth+ACL on (the
+default) against the open bus (``--insecure-bus``), alternately in one invocation.
+
+    python benchmarks/auth.py [--topologies embedded,router,peer] [--episodes 200] [--rounds 3] [--cpu N]
+
+Each round runs the open bus and the secured bus once per topology, in ABBA order over the rounds
+(open first in even rounds, secured first in odd ones), so a drift of the machine's load falls on
+both alike.  The figure is the trainer's ``cycles_per_s`` of ``summary.json`` (cycles of the run over
+its wall time).  It prints every run, then per topology the median of each mode and the ratio
+secured/open; the target is a ratio of at least 0.9.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from services.study.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
+
+MODES = ("open", "secured")
+
+
+def one_run(topology: str, secured: bool, episodes: int, out: Path, cpu: int | None) -> float:
+    """cycles/s of one ``freekick train`` run."""
+    cfg = TrainingConfig(episodes=episodes, out=out, topology=topology, run_id=f"bench-{topology}",
+                         insecure_bus=not secured, progress=0, fresh=True, cpu=cpu, timeout=600)
+    run_training(cfg)
+    return float(json.loads((out / "summary.json").read_text())["cycles_per_s"])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--topologies", default=",".join(TOPOLOGIES))
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--cpu", type=int, default=None, help="pin every run to this CPU")
+    ns = ap.parse_args(argv)
+    topologies = [t.strip() for t in ns.topologies.split(",") if t.strip()]
+    bad = [t for t in topologies if t not in TOPOLOGIES]
+    if bad or ns.episodes < 1 or ns.rounds < 1:
+        print(f"auth.py: error: topologies among {', '.join(TOPOLOGIES)}, --episodes and --rounds >= 1",
+              file=sys.stderr)
+        return 2
+    rates: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in MODES}
+    with tempfile.TemporaryDirectory(prefix="fk-bench-auth-") as tmp:
+        for r in range(ns.rounds):
+            order = MODES if r % 2 == 0 else MODES[::-1]
+            for topology in topologies:
+                for mode in order:
+                    rate = one_run(topology, mode == "secured", ns.episodes, Path(tmp) / f"{topology}-{mode}",
+                                   ns.cpu)
+                    rates[(topology, mode)].append(rate)
+                    print(f"round {r + 1} {topology:8s} {mode:7s} {rate:7.0f} cycles/s", flush=True)
+    print(f"\n{ns.episodes} episodes a run, {ns.rounds} runs per topology and mode; medians:")
+    worst = float("inf")
+    for topology in topologies:
+        med = {m: statistics.median(rates[(topology, m)]) for m in MODES}
+        ratio = med["secured"] / med["open"] if med["open"] > 0 else float("nan")
+        worst = min(worst, ratio)
+        print(f"  {topology:8s} open {med['open']:7.0f}  secured {med['secured']:7.0f} cycles/s  "
+              f"ratio {ratio:.3f}")
+    print(f"worst ratio {worst:.3f} (target >= 0.900): {'met' if worst >= 0.9 else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
