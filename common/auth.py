@@ -86,6 +86,14 @@ def parse_username(user: str) -> tuple[str, str]:
     return run, check_role(role)
 
 
+def _is_username(text: str) -> bool:
+    try:
+        parse_username(text)
+        return True
+    except AuthError:
+        return False
+
+
 def new_password() -> str:
     return secrets.token_urlsafe(24)
 
@@ -287,9 +295,10 @@ class CredentialStore:
             for run, roles in runs.items():
                 for role in roles:
                     users.setdefault(username(run, role), new_password())
-            if not keep:
+            if not keep:   # the old users' files go (only those: the directory may hold others)
                 for path in store.root.glob("*.json"):
-                    path.unlink()
+                    if _is_username(path.stem):
+                        path.unlink()
             for user, password in users.items():
                 path = store.root / f"{user}.json"
                 if user not in old or not path.is_file():

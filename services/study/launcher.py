@@ -17,6 +17,11 @@ Topologies (how the zenoh bus is hosted):
   reachable there while its per-cycle traffic stays in its own router (how ``freekick reproduce``
   runs its trials).
 
+Credentials (common.auth, docs/deployment.md): a run that hosts its bus writes fresh per-run zenoh
+users and passwords, one 0600 file per role, into DIR/auth and hands each child its file's path
+(``--auth-file``; ``--auth-users`` to the process that admits the others, with the ACL).  ``--auth-dir D``
+uses an existing store (how ``freekick reproduce`` runs its trials); ``--insecure-bus`` an open bus.
+
 ``--cpu N`` pins the launcher and every process of the run to CPU N (docs/reproduce.md: a run on
 one CPU costs about a quarter less CPU per cycle on a small VM).  Every child gets the lean zenoh
 runtime of :data:`common.bus.LEAN_RUNTIME` unless ``ZENOH_RUNTIME`` is set.

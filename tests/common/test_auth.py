@@ -339,3 +339,44 @@ def test_a_bus_config_file_is_the_base_and_the_projects_settings_win(tmp_path):
         zenoh_config(BusConfig(mode="peer", base_config=str(bad)))
     with pytest.raises(BusError, match="no such file"):
         zenoh_config(BusConfig(mode="peer", base_config=str(Path(tmp_path / "none"))))
+
+
+def test_a_kept_store_keeps_its_passwords_and_adds_the_missing_users(tmp_path):
+    (tmp_path / "auth").mkdir()
+    (tmp_path / "auth" / "notes.json").write_text("{}")           # not a user's file: left alone
+    first = CredentialStore.create(tmp_path / "auth", {"ra": RUN_ROLES}).users()
+    kept = CredentialStore.create(tmp_path / "auth", {"ra": RUN_ROLES, "rb": ("l1",)}, keep=True).users()
+    assert {u: kept[u] for u in first} == first and "rb.l1" in kept
+    fresh = CredentialStore.create(tmp_path / "auth", {"rc": ("server",)}).users()
+    assert list(fresh) == ["rc.server"] and not (tmp_path / "auth" / "ra.l1.json").exists()
+    assert (tmp_path / "auth" / "notes.json").exists()
+
+
+def test_the_auth_cli_writes_a_store_and_a_zenohd_config(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "common.auth", "create", "--dir", str(tmp_path / "a"), "--run", "x,y",
+                        "--zenohd-config", str(tmp_path / "a" / "zenohd.json5"), "--users-path", "/auth/users.txt"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    cfg = json.loads((tmp_path / "a" / "zenohd.json5").read_text())
+    assert cfg["transport"]["auth"]["usrpwd"]["dictionary_file"] == "/auth/users.txt"
+    assert cfg["access_control"]["default_permission"] == "deny"
+    assert len(read_users(tmp_path / "a" / "users.txt")) == 2 * len(RUN_ROLES)
+    r = subprocess.run([sys.executable, "-m", "common.auth", "create", "--dir", str(tmp_path / "b"), "--run", "bad run"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "bad run id" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_process_with_a_missing_auth_file_is_one_line_and_exit_2(tmp_path):
+    import os
+
+    from tests.conftest import child_env
+
+    cmd = [sys.executable, "-m", "sim_server", "--run", "x", "--connect", f"tcp/127.0.0.1:{free_tcp_port()}",
+           "--connect-wait", "0"]
+    r = subprocess.run([*cmd, "--auth-file", str(tmp_path / "none.json")], capture_output=True, text=True,
+                       timeout=30, env=child_env())
+    assert r.returncode == 2 and "cannot read the auth file" in r.stderr and r.stderr.strip().count("\n") == 0
+    env = {**child_env(), "FK_INSECURE_BUS": "1", "FK_AUTH_FILE": str(tmp_path / "none.json")}
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=30, env=env)
+    assert r.returncode == 2 and "no zenoh router answers" in r.stderr   # the env's auth file is ignored
+    assert os.environ.get("FK_INSECURE_BUS") is None
