@@ -5,15 +5,17 @@ default) against the open bus (``--insecure-bus``), alternately in one invocatio
 
 Each round runs the open bus and the secured bus once per topology, in ABBA order over the rounds
 (open first in even rounds, secured first in odd ones), so a drift of the machine's load falls on
-both alike.  The figure is the trainer's ``cycles_per_s`` of ``summary.json`` (cycles of the run over
-its wall time).  It prints every run, then per topology the median of each mode and the ratio
-secured/open; the target is a ratio of at least 0.9.
+both alike.  Two figures per run: the trainer's ``cycles_per_s`` of ``summary.json`` (cycles of the
+run over its wall time), and the CPU time of all the run's processes per cycle (their rusage), which a
+busy machine disturbs less than the wall-clock rate.  It prints every run, then per topology the
+median of each mode and the ratios secured/open; the target is a rate ratio of at least 0.9.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
 import sys
 import tempfile
@@ -23,17 +25,25 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from services.study.launcher import TOPOLOGIES, TrainingConfig, run_training  # noqa: E402
+from services.study.launcher import TOPOLOGIES, LaunchError, TrainingConfig, run_training  # noqa: E402
 
 MODES = ("open", "secured")
 
 
-def one_run(topology: str, secured: bool, episodes: int, out: Path, cpu: int | None) -> float:
-    """cycles/s of one ``freekick train`` run."""
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def one_run(topology: str, secured: bool, episodes: int, out: Path, cpu: int | None) -> tuple[float, float]:
+    """(cycles/s, CPU ms per cycle of all the run's processes) of one ``freekick train`` run."""
     cfg = TrainingConfig(episodes=episodes, out=out, topology=topology, run_id=f"bench-{topology}",
                          insecure_bus=not secured, progress=0, fresh=True, cpu=cpu, timeout=600)
+    before = _children_cpu()
     run_training(cfg)
-    return float(json.loads((out / "summary.json").read_text())["cycles_per_s"])
+    used = _children_cpu() - before
+    summary = json.loads((out / "summary.json").read_text())
+    return float(summary["cycles_per_s"]), 1000.0 * used / max(1, int(summary["cycles"]))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,25 +60,40 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     rates: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in MODES}
+    cpus: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in MODES}
+    failures = 0
     with tempfile.TemporaryDirectory(prefix="fk-bench-auth-") as tmp:
         for r in range(ns.rounds):
             order = MODES if r % 2 == 0 else MODES[::-1]
             for topology in topologies:
                 for mode in order:
-                    rate = one_run(topology, mode == "secured", ns.episodes, Path(tmp) / f"{topology}-{mode}",
-                                   ns.cpu)
+                    try:
+                        rate, cpu_ms = one_run(topology, mode == "secured", ns.episodes,
+                                               Path(tmp) / f"{topology}-{mode}", ns.cpu)
+                    except LaunchError as exc:   # counted, not fatal: the medians are over the runs that ran
+                        failures += 1
+                        print(f"round {r + 1} {topology:8s} {mode:7s} FAILED: {str(exc)[:300]}", flush=True)
+                        continue
                     rates[(topology, mode)].append(rate)
-                    print(f"round {r + 1} {topology:8s} {mode:7s} {rate:7.0f} cycles/s", flush=True)
+                    cpus[(topology, mode)].append(cpu_ms)
+                    print(f"round {r + 1} {topology:8s} {mode:7s} {rate:7.0f} cycles/s  {cpu_ms:6.3f} CPU ms/cycle",
+                          flush=True)
     print(f"\n{ns.episodes} episodes a run, {ns.rounds} runs per topology and mode; medians:")
     worst = float("inf")
     for topology in topologies:
+        if not all(rates[(topology, m)] for m in MODES):
+            print(f"  {topology:8s} no result in one of the modes")
+            continue
         med = {m: statistics.median(rates[(topology, m)]) for m in MODES}
+        cpu = {m: statistics.median(cpus[(topology, m)]) for m in MODES}
         ratio = med["secured"] / med["open"] if med["open"] > 0 else float("nan")
         worst = min(worst, ratio)
         print(f"  {topology:8s} open {med['open']:7.0f}  secured {med['secured']:7.0f} cycles/s  "
-              f"ratio {ratio:.3f}")
-    print(f"worst ratio {worst:.3f} (target >= 0.900): {'met' if worst >= 0.9 else 'NOT met'}")
-    return 0
+              f"ratio {ratio:.3f}   CPU ms/cycle open {cpu['open']:.3f}  secured {cpu['secured']:.3f}  "
+              f"ratio {cpu['secured'] / cpu['open']:.3f}")
+    print(f"worst ratio {worst:.3f} (target >= 0.900): {'met' if worst >= 0.9 else 'NOT met'}; "
+          f"{failures} failed runs")
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":

@@ -160,6 +160,8 @@ def child_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env.setdefault("PYTHONUNBUFFERED", "1")
+    for name in ("FK_AUTH_FILE", "FK_AUTH_USERS"):   # each child gets its own file by flag (commands)
+        env.pop(name, None)
     return lean_runtime_env(env)
 
 
@@ -244,7 +246,8 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     server_bus, bus = server_bus + ll, bus + ll
     if cfg.bus_config:
         base = ["--bus-config", str(cfg.bus_config)]
-        server_bus, bus, trainer_bus, learner_bus = server_bus + base, bus + base, trainer_bus + base, learner_bus + base
+        server_bus, bus = server_bus + base, bus + base
+        trainer_bus, learner_bus = trainer_bus + base, learner_bus + base
     if auth is not None:
         # the embedded server presents a user only on its uplink (a secured study router knows it)
         server_bus += auth.flags(run, ("uplink" if auth.has(run, "uplink") else None) if hosts else "server",
@@ -263,13 +266,17 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                     "--episodes", str(cfg.episodes), "--trial", str(cfg.trial), "--seed", str(cfg.seed),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
-        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, *pauth["l1"], "--side", "l", "--unum", "1", *learn,
+        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, *pauth["l1"],
+                   "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.jsonl")],
-        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, *pauth["l2"], "--side", "l", "--unum", "2", *learn,
+        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, *pauth["l2"],
+                     "--side", "l", "--unum", "2", *learn,
                      "--state", str(out / "state_receiver.jsonl")],
-        "defender": ["-m", "services.players.defender", "--run", run, *opp_bus, *pauth["r2"], "--side", "r", "--unum", "2",
+        "defender": ["-m", "services.players.defender", "--run", run, *opp_bus, *pauth["r2"],
+                     "--side", "r", "--unum", "2",
                      "--strength", str(cfg.defender_strength)],
-        "goalie": ["-m", "services.players.goalie", "--run", run, *opp_bus, *pauth["r1"], "--side", "r", "--unum", "1",
+        "goalie": ["-m", "services.players.goalie", "--run", run, *opp_bus, *pauth["r1"],
+                   "--side", "r", "--unum", "1",
                    "--strength", str(cfg.goalie_strength)],
     }
     return cmds
@@ -413,7 +420,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--auth-dir", default=None, metavar="DIR",
                    help="credential store of the bus (common.auth; default: fresh per-run credentials in "
                         "DIR/auth, none with --connect)")
-    p.add_argument("--insecure-bus", action="store_true", help="open bus: no credentials, no access control")
+    p.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
+                   help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
     p.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
                    help="zenoh config (JSON5) every process starts from; the project's settings win "
                         "(default $ZENOH_CONFIG)")

@@ -321,7 +321,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
-    ap.add_argument("--insecure-bus", action="store_true", help="open bus: no credentials, no access control")
+    ap.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
+                    help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
     ap.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
                     help="zenoh config (JSON5) of every process; the project's settings win (default $ZENOH_CONFIG)")
     ap.add_argument("--log-level", default=None)
