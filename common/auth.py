@@ -178,12 +178,9 @@ def acl_for(users: Iterable[str]) -> dict:
         by_run.setdefault(run, []).append((user, role))
     for run, members in sorted(by_run.items()):
         keys = Keys(run)
-        every = f"{run}:all"
-        subjects.append({"id": every, "usernames": [u for u, _ in members]})
         rules.append(_rule(f"{run}:receive", MESSAGES, ["egress"], [f"{keys.root}/**"]))
         rules.append(_rule(f"{run}:read", READ_MESSAGES, ["ingress"], [f"{keys.root}/**"]))
         rules.append(_rule(f"{run}:ask", ["query"], ["ingress"], [keys.init, keys.status]))
-        policies.append({"id": every, "rules": [f"{run}:receive", f"{run}:read", f"{run}:ask"], "subjects": [every]})
         for user, role in members:
             sends = _sends(keys, role)
             if not sends:
@@ -194,11 +191,11 @@ def acl_for(users: Iterable[str]) -> dict:
                 rules.append(_rule(ids[-1], [message], ["ingress"], exprs))
             subjects.append({"id": user, "usernames": [user]})
             policies.append({"id": user, "rules": ids, "subjects": [user]})
-    # links this node opened itself (a run's router linked up to a study router) carry no user name: they
-    # may look in like an observer (receive, subscribe, ask the server), never send; an empty subject
-    # matches every link, so every authenticated user gets the same read rights on every run here
-    subjects.append({"id": "links"})
-    policies.append({"id": "links", "subjects": ["links"],
+    # everyone may look in (receive, subscribe, ask the server), on every run of this users file: an empty
+    # subject matches every link, also those this node opened itself, which carry no user name (a run's
+    # router linked up to a study router); every incoming link has passed usrpwd
+    subjects.append({"id": "everyone"})
+    policies.append({"id": "everyone", "subjects": ["everyone"],
                      "rules": [f"{run}:{what}" for run in sorted(by_run) for what in ("receive", "read", "ask")]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
