@@ -28,6 +28,11 @@ Topologies (how the zenoh bus is hosted):
   reachable there while its per-cycle traffic stays in its own router (how ``freekick reproduce``
   runs its trials).
 
+Credentials (common.auth, docs/deployment.md): a run that hosts its bus writes fresh per-run zenoh
+users and passwords, one 0600 file per role, into DIR/auth and hands each child its file's path
+(``--auth-file``; ``--auth-users`` to the process that admits the others, with the ACL).  ``--auth-dir D``
+uses an existing store (how ``freekick reproduce`` runs its trials); ``--insecure-bus`` an open bus.
+
 ``--cpu N`` pins the launcher and every process of the run to CPU N (docs/reproduce.md: a run on
 one CPU costs about a quarter less CPU per cycle on a small VM).  Every child gets the lean zenoh
 runtime of :data:`common.bus.LEAN_RUNTIME` unless ``ZENOH_RUNTIME`` is set.
@@ -55,6 +60,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from common import outlock
+from common.auth import OBSERVER, RUN_ROLES, AuthError, CredentialStore
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, stop_processes
@@ -108,6 +114,10 @@ class TrainingConfig:
     progress: int = 50
     fresh: bool = False
     timeout: float | None = None          # wall-clock bound of the whole run (None: none)
+    auth_dir: Path | None = None          # credential store to use (common.auth); None: a fresh one in
+    #                                       out/auth, or none with --connect (that router's business)
+    insecure_bus: bool = False            # an open bus: no credentials, no ACL
+    bus_config: str | None = None         # a zenoh config file every process starts from (common.bus)
     server_args: tuple[str, ...] = ()
     python: str = sys.executable
     view: bool = False                    # start freekick view beside the run and print its URL
@@ -167,6 +177,8 @@ def child_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env.setdefault("PYTHONUNBUFFERED", "1")
+    for name in ("FK_AUTH_FILE", "FK_AUTH_USERS"):   # each child gets its own file by flag (commands)
+        env.pop(name, None)
     return lean_runtime_env(env)
 
 
@@ -226,10 +238,13 @@ def _fresh(out: Path) -> None:
             pass
 
 
-def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None) -> dict[str, list[str]]:
+def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None,
+             auth: CredentialStore | None = None) -> dict[str, list[str]]:
     """The command line of every process of the run (without the interpreter): each gets its part
-    of ``cfg.run`` as the flags its parser reads back into a RunConfig."""
+    of ``cfg.run`` as the flags its parser reads back into a RunConfig, its bus flags and, on a
+    secured bus, the paths of its own credentials."""
     run, out, play = cfg.resolved_run_id(), Path(cfg.out), cfg.run
+    hosts = cfg.connect is None and cfg.topology != "router"   # the server accepts the others' connections
     ll = ["--lowlatency"] if cfg.use_lowlatency() else []
     trainer_bus = learner_bus = None
     if cfg.connect is not None or cfg.topology == "router":
@@ -248,6 +263,16 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
     trainer_bus = (trainer_bus or bus) + ll
     learner_bus = (learner_bus or bus) + ll
     server_bus, bus = server_bus + ll, bus + ll
+    if cfg.bus_config:
+        base = ["--bus-config", str(cfg.bus_config)]
+        server_bus, bus = server_bus + base, bus + base
+        trainer_bus, learner_bus = trainer_bus + base, learner_bus + base
+    if auth is not None:
+        # the embedded server presents a user only on its uplink (a secured study router knows it)
+        server_bus += auth.flags(run, ("uplink" if auth.has(run, "uplink") else None) if hosts else "server",
+                                 serve=hosts)
+        trainer_bus += auth.flags(run, "trainer", serve=cfg.topology == "peer" and cfg.connect is None)
+    pauth = {pid: auth.flags(run, pid) if auth is not None else [] for pid in ("l1", "l2", "r1", "r2")}
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(play.seed * 1000 + play.trial),
               "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2",
               # a run replays from its seed only when no cycle times out: wait long for a starved
@@ -269,14 +294,36 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                     *play.flags("experiment", "episodes", "trial", "seed"),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
                     *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
-        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, "--side", "l", "--unum", "1", *learn,
+        "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, *pauth["l1"],
+                   "--side", "l", "--unum", "1", *learn,
                    "--state", str(out / "state_kicker.jsonl")],
-        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, "--side", "l", "--unum", "2", *learn,
-                     "--state", str(out / "state_receiver.jsonl"), *receiver_own],
-        "defender": ["-m", modules["defender"], "--run", run, *bus, "--side", "r", "--unum", "2", *defender_own],
-        "goalie": ["-m", modules["goalie"], "--run", run, *bus, "--side", "r", "--unum", "1", *goalie_own],
+        "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, *pauth["l2"],
+                     "--side", "l", "--unum", "2", *learn, "--state", str(out / "state_receiver.jsonl"), *receiver_own],
+        "defender": ["-m", modules["defender"], "--run", run, *bus, *pauth["r2"], "--side", "r", "--unum", "2",
+                     *defender_own],
+        "goalie": ["-m", modules["goalie"], "--run", run, *bus, *pauth["r1"], "--side", "r", "--unum", "1",
+                   *goalie_own],
     }
     return cmds
+
+
+def run_credentials(cfg: TrainingConfig) -> CredentialStore | None:
+    """The run's credential store (common.auth): ``auth_dir``, else fresh ones in out/auth when the run
+    hosts its bus; None for ``insecure_bus`` or ``--connect`` without ``auth_dir``."""
+    try:
+        if cfg.insecure_bus:
+            return None
+        if cfg.auth_dir is not None:
+            store = CredentialStore(cfg.auth_dir)
+            for role in RUN_ROLES:
+                store.auth_file(cfg.resolved_run_id(), role)
+            return store
+        if cfg.connect is not None:
+            return None
+        # the run's roles, and an observer (a viewer may watch; it can send nothing)
+        return CredentialStore.create(Path(cfg.out) / "auth", {cfg.resolved_run_id(): (*RUN_ROLES, OBSERVER)})
+    except AuthError as exc:
+        raise LaunchError(str(exc)) from None
 
 
 def run_training(cfg: TrainingConfig) -> Path:
@@ -330,19 +377,25 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
     viewer = None   # --view: not one of the run's children (a viewer that fails never stops the run)
     try:
         endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
+        auth = run_credentials(cfg)
         if cfg.connect is None and cfg.topology == "router":
             router = sup.start("router", ["-m", "common.router", "--listen", endpoint,
-                                          *(["--lowlatency"] if cfg.use_lowlatency() else [])], cfg.python,
+                                          *(["--lowlatency"] if cfg.use_lowlatency() else []),
+                                          *(auth.flags(cfg.resolved_run_id(), None, serve=True) if auth else []),
+                                          *(["--bus-config", str(cfg.bus_config)] if cfg.bus_config else [])],
+                               cfg.python,
                                stdout=subprocess.PIPE)
             _wait_ready(router, 20.0)
-        cmds = commands(cfg, endpoint)
+        cmds = commands(cfg, endpoint, auth=auth)
         sup.start("server", cmds["server"], cfg.python)
         for name in ("trainer", "kicker", "receiver", "defender", "goalie"):
             sup.start(name, cmds[name], cfg.python, inherit_stderr=(name == "trainer"))
         if cfg.view:   # the browser viewer beside the run (services/viewer/beside.py), stopped with it
             from services.viewer.beside import ViewerError, start_beside
             try:
-                viewer, url = start_beside(cfg.run(), endpoint, cfg.use_lowlatency())
+                run = cfg.resolved_run_id()
+                seen = auth.flags(run, OBSERVER) if auth is not None and auth.has(run, OBSERVER) else []
+                viewer, url = start_beside(run, endpoint, cfg.use_lowlatency(), bus_args=seen)
             except ViewerError as exc:
                 raise LaunchError(str(exc)) from None
             print(f"freekick train: watch the run at {url}", file=sys.stderr, flush=True)
@@ -399,6 +452,14 @@ def parser() -> ArgumentParser:
     p.add_argument("--timeout", type=float, default=None, help="wall-clock limit of the run in seconds")
     p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
     p.add_argument("--view", action="store_true", help="start the browser viewer beside the run, print its URL")
+    p.add_argument("--auth-dir", default=None, metavar="DIR",
+                   help="credential store of the bus (common.auth; default: fresh per-run credentials in "
+                        "DIR/auth, none with --connect)")
+    p.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
+                   help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
+    p.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
+                   help="zenoh config (JSON5) every process starts from; the project's settings win "
+                        "(default $ZENOH_CONFIG)")
     return p
 
 
@@ -406,7 +467,9 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
     return TrainingConfig(run=run_config_from_args(ns), out=Path(ns.out), run_id=ns.run_id, connect=ns.connect,
                           topology=ns.topology, uplink=ns.uplink, cpu=ns.cpu, lowlatency=ns.lowlatency,
                           start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, progress=ns.progress,
-                          fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg), view=ns.view)
+                          fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg), view=ns.view,
+                          auth_dir=Path(ns.auth_dir) if ns.auth_dir else None, insecure_bus=ns.insecure_bus,
+                          bus_config=ns.bus_config)
 
 
 def train_main(argv: list[str] | None = None) -> int:

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from common import outlock
+from common.auth import OBSERVER, RUN_ROLES, UPLINK, AuthError, BusAuth, CredentialStore
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
@@ -62,8 +63,10 @@ def trial_complete(d: Path, episodes: int) -> bool:
 class Study:
     """Runs the trials of a :class:`StudyConfig` on one router, ``jobs`` at a time, with one progress line."""
 
-    def __init__(self, cfg: StudyConfig, study_id: str | None = None) -> None:
+    def __init__(self, cfg: StudyConfig, study_id: str | None = None, auth_dir: Path | None = None,
+                 bus_config: str | None = None) -> None:
         self.cfg = cfg
+        self.auth_dir, self.bus_config = auth_dir, bus_config   # None: an open bus (--insecure-bus)
         # deterministic, so that the run column of episodes.csv replays too (every run has a router
         # of its own, linked to this study's: two studies never share run ids on one bus)
         self.study_id = study_id or f"s{cfg.run.seed}"
@@ -107,7 +110,8 @@ class Study:
                *bus, "--run-id", self.run_id(trial), "--progress", "0", "--fresh", "--lowlatency"]
         if cpu is not None:
             cmd += ["--cpu", str(cpu)]
-        return cmd
+        cmd += ["--auth-dir", str(self.auth_dir)] if self.auth_dir is not None else ["--insecure-bus"]
+        return cmd + (["--bus-config", self.bus_config] if self.bus_config else [])
 
     def _prepare(self, trial: RunConfig) -> None:
         d = self.trial_dir(trial)
@@ -261,6 +265,10 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
     ap.add_argument("--view", action="store_true", help="start the browser viewer on the study's runs, print its URL")
+    ap.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
+                    help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
+    ap.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
+                    help="zenoh config (JSON5) of every process; the project's settings win (default $ZENOH_CONFIG)")
     ap.add_argument("--log-level", default=None)
     return ap
 
@@ -291,7 +299,8 @@ def main(argv: list[str] | None = None) -> int:
 
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
-        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view)
+        return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view, insecure=ns.insecure_bus,
+                         bus_config=ns.bus_config)
 
     return run_cli("freekick reproduce", run)
 
@@ -301,21 +310,29 @@ def _given(value: int | None, preset: int) -> int:
     return preset if value is None else value
 
 
-def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True, view: bool = False) -> int:
+def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True, view: bool = False,
+              insecure: bool = False, bus_config: str | None = None) -> int:
     with outlock.hold(cfg.out, ".study.lock", "freekick reproduce"):   # one study per --out
-        return _run_study(cfg, listen, figures, view)
+        return _run_study(cfg, listen, figures, view, insecure, bus_config)
 
 
-def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool) -> int:
+def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool, insecure: bool,
+               bus_config: str | None) -> int:
     _check_study_file(cfg)
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    router = start_router([endpoint], lowlatency=True)  # every run's processes use lowlatency too
-    study = Study(cfg)
+    study = Study(cfg, bus_config=bus_config)
+    # fresh credentials for every run of the study (its roles, and its router's uplink to this one)
+    store = None if insecure else study_credentials(study)
+    router = start_router([endpoint], lowlatency=True,  # every run's processes use lowlatency too
+                          auth=BusAuth(users_file=store.users_file) if store else None, base_config=bus_config)
+    study.auth_dir = store.root if store else None
     viewer = None
     if view:   # the browser viewer follows the study's running trials (services/viewer/beside.py)
         from services.viewer.beside import ViewerError, start_beside
         try:
-            viewer, url = start_beside(None, endpoint, lowlatency=True, follow=f"{study.study_id}-")
+            # any user of the study's users file may look in on every run of it: one trial's observer
+            seen = store.flags(study.run_id(cfg.trial_runs()[0]), OBSERVER) if store is not None else []
+            viewer, url = start_beside(None, endpoint, lowlatency=True, follow=f"{study.study_id}-", bus_args=seen)
         except ViewerError as exc:
             close_quietly(router)
             raise UsageError(str(exc)) from None
@@ -352,6 +369,15 @@ def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool) 
         write_outputs(cfg, wall)
     print(f"[reproduce] {n} episodes in {cfg.out / 'episodes.csv'}; wall time {wall:.0f} s", file=sys.stderr)
     return 1 if study.failed else 0
+
+
+def study_credentials(study: Study) -> CredentialStore:
+    """A fresh credential store in DIR/auth for every run of the study (common.auth)."""
+    runs = {study.run_id(trial): (*RUN_ROLES, UPLINK, OBSERVER) for trial in study.cfg.trial_runs()}
+    try:
+        return CredentialStore.create(study.cfg.out / "auth", runs)
+    except AuthError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _saved_study(out: Path) -> dict:

@@ -24,13 +24,15 @@ class ViewerError(Exception):
 
 
 def start_beside(run: str | None, endpoint: str, lowlatency: bool = False, follow: str | None = None,
-                 port: int = 0, timeout: float = 30.0) -> tuple[subprocess.Popen, str]:
+                 port: int = 0, timeout: float = 30.0, bus_args: tuple[str, ...] | list[str] = ()
+                 ) -> tuple[subprocess.Popen, str]:
     """Start ``freekick view`` for ``run`` (or the runs whose id starts with ``follow``) on the router
     at ``endpoint``; returns the process and the page's URL once it serves.  ``lowlatency`` must be
-    the router's setting (zenoh needs every node of a link to agree)."""
+    the router's setting (zenoh needs every node of a link to agree); ``bus_args`` are further bus
+    flags, such as the ``--auth-file`` of an observer on a secured bus."""
     target = ["--run", run] if run is not None else ["--follow", str(follow)]
     cmd = [sys.executable, "-m", "services.viewer", *target, "--connect", endpoint, "--port", str(port),
-           *(["--lowlatency"] if lowlatency else [])]
+           *(["--lowlatency"] if lowlatency else []), *bus_args]
     env = dict(os.environ)
     env["PYTHONPATH"] = str(REPO) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True,
