@@ -25,6 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from services.run_config import RunConfig  # noqa: E402
 from services.study.launcher import TOPOLOGIES, LaunchError, TrainingConfig, run_training  # noqa: E402
 
 MODES = ("open", "secured")
@@ -37,7 +38,7 @@ def _children_cpu() -> float:
 
 def one_run(topology: str, secured: bool, episodes: int, out: Path, cpu: int | None) -> tuple[float, float]:
     """(cycles/s, CPU ms per cycle of all the run's processes) of one ``freekick train`` run."""
-    cfg = TrainingConfig(episodes=episodes, out=out, topology=topology, run_id=f"bench-{topology}",
+    cfg = TrainingConfig(RunConfig(episodes=episodes), out=out, topology=topology, run_id=f"bench-{topology}",
                          insecure_bus=not secured, progress=0, fresh=True, cpu=cpu, timeout=600)
     before = _children_cpu()
     run_training(cfg)

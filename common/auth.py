@@ -337,15 +337,9 @@ def zenohd_config(users_file: str | os.PathLike, listen: list[str]) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m common.auth create --dir D --run R [--run R2 ...]``: write a credential store."""
-    import argparse
+    from common.runtime import ArgumentParser, UsageError, run_cli
 
-    from common.runtime import UsageError, run_cli
-
-    class Parser(argparse.ArgumentParser):
-        def error(self, message: str) -> None:  # type: ignore[override]
-            raise UsageError(message)
-
-    ap = Parser(prog="python -m common.auth", description="Write per-run bus credentials (common.auth).")
+    ap = ArgumentParser(prog="python -m common.auth", description="Write per-run bus credentials (common.auth).")
     sub = ap.add_subparsers(dest="command", required=True)
     c = sub.add_parser("create", help="a credential store for the given runs")
     c.add_argument("--dir", required=True, help="the store's directory (created mode 0700)")
@@ -358,9 +352,8 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--users-path", default=None, metavar="PATH",
                    help="the users file's path as zenohd will see it (default: its path here)")
     c.add_argument("--listen", action="append", default=None, help="zenohd listen endpoint (default tcp/[::]:7447)")
-    ns = ap.parse_args(argv)
-
     def run() -> int:
+        ns = ap.parse_args(argv)
         runs = [r.strip() for v in ns.run for r in v.split(",") if r.strip()]
         roles = [r.strip() for r in ns.roles.split(",") if r.strip()]
         try:

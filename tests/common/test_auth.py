@@ -276,9 +276,10 @@ def test_a_linked_run_authenticates_to_the_study_router_as_its_uplink(secured_ro
     router logs in to the study router as ``<run>.uplink``; an observer of the study router reaches
     the run's server there."""
     from common.protocol import StatusReply, decode
+    from services.run_config import RunConfig
     from services.study.launcher import TrainingConfig, run_training
 
-    cfg = TrainingConfig(episodes=300, out=tmp_path / "run", run_id=RUN, uplink=secured_router, auth_dir=store.root,
+    cfg = TrainingConfig(RunConfig(episodes=300), out=tmp_path / "run", run_id=RUN, uplink=secured_router, auth_dir=store.root,
                          progress=0, timeout=90)
     errors: list[BaseException] = []
     t = threading.Thread(target=lambda: _run(run_training, cfg, errors), daemon=True)

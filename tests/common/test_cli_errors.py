@@ -44,6 +44,7 @@ def _module(name: str) -> list[str]:
 MODULES: dict[str, list[list[str]]] = {
     "common": [["--bogus-flag"]],
     "common.router": [["--bogus-flag"], ["--listen"]],
+    "common.auth": [["--bogus-flag"], ["create", "--dir", "D"]],
     "sim_server": [["--bogus-flag"], [*BUS, "--seed", "abc"]],
     "sim_server.replay": [["log.msgpack", "--bogus-flag"], ["log.msgpack", "--speed", "fast"]],
     "services.cli": [["--bogus-flag"], ["nosuch"]],
