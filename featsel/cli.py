@@ -34,6 +34,7 @@ import numpy as np
 
 from common.runtime import ArgumentParser, UsageError, run_cli
 from featsel.errors import FeatselInputError
+from featsel.outputs import OutputSet
 
 __all__ = ["main", "build_parser"]
 
@@ -107,9 +108,7 @@ def _cmd_select(args) -> int:
         selector = DistributionSelector(**params)
         selector.fit(table.X)
     kept = np.flatnonzero(selector.get_support())
-    text = write_table(table, kept, args.output)
-    if args.output is None:
-        sys.stdout.write(text)
+    text = write_table(table, kept)
     names = table.feature_names
     partners: dict[int, list[int]] = {k: [] for k in range(len(names))}
     for a, b in selector.similar_pairs_:
@@ -141,11 +140,14 @@ def _cmd_select(args) -> int:
             for order, k in enumerate(selector.removed_)
         ],
     }
-    if args.report is not None:
-        try:
-            Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-        except OSError as err:
-            raise FeatselInputError(f"{args.report}: cannot write ({err.strerror or err})") from None
+    # -o and --report together or not at all: both complete temporaries first, then the renames
+    with OutputSet() as out:
+        if args.output is not None:
+            out.write_text(args.output, text)
+        if args.report is not None:
+            out.write_text(args.report, json.dumps(report, indent=2) + "\n")
+    if args.output is None:
+        sys.stdout.write(text)
     print(
         f"featsel: kept {len(kept)} of {len(names)} features (epsilon {selector.threshold_:.6g}, "
         f"{len(selector.similar_pairs_)} similar pairs, removal {args.removal})",

@@ -406,17 +406,22 @@ SWEEP_COLUMNS = ["dataset", "removal", "tie_break", "epsilon", "n_selected", "se
                  "knn_auc"]
 
 
-def write_sweep(rows: list[dict], out: Path, name: str) -> list[Path]:
-    from featsel.figures import sweep_figure
-
-    csv_path = out / f"sweep_{name}.csv"
-    with open(csv_path, "w", newline="", encoding="utf-8") as fh:
+def _write_sweep_csv(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(SWEEP_COLUMNS)
         for r in rows:
             w.writerow([r["dataset"], r["removal"], r["tie_break"], f"{r['epsilon']:.6g}", r["n_selected"],
                         r["selected"],
                         f"{r['nb_f1']:.4f}", f"{r['nb_auc']:.4f}", f"{r['knn_f1']:.4f}", f"{r['knn_auc']:.4f}"])
+
+
+def write_sweep(rows: list[dict], out: Path, name: str) -> list[Path]:
+    """Write ``sweep_<name>.csv``, ``.md`` and ``.png`` into ``out``: all three, or none on error."""
+    from featsel.figures import sweep_figure
+    from featsel.outputs import OutputSet
+
+    csv_path = out / f"sweep_{name}.csv"
     md = [f"# featsel sweep: {name}", "",
           "Kept features and weighted scores (Weka 3.6 protocol, selection on the full data) per epsilon "
           "and step-4 removal rule.", "",
@@ -426,9 +431,11 @@ def write_sweep(rows: list[dict], out: Path, name: str) -> list[Path]:
         md.append(f"| {r['removal']} | {r['tie_break']} | {r['epsilon']:.4g} | {r['n_selected']} | {r['nb_f1']:.3f} | "
                   f"{r['nb_auc']:.3f} | {r['knn_f1']:.3f} | {r['knn_auc']:.3f} |")
     md_path = out / f"sweep_{name}.md"
-    md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
     png = out / f"sweep_{name}.png"
-    sweep_figure(rows, png, name)
+    with OutputSet(make_dirs=True) as files:
+        files.write_with(csv_path, lambda p: _write_sweep_csv(rows, p))
+        files.write_text(md_path, "\n".join(md) + "\n")
+        files.write_with(png, lambda p: sweep_figure(rows, p, name))
     return [csv_path, md_path, png]
 
 
@@ -458,14 +465,10 @@ def _bandwidth(text: str):
 
 
 def _out_dir(path: str) -> Path:
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise FeatselInputError(f"--out {path!r} exists and is not a directory")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise FeatselInputError(f"--out {path!r}: cannot create ({err.strerror or err})") from None
-    return out
+    """The output directory, checked but not created (the outputs create it when they are written)."""
+    from featsel.outputs import check_output_dir
+
+    return check_output_dir(path, "--out")
 
 
 def _data_dir(value):
@@ -482,10 +485,12 @@ def _run_evaluate(ns) -> int:
     out = _out_dir(ns.out)
     rows, info = evaluate(data_dir, ns.datasets, ns.protocol, ns.select_in_fold, bandwidth=ns.bandwidth)
     from featsel.figures import figure1
+    from featsel.outputs import OutputSet
 
-    write_csv(rows, out / "results.csv")
-    (out / "results.md").write_text(results_markdown(rows, info), encoding="utf-8")
-    figure1(rows, out / "fig1.png")
+    with OutputSet(make_dirs=True) as files:  # the three files together, or none of them
+        files.write_with(out / "results.csv", lambda p: write_csv(rows, p))
+        files.write_text(out / "results.md", results_markdown(rows, info))
+        files.write_with(out / "fig1.png", lambda p: figure1(rows, p))
     _progress(f"wrote {out / 'results.csv'}, {out / 'results.md'}, {out / 'fig1.png'}")
     return 0
 

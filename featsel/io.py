@@ -419,7 +419,8 @@ def write_table(table: Table, feature_indices, path: str | os.PathLike | None = 
     feature_indices : sequence of int
         Indices into ``table.feature_names`` (in the order to write).
     path : str, path-like or None
-        Output file; None returns the CSV text only.
+        Output file, written atomically (a complete temporary file in the same directory, then a
+        rename; nothing is left on error); None returns the CSV text only.
     include_target : bool, default=True
         Append the target column (if the table has one).
 
@@ -439,10 +440,10 @@ def write_table(table: Table, feature_indices, path: str | os.PathLike | None = 
         writer.writerow([row[k] for k in cols])
     text = buf.getvalue()
     if path is not None:
-        try:
-            Path(path).write_text(text, encoding="utf-8")
-        except OSError as err:
-            raise FeatselInputError(f"{path}: cannot write ({err.strerror or err})") from None
+        from featsel.outputs import OutputSet
+
+        with OutputSet() as out:  # all or nothing: a temporary file, then a rename
+            out.write_text(path, text)
     return text
 
 

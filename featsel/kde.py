@@ -47,6 +47,7 @@ __all__ = [
     "pairwise_mse",
     "similar_pairs",
     "pair_mse",
+    "DEFAULT_MEMORY_BUDGET",
 ]
 
 _SQRT_2PI = np.sqrt(2.0 * np.pi)
@@ -55,6 +56,13 @@ try:  # the kernel behind csr_array(...).toarray(), without its per-call checks 
 except ImportError:  # pragma: no cover - private scipy API moved: the public path below
     _csr_todense = None
 _BATCH_VALUES = 2**17  # values per KDE batch (see grid_kde)
+
+#: default memory budget of the pair screen's working set (bytes)
+DEFAULT_MEMORY_BUDGET = 1 << 30
+#: bytes of working memory per entry of a screening slab when every entry is a candidate: the float32
+#: slab (4) and hit mask (1), the candidates' flat, row and column indices (3 x 8), their global indices
+#: (2 x 8), exact MSE (8), the pairs kept (2 x 4 + 8) and the temporaries of their selection (16)
+BYTES_PER_SLAB_ENTRY = 80
 
 
 def bandwidth_factor(rule: str, n_samples: int) -> float:
@@ -431,7 +439,8 @@ def _window_area(key: np.ndarray, reach: float, block: int) -> int:
 
 
 def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: int = 64 << 20,
-                  exclude: np.ndarray | None = None, block_rows: int = 256):
+                  exclude: np.ndarray | None = None, block_rows: int = 256,
+                  memory_budget: int = DEFAULT_MEMORY_BUDGET):
     """All pairs i < j with ``mean_g (P[i, g] - P[j, g])^2 <= eps``, blockwise.
 
     Parameters
@@ -448,6 +457,12 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
         Rows to leave out entirely (e.g. constant features).
     block_rows : int, default=256
         At most this many rows per block (a 256 x n float32 slab stays in cache for n ~ 2,000).
+    memory_budget : int, default=1 GiB
+        Bytes the working memory of one block may take: the slab, its hit mask, the candidates
+        and their exact recheck (about :data:`BYTES_PER_SLAB_ENTRY` bytes per slab entry when
+        every entry is a candidate).  Blocks get fewer rows when ``n`` is large; the budget does
+        not cover the result (the similar pairs found, 16 bytes each while the screen runs, 24
+        in the arrays returned), whose size is set by the data and ``eps``.
 
     Returns
     -------
@@ -469,7 +484,8 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     (``|r_i - r_j| <= sqrt(MSE_ij)``) or the coefficient ``t = Q[:, c]`` with the largest
     variance (``|t_i - t_j| <= |Q_i - Q_j|``), whichever leaves the smaller windows (the norms of
     nearly uniform PDFs are all alike; their low-frequency coefficients are not).  Every candidate is
-    then recomputed exactly in float64 from the differences of the rows.
+    then recomputed exactly in float64 from the differences of the rows, block by block, so that
+    only the similar pairs found are kept from one block to the next.
     """
     P = np.asarray(P, dtype=np.float64)
     n, G = P.shape
@@ -493,7 +509,8 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     gamma = G * u / (1.0 - G * u) if G * u < 0.5 else np.inf
     e_rel = (u * (1.0 + math.sqrt(K)) + math.sqrt(K) * gamma) * (1.0 + 1e-6)
     root = math.sqrt(eps)
-    block = int(max(1, min(m, block_rows, block_bytes // (np.dtype(dtype).itemsize * m))))
+    block = int(max(1, min(m, block_rows, block_bytes // (np.dtype(dtype).itemsize * m),
+                           int(memory_budget) // (BYTES_PER_SLAB_ENTRY * m))))
     # sort key: r, or the first principal projection of Q (reach widened by the rounding of Q);
     # slack for the float64 rounding of the keys, so the window never cuts a pair
     key, reach = np.sort(r), root * (1.0 + 1e-9) + 1e-12 * r_max
@@ -507,6 +524,7 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
         if _window_area(t_key, t_reach, block) < _window_area(key, reach, block):
             key, reach, order = t_key, t_reach, t_order
     keep = keep[order]
+    Ps = P[keep]  # the rows in screening order, for the exact recheck of each block's candidates
     Q = Q[order]
     r = r[order]
     # One product gives the whole screening value: [-2q_i, s_i', 1] . [q_j, 1, s_j'] =
@@ -526,7 +544,7 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
     del Q
     buf = np.empty(block * m, dtype=dtype)
     hit_buf = np.empty(block * m, dtype=bool)
-    out_i, out_j = [], []
+    found = _PairAccumulator(n)
     for a in range(0, m, block):
         b = min(a + block, m)
         hi = int(np.searchsorted(key, key[b - 1] + reach, side="right"))
@@ -537,23 +555,83 @@ def similar_pairs(P: np.ndarray, eps: float, *, dtype=np.float32, block_bytes: i
         while float(thr) < bound:  # never round the threshold down
             thr = np.nextafter(thr, dtype(np.inf))
         hit = np.less_equal(slab, thr, out=hit_buf[:rows * cols].reshape(rows, cols))
+        # j > i only (the block's diagonal square holds both orders)
+        hit[np.tril_indices(rows, 0, cols)] = False
         f = np.flatnonzero(hit)
         if len(f):
             ii, jj = np.divmod(f, cols)
-            up = jj > ii  # j > i (the block's diagonal square holds both orders)
-            out_i.append(ii[up] + a)
-            out_j.append(jj[up] + a)
-    if not out_i:
-        return empty
-    return _exact_sorted(P, keep, np.concatenate(out_i), np.concatenate(out_j), eps, n)
+            del f
+            ii += a
+            jj += a
+            mse = _candidate_mse(Ps, ii, jj)
+            found.add(keep[ii], keep[jj], mse, eps)
+    return found.result()
+
+
+def _candidate_mse(Ps: np.ndarray, ii: np.ndarray, jj: np.ndarray) -> np.ndarray:
+    """Exact MSE of the candidate pairs ``(ii[k], jj[k])`` (rows of ``Ps``), grouped by row.
+
+    The candidates come row-major from one block: for each row ``i`` the differences to its
+    candidate partners are taken against one copy of ``Ps[i]``, from a contiguous slice of ``Ps``
+    when the partners fill at least a quarter of their span (no gather), else from the gathered
+    rows.  Every value is ``einsum(d, d) / G`` of the row difference, exactly as :func:`pair_mse`
+    computes it (the sign of ``d`` does not change its square), so the values are the same bits.
+    """
+    G = Ps.shape[1]
+    out = np.empty(len(ii))
+    width = int(np.max(jj) - np.min(ii)) + 1 if len(ii) else 0
+    buf = np.empty((min(width, len(Ps)), G))  # reused: fresh pages per row would cost more than the work
+    starts = np.flatnonzero(np.r_[True, ii[1:] != ii[:-1]])
+    ends = np.r_[starts[1:], len(ii)]
+    for s, e in zip(starts.tolist(), ends.tolist(), strict=True):
+        i = int(ii[s])
+        js = jj[s:e]
+        j0, j1 = int(js[0]), int(js[-1]) + 1
+        if 4 * (e - s) >= j1 - j0:
+            d = np.subtract(Ps[j0:j1], Ps[i], out=buf[:j1 - j0])
+            out[s:e] = (np.einsum("ij,ij->i", d, d) / G)[js - j0]
+        else:
+            d = np.take(Ps, js, axis=0, out=buf[:e - s])
+            d -= Ps[i]
+            out[s:e] = np.einsum("ij,ij->i", d, d) / G
+    return out
+
+
+class _PairAccumulator:
+    """The similar pairs found block by block: exact recheck, compact storage, one sort at the end."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.index_dtype = np.int32 if n < 2**31 else np.int64
+        self.lo: list[np.ndarray] = []
+        self.hi: list[np.ndarray] = []
+        self.mse: list[np.ndarray] = []
+
+    def add(self, gi: np.ndarray, gj: np.ndarray, exact: np.ndarray, eps: float) -> None:
+        """Keep the candidates ``(gi, gj)`` (row indices) whose exact MSE is within ``eps``."""
+        ok = np.flatnonzero(exact <= eps)
+        gi, gj = gi[ok], gj[ok]
+        self.lo.append(np.minimum(gi, gj).astype(self.index_dtype))
+        self.hi.append(np.maximum(gi, gj).astype(self.index_dtype))
+        self.mse.append(exact[ok])
+
+    def result(self):
+        """``(i, j, mse)`` sorted by (i, j): int64, int64, float64."""
+        if not self.lo:
+            return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0)
+        lo = np.concatenate(self.lo)
+        self.lo = []
+        hi = np.concatenate(self.hi)
+        self.hi = []
+        mse = np.concatenate(self.mse)
+        self.mse = []
+        srt = np.argsort(lo.astype(np.int64) * np.int64(self.n) + hi)  # distinct keys: no need for a stable sort
+        return lo[srt].astype(np.int64), hi[srt].astype(np.int64), mse[srt]
 
 
 def _exact_sorted(P, keep, ci, cj, eps, n):
     """Exact float64 recheck of the candidates (positions in ``keep``); pairs sorted by (i, j)."""
+    found = _PairAccumulator(n)
     gi, gj = keep[ci], keep[cj]
-    exact = pair_mse(P, gi, gj)
-    ok = exact <= eps
-    gi, gj, mse = gi[ok], gj[ok], exact[ok]
-    lo_, hi_ = np.minimum(gi, gj), np.maximum(gi, gj)
-    srt = np.argsort(lo_ * np.int64(n) + hi_)  # distinct keys: no need for a stable sort
-    return lo_[srt].astype(np.int64), hi_[srt].astype(np.int64), mse[srt]
+    found.add(gi, gj, pair_mse(P, gi, gj), eps)
+    return found.result()
