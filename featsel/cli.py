@@ -3,7 +3,7 @@
     featsel select FILE [--target COLUMN] (--threshold E | --keep K) [-o OUT.csv] [--report OUT.json]
                    [--bandwidth scott|silverman|H] [--grid-size G] [--removal recount|static|pairwise]
                    [--tie-break last|first|closest] [--per-class [--class-weight uniform|prior]]
-                   [--data-dir DIR]
+                   [--memory-budget SIZE] [--data-dir DIR]
     featsel evaluate ... / featsel sweep ...      (added by featsel.evaluate.register_cli)
 
 FILE is a CSV or ARFF file; a bare data-set name (``sonar``) that is not an
@@ -13,8 +13,11 @@ else a column named ``class`` (any case), else (ARFF) a nominal last attribute,
 else none; it is never a feature and is copied to the output after the kept
 features.  The selected columns are written with their original strings to
 ``-o`` (or to standard output), and a JSON report of kept and removed features
-with their similarity counters to ``--report``.  A one-line summary goes to
-standard error.
+with their similarity counters to ``--report``; ``-o`` and ``--report`` are
+written together or not at all (complete temporary files in their directories,
+then renames; nothing is left behind on error).  A one-line summary goes to
+standard error, and a ``featsel: warning: ...`` line when the rows are too few
+for the features (:class:`featsel.errors.FeatselWarning`).
 
 Subcommand convention (also for featsel.evaluate): every subparser sets
 ``func=<callable(args) -> int>`` with ``set_defaults``; the return value is the
@@ -28,12 +31,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from common.runtime import ArgumentParser, UsageError, run_cli
-from featsel.errors import FeatselInputError
+from featsel.errors import FeatselInputError, FeatselWarning
 from featsel.outputs import OutputSet
 
 __all__ = ["main", "build_parser"]
@@ -59,6 +63,16 @@ def _bandwidth_value(text: str):
         raise argparse.ArgumentTypeError(
             f"--bandwidth must be 'scott', 'silverman' or a positive number, got {text!r}"
         ) from None
+
+
+def _memory_budget_value(text: str) -> int:
+    from featsel.errors import check_memory_budget
+
+    try:
+        return check_memory_budget(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a size of at least 1M (e.g. 512M, 1G), got {text!r}") from None
 
 
 def _resolve_input(file: str, data_dir: str | None) -> Path:
@@ -96,17 +110,24 @@ def _cmd_select(args) -> int:
     from featsel.selector import ClassConditionalDistributionSelector, DistributionSelector
 
     params = dict(bandwidth=args.bandwidth, grid_size=args.grid_size, removal=args.removal,
-                  tie_break=args.tie_break)
+                  tie_break=args.tie_break, memory_budget=args.memory_budget)
     if args.keep is not None:
         params["n_keep"] = args.keep
     else:
         params["threshold"] = args.threshold
-    if args.per_class:
-        selector = ClassConditionalDistributionSelector(class_weight=args.class_weight, **params)
-        selector.fit(table.X, table.y)
-    else:
-        selector = DistributionSelector(**params)
-        selector.fit(table.X)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FeatselWarning)
+        if args.per_class:
+            selector = ClassConditionalDistributionSelector(class_weight=args.class_weight, **params)
+            selector.fit(table.X, table.y)
+        else:
+            selector = DistributionSelector(**params)
+            selector.fit(table.X)
+    for w in caught:  # ours as one line each; anything else as Python shows it
+        if issubclass(w.category, FeatselWarning):
+            print(f"featsel: warning: {' '.join(str(w.message).split())}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     kept = np.flatnonzero(selector.get_support())
     text = write_table(table, kept)
     names = table.feature_names
@@ -184,6 +205,8 @@ def build_parser(with_evaluate: bool = True) -> argparse.ArgumentParser:
     sel.add_argument("--tie-break", choices=("last", "first", "closest"), default="last")
     sel.add_argument("--per-class", action="store_true", help="supervised variant: PDFs per class")
     sel.add_argument("--class-weight", choices=("uniform", "prior"), default="uniform")
+    sel.add_argument("--memory-budget", type=_memory_budget_value, default="1G", metavar="SIZE",
+                     help="working memory of the pair screen, e.g. 512M or 2G (default 1G); never changes the result")
     sel.add_argument("--data-dir", metavar="DIR", default=None, help="where bare data-set names are looked up")
     sel.set_defaults(func=_cmd_select)
 

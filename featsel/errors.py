@@ -19,6 +19,8 @@ __all__ = [
     "check_bandwidth",
     "check_grid_size",
     "check_choice",
+    "check_memory_budget",
+    "FeatselWarning",
 ]
 
 
@@ -47,6 +49,13 @@ class FeatselInputError(ValueError):
     def __init__(self, message: str) -> None:
         # Keep the message on one line whatever the caller passed in.
         super().__init__(" ".join(str(message).split()))
+
+
+class FeatselWarning(UserWarning):
+    """A fit that works but is likely not what the user wants (too few rows for the features).
+
+    The ``featsel`` CLI prints it as one line ``featsel: warning: <message>`` on stderr.
+    """
 
 
 # Parameter checks shared by the selector and the CLI (no heavy imports, so the CLI can
@@ -98,3 +107,28 @@ def check_choice(name, value, choices):
     if not isinstance(value, str) or value not in choices:
         raise FeatselInputError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
     return value
+
+
+_UNITS = {"": 1, "B": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+#: the smallest memory budget accepted (one block of one row must fit for the usual sizes)
+MIN_MEMORY_BUDGET = 1 << 20
+
+
+def check_memory_budget(value) -> int:
+    """A memory budget in bytes: an int, or a string such as ``'1G'``, ``'512M'``, ``'1.5G'`` (K, M, G, T
+    are powers of 1024; a trailing ``B`` or ``iB`` is allowed).  At least 1 MiB."""
+    text = value
+    if isinstance(value, str):
+        t = value.strip().upper().removesuffix("IB").removesuffix("B")
+        unit = t[-1:] if t[-1:] in _UNITS else ""
+        number = t[:-1] if unit else t
+        try:
+            amount = float(number)
+        except ValueError:
+            amount = math.nan
+        value = amount * _UNITS[unit] if math.isfinite(amount) else math.nan
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
+            or value < MIN_MEMORY_BUDGET:
+        raise FeatselInputError(f"memory_budget must be a size of at least 1M (bytes, or with a unit K, M, G, "
+                                f"e.g. '1G'), got {text!r}")
+    return int(value)

@@ -16,6 +16,7 @@ See docs/featsel.md for the full description with a worked example.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,13 +27,15 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from featsel.errors import (
     FeatselInputError,
+    FeatselWarning,
     check_bandwidth,
     check_choice,
     check_grid_size,
+    check_memory_budget,
     check_threshold,
     resolve_n_keep,
 )
-from featsel.kde import grid_kde, kde_bandwidths, pair_mse, similar_pairs
+from featsel.kde import DEFAULT_MEMORY_BUDGET, grid_kde, kde_bandwidths, pair_mse, similar_pairs
 
 __all__ = ["DistributionSelector", "ClassConditionalDistributionSelector", "removal_order"]
 
@@ -42,6 +45,32 @@ TIE_BREAKS = ("last", "first", "closest")
 # Above this many non-constant features, n_keep searches epsilon with blockwise passes
 # instead of holding every pair's MSE.
 _ALL_PAIRS_LIMIT = 3000
+
+# The few-rows warning: fewer rows than features, and more than this many similar pairs per feature
+# (estimated from a sample of pairs before the screen when epsilon is given, counted after it otherwise)
+_CROWDED_PAIRS_PER_FEATURE = 64
+_SAMPLE_PAIRS = 4096
+
+
+def _sample_pairs(live: np.ndarray, size: int = _SAMPLE_PAIRS):
+    """A deterministic sample of distinct pairs of the features ``live`` (seed 0)."""
+    rng = np.random.default_rng(0)
+    a = live[rng.integers(0, len(live), size)]
+    b = live[rng.integers(0, len(live), size)]
+    return a[a != b], b[a != b]
+
+
+def _warn_if_crowded(n_samples: int, n_live: int, n_pairs: float, *, estimated: bool) -> None:
+    """Warn when few rows make many PDFs alike (the pair screen's time and result grow with them)."""
+    if n_samples >= n_live or n_pairs <= _CROWDED_PAIRS_PER_FEATURE * n_live:
+        return
+    total = n_live * (n_live - 1) / 2
+    how = "about " if estimated else ""
+    warnings.warn(
+        f"{n_samples} rows for {n_live} features: too few rows, {how}{n_pairs:.3g} of the {total:.3g} pairs "
+        f"({100.0 * n_pairs / total:.2g}%) have alike PDFs; the pair screen's time and its result "
+        f"(about {24 * n_pairs / 2**20:.0f} MB) grow with them (a smaller epsilon, or more rows)",
+        FeatselWarning, stacklevel=3)
 
 
 # --------------------------------------------------------------------------- step 4
@@ -331,6 +360,20 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         later column (earlier columns survive), the earlier column, or the one
         with the smallest mean MSE to its similar partners (then the later
         column; see :func:`removal_order`).
+    memory_budget : int or str, default=1 GiB
+        Working memory of the pair screen, in bytes or as ``'512M'``, ``'1G'``
+        (at least 1M): its blocks of rows are sized so that one block's slab,
+        candidates and their exact recheck fit in it.  It bounds the memory
+        beyond the input, the PDFs and the result (the similar pairs, 24 bytes
+        each); it never changes the result.
+
+    Warns
+    -----
+    FeatselWarning
+        When there are fewer rows than (non-constant) features and more than
+        64 similar pairs per feature (estimated from a sample of 4,096 pairs
+        before the screen when ``threshold`` is given): PDFs estimated from few
+        rows are alike, and the pair screen's time and result grow with them.
 
     Attributes
     ----------
@@ -382,13 +425,14 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
     """
 
     def __init__(self, threshold=0.01, *, n_keep=None, bandwidth="scott", grid_size=256,
-                 removal="recount", tie_break="last"):
+                 removal="recount", tie_break="last", memory_budget=DEFAULT_MEMORY_BUDGET):
         self.threshold = threshold
         self.n_keep = n_keep
         self.bandwidth = bandwidth
         self.grid_size = grid_size
         self.removal = removal
         self.tie_break = tie_break
+        self.memory_budget = memory_budget
 
     # -- hooks overridden by the supervised variant
 
@@ -429,6 +473,7 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         grid_size = check_grid_size(self.grid_size)
         removal = check_choice("removal", self.removal, REMOVAL_RULES)
         tie_break = check_choice("tie_break", self.tie_break, TIE_BREAKS)
+        budget = check_memory_budget(self.memory_budget)
         X, y = self._validate_input(X, y)
         n_samples, n_features = X.shape
         n_keep = None if self.n_keep is None else resolve_n_keep(self.n_keep, n_features)
@@ -448,12 +493,18 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         self.bandwidths_ = h
 
         const_idx = np.flatnonzero(constant)
+        live = np.flatnonzero(~constant)
         if n_keep is None:
             eps = threshold
-            pi, pj, pm = similar_pairs(sig, eps, exclude=constant)
+            if 2 <= n_samples < len(live):  # the warning's first condition (cheap) before its sample
+                a, b = _sample_pairs(live)
+                share = float(np.mean(pair_mse(sig, a, b) <= eps)) if len(a) else 0.0
+                _warn_if_crowded(n_samples, len(live), share * len(live) * (len(live) - 1) / 2, estimated=True)
+            pi, pj, pm = similar_pairs(sig, eps, exclude=constant, memory_budget=budget)
             removed = removal_order(n_features, pi, pj, pm, rule=removal, tie_break=tie_break)
         else:
-            eps, pi, pj, pm, removed = self._search_epsilon(sig, constant, n_keep, removal, tie_break)
+            eps, pi, pj, pm, removed = self._search_epsilon(sig, constant, n_keep, removal, tie_break, budget)
+            _warn_if_crowded(n_samples, len(live), len(pi), estimated=False)
         self.threshold_ = float(eps)
         self.similar_pairs_ = np.column_stack([pi, pj]).astype(np.int64).reshape(-1, 2)
         self.pair_mse_ = pm
@@ -464,12 +515,12 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         self.support_ = support
         return self
 
-    def _search_epsilon(self, sig, constant, n_keep, removal, tie_break):
+    def _search_epsilon(self, sig, constant, n_keep, removal, tie_break, budget):
         n_features = len(constant)
         n_live = int((~constant).sum())
         n_remove = max(0, n_live - n_keep)
         if n_remove == 0:
-            pi, pj, pm = similar_pairs(sig, 0.0, exclude=constant)
+            pi, pj, pm = similar_pairs(sig, 0.0, exclude=constant, memory_budget=budget)
             return 0.0, pi, pj, pm, np.empty(0, dtype=np.int64)
 
         def kept(i, j, m):
@@ -479,15 +530,12 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
             pi, pj, pm = similar_pairs(sig, np.inf, exclude=constant)
         else:
             # bracket epsilon from a deterministic sample of pairs, then widen by factors of 4
-            live = np.flatnonzero(~constant)
-            rng = np.random.default_rng(0)
-            a = live[rng.integers(0, len(live), 4096)]
-            b = live[rng.integers(0, len(live), 4096)]
-            sample = pair_mse(sig, a[a != b], b[a != b])
-            eps_hi = float(np.quantile(sample, min(1.0, 4.0 * n_live / max(1, len(live) ** 2 / 2))))
+            a, b = _sample_pairs(np.flatnonzero(~constant))
+            sample = pair_mse(sig, a, b)
+            eps_hi = float(np.quantile(sample, min(1.0, 4.0 * n_live / max(1, n_live ** 2 / 2))))
             eps_hi = max(eps_hi, 1e-12)
             while True:
-                pi, pj, pm = similar_pairs(sig, eps_hi, exclude=constant)
+                pi, pj, pm = similar_pairs(sig, eps_hi, exclude=constant, memory_budget=budget)
                 if kept(pi, pj, pm) <= n_keep or len(pi) == n_live * (n_live - 1) // 2:
                     break
                 eps_hi *= 4.0
@@ -532,7 +580,7 @@ class ClassConditionalDistributionSelector(DistributionSelector):
 
     Parameters
     ----------
-    threshold, n_keep, bandwidth, grid_size, removal, tie_break
+    threshold, n_keep, bandwidth, grid_size, removal, tie_break, memory_budget
         As in :class:`DistributionSelector`.
     class_weight : {'uniform', 'prior'}, default='uniform'
         ``'uniform'``: every class weighs ``1 / n_classes`` -- minority classes
@@ -567,9 +615,10 @@ class ClassConditionalDistributionSelector(DistributionSelector):
     """
 
     def __init__(self, threshold=0.01, *, n_keep=None, bandwidth="scott", grid_size=256,
-                 removal="recount", tie_break="last", class_weight="uniform"):
+                 removal="recount", tie_break="last", memory_budget=DEFAULT_MEMORY_BUDGET,
+                 class_weight="uniform"):
         super().__init__(threshold=threshold, n_keep=n_keep, bandwidth=bandwidth, grid_size=grid_size,
-                         removal=removal, tie_break=tie_break)
+                         removal=removal, tie_break=tie_break, memory_budget=memory_budget)
         self.class_weight = class_weight
 
     def _validate_input(self, X, y):
