@@ -20,7 +20,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from sklearn.base import BaseEstimator
 from sklearn.feature_selection import SelectorMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -76,25 +75,39 @@ def _warn_if_crowded(n_samples: int, n_live: int, n_pairs: float, *, estimated: 
 # --------------------------------------------------------------------------- step 4
 
 
-def _adjacency(n: int, i: np.ndarray, j: np.ndarray, mse: np.ndarray):
-    """Symmetric CSR adjacency (indptr, neighbours, MSE) in linear time."""
-    src = np.concatenate([i, j])
-    adj = sp.csr_array((np.concatenate([mse, mse]), (src, np.concatenate([j, i]))), shape=(n, n))
-    return adj.indptr.astype(np.int64), adj.indices.astype(np.int64), adj.data
+def _grouped(key: np.ndarray, values: list[np.ndarray], n: int):
+    """CSR of ``values`` grouped by ``key`` (int, in [0, n)): (indptr, grouped values...).
+
+    When ``key`` is already non-decreasing (the pairs of :func:`featsel.kde.similar_pairs` are sorted
+    by i) the values are used as they are, without a copy; otherwise one stable sort.
+    """
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(key, minlength=n), out=indptr[1:])
+    if len(key) < 2 or bool(np.all(key[1:] >= key[:-1])):
+        return indptr, values
+    order = np.argsort(key, kind="stable")
+    return indptr, [v[order] for v in values]
 
 
 @dataclass(frozen=True)
 class _SimilarityGraph:
-    """The similar pairs among the features not excluded, as removal_order's three rules read them."""
+    """The similar pairs among the features not excluded, as removal_order's three rules read them.
+
+    The partners of f are stored in two halves without duplicating the pairs: the pairs (f, j)
+    grouped by their first member and the pairs (i, f) grouped by their second.
+    """
 
     n: int
     i: np.ndarray          # the pairs (int64), both members not excluded
     j: np.ndarray
     mse: np.ndarray
     alive: np.ndarray      # bool, the features not excluded (a rule that marks removals copies it)
-    indptr: np.ndarray     # CSR adjacency: the partners of f are dst[indptr[f]:indptr[f + 1]] ...
-    dst: np.ndarray
-    w: np.ndarray          # ... at MSE w[indptr[f]:indptr[f + 1]]
+    out_ptr: np.ndarray    # the pairs (f, .): partners out_dst[out_ptr[f]:out_ptr[f + 1]] at MSE out_w[...]
+    out_dst: np.ndarray
+    out_w: np.ndarray
+    in_ptr: np.ndarray     # the pairs (., f): partners in_src[in_ptr[f]:in_ptr[f + 1]] at MSE in_w[...]
+    in_src: np.ndarray
+    in_w: np.ndarray
     counters: np.ndarray   # the initial similarity counters (number of similar partners)
     msesum: np.ndarray     # the sum of each feature's MSE to its partners
 
@@ -111,16 +124,23 @@ class _SimilarityGraph:
             i, j, mse = i[live_pair], j[live_pair], mse[live_pair]
         if len(i) == 0:
             return None
-        indptr, dst, w = _adjacency(n, i, j, mse)
-        msesum = np.bincount(np.concatenate([i, j]), weights=np.concatenate([mse, mse]), minlength=n)
-        return cls(n=n, i=i, j=j, mse=mse, alive=alive, indptr=indptr, dst=dst, w=w,
-                   counters=np.diff(indptr), msesum=msesum)
+        out_ptr, (out_dst, out_w) = _grouped(i, [j, mse], n)
+        in_ptr, (in_src, in_w) = _grouped(j, [i, mse], n)
+        # the sum over the pairs (f, .) then over the pairs (., f), each in input order: the same
+        # additions, in the same order, as one bincount over the list of both members
+        msesum = np.bincount(i, weights=mse, minlength=n)
+        np.add.at(msesum, j, mse)
+        return cls(n=n, i=i, j=j, mse=mse, alive=alive, out_ptr=out_ptr, out_dst=out_dst, out_w=out_w,
+                   in_ptr=in_ptr, in_src=in_src, in_w=in_w,
+                   counters=np.diff(out_ptr) + np.diff(in_ptr), msesum=msesum)
 
     def partners(self, f: int) -> np.ndarray:
-        return self.dst[self.indptr[f]:self.indptr[f + 1]]
+        return np.concatenate([self.out_dst[self.out_ptr[f]:self.out_ptr[f + 1]],
+                               self.in_src[self.in_ptr[f]:self.in_ptr[f + 1]]])
 
     def partner_mse(self, f: int) -> np.ndarray:
-        return self.w[self.indptr[f]:self.indptr[f + 1]]
+        return np.concatenate([self.out_w[self.out_ptr[f]:self.out_ptr[f + 1]],
+                               self.in_w[self.in_ptr[f]:self.in_ptr[f + 1]]])
 
     def static_order(self, tie_break: str) -> np.ndarray:
         """The features with a similar partner by their initial counters (see _static_order)."""
@@ -508,7 +528,8 @@ class DistributionSelector(SelectorMixin, BaseEstimator):
         self.threshold_ = float(eps)
         self.similar_pairs_ = np.column_stack([pi, pj]).astype(np.int64).reshape(-1, 2)
         self.pair_mse_ = pm
-        self.counters_ = np.bincount(np.concatenate([pi, pj]), minlength=n_features).astype(np.int64)
+        self.counters_ = (np.bincount(pi, minlength=n_features)
+                          + np.bincount(pj, minlength=n_features)).astype(np.int64)
         self.removed_ = np.concatenate([const_idx, removed]).astype(np.int64)
         support = np.ones(n_features, dtype=bool)
         support[self.removed_] = False
