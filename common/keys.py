@@ -40,7 +40,7 @@ class Keys:
     """
 
     __slots__ = ("run", "root", "init", "status", "look", "trainer_cmd", "monitor", "alive_trainer",
-                 "alive_all", "cmd_every", "report_all")
+                 "alive_server", "alive_all", "cmd_every", "report_all")
 
     def __init__(self, run: str) -> None:
         self.run = check_run_id(run)
@@ -51,6 +51,9 @@ class Keys:
         self.trainer_cmd = f"{self.root}/trainer/cmd"
         self.monitor = f"{self.root}/monitor"
         self.alive_trainer = f"{self.root}/alive/trainer"
+        #: the server's own token: the clients follow it to notice a lost (or restarted) server; it
+        #: is no participant (id_from_key ignores it)
+        self.alive_server = f"{self.root}/alive/server"
         self.alive_all = f"{self.root}/alive/*"
         #: every participant's cmd, the players' and the trainer's: the server's one cmd subscriber
         self.cmd_every = f"{self.root}/**/cmd"

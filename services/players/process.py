@@ -12,7 +12,12 @@ A player process is ``run_player(AgentClass, argv, prog)``.  It
 3. joins by querying ``fk/{run}/server/init`` (retried, bounded by ``--join-wait``);
 4. answers every sense straight from the subscriber callback: ``agent.act(sense) -> PlayerCmd`` is
    published at once, so per-cycle latency is one decode, a little arithmetic and one encode;
-5. exits 0 on SIGTERM/SIGINT or when the agent says it is done (the trainer's ``{"ev": "stop"}``),
+5. follows the server's liveliness token ``fk/{run}/alive/server`` (:class:`ServerWatch`): when it
+   vanishes (the server died, or the router between us is down) the player logs one line and waits;
+   when it is back (the same server after a router outage, or a new one) it joins again (a new
+   server starts afresh at cycle 0; the trainer aborts the episode in flight and sets it up again);
+   after ``--server-wait`` seconds without it, it exits 1 with one line;
+6. exits 0 on SIGTERM/SIGINT or when the agent says it is done (the trainer's ``{"ev": "stop"}``),
    closing the session so zenoh's callback threads end.
 
 An agent is any object with ``act(sense) -> PlayerCmd``, ``done: bool``, optionally
@@ -51,9 +56,12 @@ from common.protocol import (
     decode,
     encode,
 )
-from common.runtime import ArgumentParser, UsageError, run_cli, setup_logging, stop_event
+from common.runtime import ArgumentParser, UsageError, print_error, run_cli, setup_logging, stop_event
 
 log = logging.getLogger("services.player")
+
+#: how long a client waits for a lost server (its liveliness token gone) to come back
+SERVER_WAIT_S = 30.0
 
 
 def base_parser(prog: str, description: str) -> ArgumentParser:
@@ -62,6 +70,9 @@ def base_parser(prog: str, description: str) -> ArgumentParser:
     add_bus_arguments(p)
     p.add_argument("--join-wait", type=float, default=60.0, metavar="SECONDS",
                    help="how long to keep asking the server to let us join (default 60)")
+    p.add_argument("--server-wait", type=float, default=SERVER_WAIT_S, metavar="SECONDS",
+                   help=f"how long to wait for a lost server to come back before giving up "
+                        f"(default {SERVER_WAIT_S:g})")
     p.add_argument("--log-level", default=None, help="logging level (default $FK_LOG_LEVEL or WARNING)")
     return p
 
@@ -99,6 +110,83 @@ def join(session: zenoh.Session, keys: Keys, request: InitRequest, wait_s: float
         if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
             raise BusError(f"no simulation server answered on {keys.init} within {wait_s:g} s")
         time.sleep(0.1)
+
+
+class ServerGone(Exception):
+    """The server's liveliness token stayed away longer than ``--server-wait`` (one-line message)."""
+
+
+class ServerWatch:
+    """Follows the server's liveliness token ``fk/{run}/alive/server`` for a client (a player, the trainer).
+
+    Once the token was seen, its disappearance is a lost server: one warning, then the client's main
+    loop calls :meth:`tend` (bounded polls).  When the token is back, :meth:`tend` joins again (the
+    same server after a router outage, or a new server that starts afresh) and returns the reply;
+    after ``wait_s`` seconds without it, :meth:`tend` raises :class:`ServerGone`.  ``on_lost()`` runs
+    on zenoh's thread when the token vanishes (the trainer gives up the episode in flight).
+    """
+
+    def __init__(self, session: zenoh.Session, keys: Keys, who: str, wait_s: float,
+                 on_lost: Any = None) -> None:
+        self.keys, self.who, self.wait_s, self.on_lost = keys, who, max(0.1, wait_s), on_lost
+        self._lock = threading.Lock()
+        self.present = False
+        self.lost_at: float | None = None   # monotonic time the token vanished; None: not lost
+        self._back = False
+        self.losses = 0
+        self._sub = session.liveliness().declare_subscriber(keys.alive_server, self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with self._lock:
+            was, self.present = self.present, alive
+            if alive:
+                self._back = self.lost_at is not None
+                return
+            if not was or self.lost_at is not None:
+                return
+            self.lost_at, self._back = time.monotonic(), False
+            self.losses += 1
+        log.warning("%s: the server of run %s is gone; waiting up to %g s for it to come back",
+                    self.who, self.keys.run, self.wait_s)
+        if self.on_lost is not None:
+            try:
+                self.on_lost()
+            except Exception:   # a bug must not kill zenoh's thread
+                log.exception("%s: server-lost handler failed", self.who)
+
+    @property
+    def lost(self) -> bool:
+        with self._lock:
+            return self.lost_at is not None
+
+    def tend(self, session: zenoh.Session, request: InitRequest, stop: threading.Event | None = None
+             ) -> InitReply | None:
+        """The main loop's check: the reply of a join made because the server is back, or None.
+
+        Raises ServerGone once the server has been away for ``wait_s``, BusError when it refuses
+        the join or does not answer it within what is left of ``wait_s``.
+        """
+        with self._lock:
+            lost_at, back = self.lost_at, self._back
+        if lost_at is None:
+            return None
+        left = lost_at + self.wait_s - time.monotonic()
+        if not back:
+            if left <= 0:
+                raise ServerGone(f"the server of run {self.keys.run} has been gone for {self.wait_s:g} s "
+                                 f"(--server-wait): giving up")
+            return None
+        reply = join(session, self.keys, request, max(1.0, left), stop)
+        with self._lock:
+            if self.lost_at == lost_at:   # not lost again meanwhile
+                self.lost_at, self._back = None, False
+        log.warning("%s: the server of run %s is back: joined again at cycle %d after %.1f s", self.who,
+                    self.keys.run, reply.cycle, time.monotonic() - lost_at)
+        return reply
+
+    def close(self) -> None:
+        undeclare_all([self._sub])
 
 
 class PlayerLink:
@@ -183,23 +271,33 @@ def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: s
         cfg = bus_config_from_args(ns)
         stop = stop_event()
         session = open_session(cfg, wait_s=ns.connect_wait)
-        link = None
+        link = watch = None
+        rc = 0
         try:
             link = PlayerLink(session, keys, pid, agent, stop)
+            watch = ServerWatch(session, keys, pid, ns.server_wait)
             request = InitRequest(PROTOCOL_VERSION, "player", ns.side, ns.unum, agent.role, agent.goalie)
             reply = join(session, keys, request, ns.join_wait, stop)
-            if hasattr(agent, "on_joined"):
-                agent.on_joined(reply)
-            log.info("%s joined run %s as %s at cycle %s", prog, keys.run, reply.id, reply.cycle)
-            while not stop.wait(0.5):
-                pass
+            while reply is not None or not stop.wait(0.2):
+                if reply is not None:
+                    if hasattr(agent, "on_joined"):
+                        agent.on_joined(reply)
+                    log.info("%s joined run %s as %s at cycle %s", prog, keys.run, reply.id, reply.cycle)
+                try:
+                    reply = watch.tend(session, request, stop)
+                except ServerGone as exc:
+                    print_error(prog, exc)
+                    rc = 1
+                    break
         finally:
+            if watch is not None:
+                watch.close()
             if link is not None:
                 link.close()
             if hasattr(agent, "close"):
                 agent.close()
             close_quietly(session)
-        return 0
+        return rc
 
     return run_cli(prog, run)
 

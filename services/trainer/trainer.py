@@ -52,7 +52,7 @@ from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, dec
 from common.runtime import UsageError, print_error, run_cli, setup_logging, stop_event
 from common.seeding import rng_from
 from services.learning import get_experiment
-from services.players.process import base_parser, check_run, join
+from services.players.process import ServerGone, ServerWatch, base_parser, check_run, join
 from services.run_config import RunConfig, add_run_arguments, check_at_least, flag_type, run_config_from_args
 from services.trainer.episode import EpisodeJudge, sample_placement
 
@@ -227,6 +227,12 @@ class Trainer:
         self.replayed = 0
         self._abort_pending = False
         self.wait_since = time.monotonic()   # when the trainer began waiting for the four players
+        #: the server's liveliness token vanished (set from zenoh's thread by server_lost): the next
+        #: look comes from a server that is back, or a new one that starts afresh at cycle 0
+        self._server_lost = False
+        self.server_losses = 0
+        self._cycles_before = 0   # cycles seen from servers before the current one
+        self.last_look_at = time.monotonic()
         #: players whose liveliness token vanished (the server's "left" event) and who have not
         #: joined again since: their bodies stay on the field, but nobody plays them
         self.gone: set[str] = set()
@@ -357,12 +363,36 @@ class Trainer:
         self.state, self.state_cycle, self.judge = self.WAIT, cycle, None
         return [["say", {"ev": "abort", "ep": self.episode}]]
 
+    def server_lost(self) -> None:
+        """The server's liveliness token vanished (any thread): the episode in flight is lost."""
+        self._server_lost = True
+
+    def _server_back(self, cycle: int, previous: int) -> None:
+        """The first look after the server was lost: the same server after a router outage, or a new
+        one with a fresh world at cycle 0.  Count the old server's cycles, and let what waits for a
+        number of cycles (rows for their reports, the stop) count from this look.  The roster starts
+        again too: a new server's looks list only who joined it (a player lost meanwhile is missing)."""
+        self._server_lost = False
+        self.server_losses += 1
+        if self.first_cycle is not None:
+            self._cycles_before += max(0, previous - self.first_cycle)
+        self.first_cycle = previous = cycle - 1
+        self.state_cycle = cycle
+        for row in self.pending:
+            row["_at"] = cycle
+        self.gone.clear()
+
     def on_look(self, look: Look) -> list[list]:
         cycle = look.cycle
+        self.last_look_at = time.monotonic()
         previous = self.last_cycle
         if self.first_cycle is None:
             self.first_cycle = previous = cycle - 1
         self.last_cycle = cycle
+        if self._server_lost:
+            self._server_back(cycle, previous)
+            if self.state in (self.PLAY, self.SETUP):
+                return self._abort("server lost", cycle)
         if self.pending and self._flushable(cycle):
             self._flush_rows(cycle)
         state = self.state
@@ -386,7 +416,7 @@ class Trainer:
                 self._abort_pending = False
                 self.replayed += 1
                 return self._setup_cmds(cycle)
-            self.t_start, self.first_cycle = time.monotonic(), cycle
+            self.t_start, self.first_cycle, self._cycles_before = time.monotonic(), cycle, 0
             if self.episode >= self.cfg.run.episodes:
                 self.state, self.state_cycle = self.STOPPING, cycle
                 return []
@@ -420,9 +450,13 @@ class Trainer:
             return 0.0, 0.0
         return sum(p for p, _ in rows) / len(rows), sum(s for _, s in rows) / len(rows)
 
+    def cycles(self) -> int:
+        """Cycles seen since the run started (over every server it had)."""
+        return self._cycles_before + self.last_cycle - (self.first_cycle or 0)
+
     def cycles_per_s(self) -> float:
         dt = time.monotonic() - self.t_start
-        return (self.last_cycle - (self.first_cycle or 0)) / dt if dt > 0 else 0.0
+        return self.cycles() / dt if dt > 0 else 0.0
 
     def print_progress(self) -> None:
         p, s = self.rates(self.recent)
@@ -443,8 +477,8 @@ class Trainer:
                 "score_rate": self.goals / total if total else 0.0, "pass_rate_first50": p_first,
                 "score_rate_first50": s_first, "pass_rate_last50": p_last, "score_rate_last50": s_last,
                 "outcomes": dict(self.outcomes), "aborted": dict(self.aborted), "replayed": self.replayed,
-                "wall_s": dt,
-                "cycles": self.last_cycle - (self.first_cycle or 0), "cycles_per_s": self.cycles_per_s(),
+                "server_lost": self.server_losses, "wall_s": dt,
+                "cycles": self.cycles(), "cycles_per_s": self.cycles_per_s(),
                 "episodes_per_s": self.done_episodes / dt if dt > 0 else 0.0}
 
     def close(self) -> None:
@@ -521,6 +555,27 @@ def config_from_args(ns) -> TrainerConfig:
                          placements=None if ns.placements is None else load_placements(ns.placements))
 
 
+def _supervise(trainer: Trainer, watch: ServerWatch, session, request: InitRequest, stop: threading.Event,
+               join_wait: float) -> str | None:
+    """One check of the trainer's main loop: rejoin a server that is back; a one-line reason to give
+    up (the server gone for --server-wait, the players not back, no look for --join-wait) or None."""
+    try:
+        if watch.tend(session, request, stop) is not None:   # back: every bound counts from now
+            trainer.wait_since = trainer.last_look_at = time.monotonic()
+    except ServerGone as exc:
+        return f"{exc} (episode {trainer.episode} not played)"
+    if watch.lost:
+        return None
+    now = time.monotonic()
+    if trainer.state == Trainer.WAIT and now - trainer.wait_since > join_wait:
+        what = "come back" if trainer.aborted else "join"
+        return f"the four players did not {what} within {join_wait:g} s (episode {trainer.episode} not played)"
+    if trainer.state != Trainer.DONE and now - trainer.last_look_at > join_wait:
+        return (f"the server sent no look for {join_wait:g} s (it holds until every participant of the run "
+                f"has joined; episode {trainer.episode} not played)")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     p = parser()
 
@@ -535,22 +590,25 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(f"cannot write the episode log in {cfg.out}: {exc}") from None
         stop = stop_event()
         session = open_session(bus_config_from_args(ns), wait_s=ns.connect_wait)
-        link = None
+        link = watch = None
         rc = 0
         try:
             link = TrainerLink(session, keys, trainer, stop)
-            join(session, keys, InitRequest(PROTOCOL_VERSION, "trainer", role="trainer"), cfg.join_wait, stop)
-            trainer.wait_since = time.monotonic()
+            watch = ServerWatch(session, keys, "trainer", ns.server_wait, on_lost=trainer.server_lost)
+            request = InitRequest(PROTOCOL_VERSION, "trainer", role="trainer")
+            join(session, keys, request, cfg.join_wait, stop)
+            trainer.wait_since = trainer.last_look_at = time.monotonic()
             while not stop.wait(0.05):
-                if trainer.state == Trainer.WAIT and time.monotonic() - trainer.wait_since > cfg.join_wait:
-                    what = "come back" if trainer.aborted else "join"
-                    print_error("services.trainer", f"the four players did not {what} within {cfg.join_wait:g} s "
-                                f"(episode {trainer.episode} not played)")
+                problem = _supervise(trainer, watch, session, request, stop, cfg.join_wait)
+                if problem is not None:
+                    print_error("services.trainer", problem)
                     rc = 1
                     break
             if trainer.state == Trainer.DONE:
                 time.sleep(0.2)   # let the stop say reach the server before the session goes
         finally:
+            if watch is not None:
+                watch.close()
             if link is not None:
                 link.close()
             close_quietly(session)

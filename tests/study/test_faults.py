@@ -10,6 +10,7 @@ import signal
 import time
 from pathlib import Path
 
+from services.run_config import RunConfig
 from services.study.launcher import TrainingConfig, commands
 
 EPISODES = 40
@@ -24,7 +25,8 @@ def _rows(out: Path) -> list[dict]:
 
 
 def _start(spawn, router, out: Path, run: str, join_wait: float = 30.0) -> tuple[dict, dict]:
-    cfg = TrainingConfig(experiment=1, episodes=EPISODES, seed=4, out=out, connect=router, run_id=run, progress=0)
+    cfg = TrainingConfig(RunConfig(experiment=1, episodes=EPISODES, seed=4), out=out, connect=router, run_id=run,
+                         progress=0)
     cmds = commands(cfg, router)
     cmds["trainer"] += ["--join-wait", str(join_wait)]
     procs = {role: spawn(*args) for role, args in cmds.items()}
