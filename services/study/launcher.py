@@ -43,9 +43,11 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from common import outlock
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
@@ -64,6 +66,15 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 SYNCH_TIMEOUT_MS = 10_000   # the server's wait for a cycle's cmds in a training run
+PLAYERS = ("kicker", "receiver", "defender", "goalie")
+#: a player may be restarted this many times per role (``--max-restarts``) ...
+MAX_RESTARTS = 3
+#: ... each after this pause (the n-th restart waits BACKOFF_S[n - 1], the last value beyond)
+BACKOFF_S = (0.5, 1.0, 2.0)
+#: a player that exits 0 while the trainer runs is early unless the trainer ends within this: at the
+#: end of a run the players leave on the trainer's stop a moment before the trainer writes its summary
+EARLY_EXIT_GRACE_S = 5.0
+PIDS_FILE = "pids.json"   # DIR/logs/pids.json: {name: pid} of the run's processes, rewritten on a (re)start
 
 
 class LaunchError(Exception):
@@ -95,6 +106,7 @@ class TrainingConfig:
     progress: int = 50
     fresh: bool = False
     timeout: float | None = None          # wall-clock bound of the whole run (None: none)
+    max_restarts: int = MAX_RESTARTS      # restarts per player role (a player that dies or exits early)
     server_args: tuple[str, ...] = ()
     python: str = sys.executable
 
@@ -119,6 +131,7 @@ class TrainingConfig:
             check_at_least(self.start_episode, "--start-episode", 0)
         check_at_least(self.setup_cycles, "--setup-cycles", 1)
         check_at_least(self.progress, "--progress", 0)
+        check_at_least(self.max_restarts, "--max-restarts", 0)
 
     def resolved_run_id(self) -> str:
         r = self.run
@@ -156,40 +169,163 @@ def child_env() -> dict[str, str]:
     return lean_runtime_env(env)
 
 
+def describe_exit(rc: int) -> str:
+    """``"was killed by SIGKILL"`` for a negative return code, ``"exited with code 3"`` otherwise."""
+    if rc < 0:
+        try:
+            return f"was killed by {signal.Signals(-rc).name}"
+        except ValueError:
+            return f"was killed by signal {-rc}"
+    return f"exited with code {rc}"
+
+
 class Supervisor:
-    """Starts named child processes and stops them all: SIGTERM, bounded wait, SIGKILL."""
+    """Starts named child processes, restarts one, and stops them all: SIGTERM, bounded wait, SIGKILL.
+
+    Each child's stdout and stderr go to ``log_dir/<name>.log`` (a restart appends to it), except a
+    ``tee_stderr`` child's stderr, which is copied line by line to this process's stderr *and* its
+    log (the trainer's progress lines).  :meth:`log_tail` shows the last lines of the child's current
+    run only.  ``log_dir/pids.json`` lists the running children's pids (for tools that inject faults).
+    """
 
     def __init__(self, log_dir: Path):
         self.log_dir = log_dir
         self.children: dict[str, subprocess.Popen] = {}
-        self._files = []
+        self._specs: dict[str, tuple[list[str], str, bool, Any]] = {}
+        self._log_from: dict[str, int] = {}   # where the current run of each child starts in its log
+        self._files: list[Any] = []
+        self._tees: list[threading.Thread] = []
 
-    def start(self, name: str, args: list[str], python: str, inherit_stderr: bool = False,
+    def start(self, name: str, args: list[str], python: str, tee_stderr: bool = False,
               stdout=None) -> subprocess.Popen:
-        log = open(self.log_dir / f"{name}.log", "w")
+        self._specs[name] = (args, python, tee_stderr, stdout)
+        path = self.log_dir / f"{name}.log"
+        restart = name in self.children
+        log = open(path, "a" if restart else "w")
         self._files.append(log)
+        self._log_from[name] = log.tell()
         # die_with_parent: a launcher killed hard (SIGKILL) leaves no orphans; run_training blocks
         # until its children are gone, so the creating thread always outlives them
         proc = subprocess.Popen([python, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
                                 stdout=stdout if stdout is not None else log,
-                                stderr=None if inherit_stderr else log, text=True, preexec_fn=die_with_parent)
+                                stderr=subprocess.PIPE if tee_stderr else log, text=True,
+                                preexec_fn=die_with_parent)
+        if tee_stderr:
+            tee = threading.Thread(target=_tee, args=(proc.stderr, log), name=f"tee-{name}", daemon=True)
+            tee.start()
+            self._tees.append(tee)
         self.children[name] = proc
+        self._write_pids()
         return proc
 
-    def log_tail(self, name: str, n: int = 5) -> str:
+    def restart(self, name: str, note: str) -> subprocess.Popen:
+        """Start ``name`` again with its command line; ``note`` goes into its log first."""
+        self.note(name, note)
+        args, python, tee_stderr, stdout = self._specs[name]
+        return self.start(name, args, python, tee_stderr, stdout)
+
+    def note(self, name: str, text: str) -> None:
+        """A line of the launcher's own in the child's log (``--- text ---``)."""
         try:
-            lines = (self.log_dir / f"{name}.log").read_text().strip().splitlines()
+            with open(self.log_dir / f"{name}.log", "a") as fh:
+                fh.write(f"--- freekick train: {text} ---\n")
         except OSError:
-            return ""
-        return " | ".join(lines[-n:])
+            pass
+
+    def log_tail(self, name: str, n: int = 5) -> str:
+        """The last ``n`` lines the child's current run wrote to its log, on one line."""
+        path = self.log_dir / f"{name}.log"
+        try:
+            with open(path, errors="replace") as fh:
+                fh.seek(self._log_from.get(name, 0))
+                lines = [ln.strip() for ln in fh.read().splitlines() if ln.strip()]
+        except OSError:
+            lines = []
+        if not lines:
+            return f"nothing in {path}"
+        return f"last lines of {path}: " + " | ".join(lines[-n:])
+
+    def _write_pids(self) -> None:
+        tmp = self.log_dir / (PIDS_FILE + ".tmp")
+        try:
+            tmp.write_text(json.dumps({n: p.pid for n, p in self.children.items()}))
+            tmp.replace(self.log_dir / PIDS_FILE)
+        except OSError:
+            pass
 
     def stop(self, names: list[str] | None = None, wait_s: float = 5.0) -> None:
         stop_processes([self.children[n] for n in (names or list(self.children)) if n in self.children], wait_s)
 
     def close(self) -> None:
         self.stop()
+        for t in self._tees:
+            t.join(timeout=2.0)
         for f in self._files:
             f.close()
+
+
+def _tee(src, log) -> None:
+    """Copy a child's stderr to ours and to its log, line by line, until it closes."""
+    try:
+        for line in src:
+            sys.stderr.write(line)
+            sys.stderr.flush()
+            try:
+                log.write(line)
+                log.flush()
+            except (OSError, ValueError):   # the log was closed under us: the run is over
+                pass
+    except (OSError, ValueError):
+        pass
+
+
+def child_pids(out: Path) -> dict[str, int]:
+    """The pids of the running ``freekick train`` in ``out`` (DIR/logs/pids.json; {} if none)."""
+    try:
+        data = json.loads((Path(out) / "logs" / PIDS_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+    return {str(k): int(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+
+@dataclass
+class PlayerRestarts:
+    """The launcher's restart policy for the four players, and what it did (``counts``)."""
+
+    max_restarts: int = MAX_RESTARTS
+    backoff_s: tuple[float, ...] = BACKOFF_S
+    counts: dict[str, int] = field(default_factory=dict)
+    due: dict[str, float] = field(default_factory=dict)         # role -> when to start it again
+    exited_0: dict[str, float] = field(default_factory=dict)    # role -> when it exited 0
+
+    def check(self, sup: Supervisor, trainer: subprocess.Popen, now: float) -> None:
+        """Restart what is due; schedule a restart for a player that died or exited early; raise
+        LaunchError (naming the signal, with the player's last log lines) when its tries are used up."""
+        for name in PLAYERS:
+            if name in self.due:
+                if now >= self.due[name]:
+                    del self.due[name]
+                    sup.restart(name, f"restart {self.counts[name]} of {self.max_restarts}")
+                continue
+            rc = sup.children[name].poll()
+            if rc is None:
+                continue
+            if rc == 0:
+                since = self.exited_0.setdefault(name, now)
+                if now - since < EARLY_EXIT_GRACE_S or trainer.poll() is not None:
+                    continue   # the run may be ending: the players leave on the trainer's stop
+            self.exited_0.pop(name, None)
+            what = f"{name} {describe_exit(rc)}" + (" before the trainer was done" if rc == 0 else "")
+            n = self.counts.get(name, 0)
+            if n >= self.max_restarts:
+                used = f"no restart left ({n} of --max-restarts {self.max_restarts} used)"
+                raise LaunchError(f"{what}; {used}: {sup.log_tail(name)}")
+            delay = self.backoff_s[min(n, len(self.backoff_s) - 1)]
+            self.counts[name] = n + 1
+            self.due[name] = now + delay
+            sup.note(name, f"{what}; restarting it in {delay:g} s")
+            print(f"freekick train: {what}; restarting it in {delay:g} s (restart {n + 1} of {self.max_restarts}; "
+                  f"{sup.log_tail(name, 3)})", file=sys.stderr, flush=True)
 
 
 def _wait_ready(proc: subprocess.Popen, timeout: float) -> None:
@@ -300,6 +436,8 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
     except OSError as exc:
         raise LaunchError(f"cannot use the output directory {out}: {exc.strerror or exc}") from None
     sup = Supervisor(logs)
+    restarts = PlayerRestarts(max_restarts=cfg.max_restarts)
+    t_launch = time.time()
     stopping = {"signal": None}
 
     def on_signal(signum, frame):
@@ -316,31 +454,51 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
             _wait_ready(router, 20.0)
         cmds = commands(cfg, endpoint)
         sup.start("server", cmds["server"], cfg.python)
-        for name in ("trainer", "kicker", "receiver", "defender", "goalie"):
-            sup.start(name, cmds[name], cfg.python, inherit_stderr=(name == "trainer"))
+        for name in ("trainer", *PLAYERS):
+            sup.start(name, cmds[name], cfg.python, tee_stderr=(name == "trainer"))
         trainer = sup.children["trainer"]
         deadline = None if cfg.timeout is None else time.monotonic() + cfg.timeout
         while trainer.poll() is None:
             if stopping["signal"] is not None:
                 raise Interrupted(f"interrupted by signal {stopping['signal']}; the episode log is kept in {out}")
-            if deadline is not None and time.monotonic() > deadline:
+            now = time.monotonic()
+            if deadline is not None and now > deadline:
                 raise LaunchError(f"the run did not finish within {cfg.timeout:g} s; the episode log is kept in {out}")
-            for name, p in sup.children.items():
-                if name != "trainer" and p.poll() is not None and p.returncode != 0:
-                    raise LaunchError(f"{name} exited with code {p.returncode}: {sup.log_tail(name)}")
+            for name in ("router", "server"):   # the bus and the world: not restartable in place
+                rc = sup.children[name].poll() if name in sup.children else None
+                if rc is not None and trainer.poll() is None:
+                    raise LaunchError(f"the {name} {describe_exit(rc)}: the run cannot go on without it (run the "
+                                      f"same command again to resume from {out}); {sup.log_tail(name)}")
+            restarts.check(sup, trainer, now)
             time.sleep(0.1)
         if trainer.returncode != 0:
-            raise LaunchError(f"the trainer exited with code {trainer.returncode}")
+            raise LaunchError(f"the trainer {describe_exit(trainer.returncode)} (run the same command again to "
+                              f"resume from {out}); {sup.log_tail('trainer')}")
         # the players heard "stop" and leave by themselves; give them a moment, then stop the rest
-        players = ["kicker", "receiver", "defender", "goalie"]
         end = time.monotonic() + 3.0
-        while time.monotonic() < end and any(sup.children[n].poll() is None for n in players):
+        while time.monotonic() < end and any(sup.children[n].poll() is None for n in PLAYERS):
             time.sleep(0.05)
         return out
     finally:
         sup.close()
+        _record_restarts(out / "summary.json", restarts.counts, t_launch)
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def _record_restarts(path: Path, counts: dict[str, int], since: float) -> None:
+    """Add ``restarts`` ({role: n}) to the summary.json the trainer wrote during this run (one from an
+    earlier run, or none at all when the trainer was killed, is left alone)."""
+    try:
+        if path.stat().st_mtime < since:
+            return
+        summary = json.loads(path.read_text())
+        summary["restarts"] = {name: n for name, n in sorted(counts.items()) if n}
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(summary, indent=2))
+        tmp.replace(path)
+    except (OSError, ValueError, TypeError):
+        pass
 
 
 def _main_thread() -> bool:
@@ -367,6 +525,8 @@ def parser() -> ArgumentParser:
     p.add_argument("--setup-cycles", type=int, default=2)
     p.add_argument("--progress", type=int, default=50, help="progress line every N episodes (0: none)")
     p.add_argument("--timeout", type=float, default=None, help="wall-clock limit of the run in seconds")
+    p.add_argument("--max-restarts", type=int, default=MAX_RESTARTS,
+                   help=f"restarts per player that dies or exits early (default {MAX_RESTARTS}; 0: none)")
     p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
     return p
 
@@ -375,7 +535,8 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
     return TrainingConfig(run=run_config_from_args(ns), out=Path(ns.out), run_id=ns.run_id, connect=ns.connect,
                           topology=ns.topology, uplink=ns.uplink, cpu=ns.cpu, lowlatency=ns.lowlatency,
                           start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, progress=ns.progress,
-                          fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg))
+                          fresh=ns.fresh, timeout=ns.timeout, max_restarts=ns.max_restarts,
+                          server_args=tuple(ns.server_arg))
 
 
 def train_main(argv: list[str] | None = None) -> int:

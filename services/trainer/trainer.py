@@ -482,7 +482,19 @@ class Trainer:
                 "episodes_per_s": self.done_episodes / dt if dt > 0 else 0.0}
 
     def close(self) -> None:
-        self._flush_rows(self.last_cycle, force=True)
+        # at the end (DONE) every waiting row has had its wait; a run stopped before (a signal, a lost
+        # server) logs only the rows whose reports are in: the rest are played again on resume
+        self._flush_rows(self.last_cycle, force=self.state == self.DONE)
+        if self.pending:
+            log.warning("episodes %s not logged: their reports were not in when the run stopped (a resumed run "
+                        "plays them again)", ", ".join(str(r["episode"]) for r in self.pending))
+            for row in self.pending:   # nor counted in the summary
+                self.outcomes[row["outcome"]] -= 1
+                self.passes -= row["pass"]
+                self.goals -= row["shot"]
+                self.done_episodes -= 1
+            self.outcomes = +self.outcomes
+            self.pending = []
         self.log.close()
         out = Path(self.cfg.out) / "summary.json"
         tmp = out.with_suffix(".json.tmp")
