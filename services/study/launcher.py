@@ -3,7 +3,7 @@
     freekick train --experiment N --episodes 2000 --trial K --seed S --out DIR
                    [--fullstate] [--topology embedded|router|peer] [--connect E] [--run-id R]
                    [--defender-strength X] [--goalie-strength X] [--start-episode K0] [--timeout SECONDS]
-                   [--uplink E] [--cpu N] [--frozen]
+                   [--uplink E] [--cpu N] [--frozen] [--max-restarts 3]
 
 The run parameters (``--experiment`` ... ``--frozen``) are a :class:`services.run_config.RunConfig`,
 checked once there; :func:`commands` gives each process its part of it as flags, which the
@@ -29,6 +29,12 @@ The server gets ``--synch --param half_time=-1`` (no half time in a 2000-episode
 lines (episodes, pass and score rates of the last 50, cycles/s) come from the trainer on stderr;
 the other processes' output goes to DIR/logs/<name>.log.  SIGINT/SIGTERM stops every child cleanly
 (SIGTERM, a bounded wait, then SIGKILL); episodes.csv, flushed per episode, survives.
+
+Supervision (docs/services.md, Supervision): a player that dies or exits early is started again
+(``--max-restarts`` per role, default 3, after 0.5, 1, 2 s) and rejoins; the trainer replays the
+episode in flight.  The server, the router or the trainer dying stops the run with one line naming
+the signal and showing that process's last log lines; the same command resumes it.  summary.json
+gets ``restarts`` ({role: n}); DIR/logs/pids.json lists the running processes.
 
 Resume: the learners' state files (DIR/state_kicker.jsonl, DIR/state_receiver.jsonl) and the episode
 log make a second ``freekick train`` with the same DIR, experiment and trial continue after the last

@@ -22,6 +22,12 @@ The learners answer each end with their logging-only report (key ``fk/{run}/play
 in, or ``REPORT_WAIT`` cycles later with empty fields for a missing one.  At the end the trainer
 says ``{"ev": "stop"}``, writes DIR/summary.json and exits 0.
 
+A lost server (its liveliness token ``fk/{run}/alive/server`` vanished, services.players.process.ServerWatch):
+the trainer waits up to ``--server-wait`` seconds, joins again when it is back, aborts the episode in
+flight (reason ``server lost``) and sets it up again: a new server starts at cycle 0 with a fresh world.
+Stopped before the end, the trainer logs no row that still waits for a report (the resumed run plays
+that episode again).
+
 Resume: with ``--start-episode K0`` the run starts at episode K0 and rows >= K0 already in
 DIR/episodes.csv are dropped; without it an existing episodes.csv of the same experiment and trial
 makes the run continue after its last row.

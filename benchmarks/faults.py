@@ -1,0 +1,353 @@
+"""Faults injected into real training runs, and what reached the episode log.
+
+    python benchmarks/faults.py [--episodes 120] [--cases kill-kicker,router-outage,...] [--outage 2]
+                                [--window 3] [--keep DIR]
+
+Cases (each a fresh experiment-1 run; the fault is injected once a third of the episodes is logged):
+
+* ``kill-kicker``, ``kill-receiver``, ``kill-defender``, ``kill-goalie``: ``freekick train`` (the
+  embedded topology), the role's process SIGKILLed; the launcher restarts it and it rejoins;
+* ``kill-trainer``, ``kill-server``: ``freekick train``, the process SIGKILLed; the run stops with an
+  error (checked: one line naming the signal), and the same command run again resumes the run;
+* ``router-outage``: the hand-spawned topology (a router process, the server, the trainer and the four
+  players each started by hand): the router SIGKILLed and started again on the same port after
+  ``--outage`` seconds;
+* ``server-restart``: the hand-spawned topology, the server SIGKILLed and started again at once;
+* ``flood``: the hand-spawned topology, ``--flood`` seconds of malformed payloads on the cmd keys the
+  server reads (every player's and the trainer's), from one foreign client.
+
+For each it prints the rows logged, lost (episodes missing), duplicated, junk (an empty
+kicker_cell/receiver_cell, more than 50 cycles, or an outcome not among the judge's), the episodes
+aborted and replayed (summary.json, every session of the run), the player restarts, the stall (from
+the fault to the next row logged, seconds), and the cycle rate in the ``--window`` seconds after the
+fault against the window before it.  The rate is that of the logged episodes (their cycles plus the
+setup cycles, per second of wall time), the same measure whatever the topology.  Target: 0 lost,
+0 duplicated, 0 junk rows in every case.  On the shared 2-core machine the times are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common.bus import free_tcp_port  # noqa: E402
+from services.run_config import RunConfig  # noqa: E402
+from services.study.launcher import PLAYERS, TrainingConfig, child_env, child_pids, commands  # noqa: E402
+from services.trainer.episode import OUTCOMES  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+CASES = ("kill-kicker", "kill-receiver", "kill-defender", "kill-goalie", "kill-trainer", "kill-server",
+         "router-outage", "server-restart", "flood")
+SETUP_CYCLES = 2
+MAX_CYCLES = 50
+
+
+# ------------------------------------------------------------------------------------ the log
+def read_rows(out: Path) -> list[dict]:
+    try:
+        with open(out / "episodes.csv", newline="") as fh:
+            return list(csv.DictReader(fh))
+    except (FileNotFoundError, csv.Error):
+        return []
+
+
+def is_junk(row: dict) -> bool:
+    try:
+        cycles = int(row["cycles"])
+    except (KeyError, ValueError):
+        return True
+    return not row.get("kicker_cell") or not row.get("receiver_cell") or cycles > MAX_CYCLES \
+        or row.get("outcome") not in OUTCOMES
+
+
+class LogWatch(threading.Thread):
+    """Samples episodes.csv: (time, rows, logged cycles) every ``period`` seconds."""
+
+    def __init__(self, out: Path, period: float = 0.05):
+        super().__init__(daemon=True)
+        self.out, self.period = out, period
+        self.samples: list[tuple[float, int, int]] = []
+        self._stop = threading.Event()
+
+    def run(self) -> None:
+        while not self._stop.is_set():
+            rows = read_rows(self.out)
+            cycles = sum(int(r["cycles"]) + SETUP_CYCLES for r in rows if r.get("cycles", "").isdigit())
+            self.samples.append((time.monotonic(), len(rows), cycles))
+            self._stop.wait(self.period)
+
+    def rows(self) -> int:
+        return self.samples[-1][1] if self.samples else 0
+
+    def wait_rows(self, n: int, alive, timeout: float = 300.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while self.rows() < n and time.monotonic() < deadline and alive():
+            time.sleep(0.05)
+        return self.rows() >= n
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.join(timeout=2)
+
+    def _cycles_at(self, t: float) -> int:
+        best = 0
+        for ts, _, c in self.samples:
+            if ts > t:
+                break
+            best = c
+        return best
+
+    def rate(self, t0: float, t1: float) -> float:
+        return (self._cycles_at(t1) - self._cycles_at(t0)) / (t1 - t0) if t1 > t0 else 0.0
+
+    def stall(self, t_fault: float) -> float | None:
+        """Seconds from the fault to the first row logged after it."""
+        at = next((n for ts, n, _ in self.samples if ts >= t_fault), None)
+        if at is None:
+            return None
+        return next((ts - t_fault for ts, n, _ in self.samples if ts >= t_fault and n > at), None)
+
+
+# ------------------------------------------------------------------------------------ results
+@dataclass
+class Result:
+    case: str
+    episodes: int
+    rows: list[dict] = field(default_factory=list)
+    aborted: int = 0
+    replayed: int = 0
+    restarts: dict = field(default_factory=dict)
+    stall: float | None = None
+    rate_before: float = 0.0
+    rate_during: float = 0.0
+    note: str = ""
+
+    def counts(self) -> tuple[int, int, int, int]:
+        eps = [int(r["episode"]) for r in self.rows if r.get("episode", "").isdigit()]
+        lost = len(set(range(self.episodes)) - set(eps))
+        return len(self.rows), lost, len(eps) - len(set(eps)), sum(is_junk(r) for r in self.rows)
+
+
+def add_summary(res: Result, out: Path, since: float) -> None:
+    """Add one session's summary.json (if it wrote one after ``since``)."""
+    path = out / "summary.json"
+    try:
+        if path.stat().st_mtime < since:
+            return
+        s = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    res.aborted += sum(s.get("aborted", {}).values())
+    res.replayed += int(s.get("replayed", 0))
+    for role, n in s.get("restarts", {}).items():
+        res.restarts[role] = res.restarts.get(role, 0) + int(n)
+
+
+# ------------------------------------------------------------------------------------ the runs
+class Run:
+    """One case's processes: ``freekick train`` or the hand-spawned topology."""
+
+    def __init__(self, out: Path, run_id: str, episodes: int):
+        self.out, self.run_id, self.episodes = out, run_id, episodes
+        self.procs: dict[str, subprocess.Popen] = {}
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+
+    def spawn(self, name: str, args: list[str], stdout=None) -> subprocess.Popen:
+        log = open(self.out / "logs" / f"{name}.log", "a")
+        p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
+                             stdout=stdout or log, stderr=log, text=True)
+        log.close()
+        self.procs[name] = p
+        return p
+
+    def train(self) -> subprocess.Popen:
+        """``freekick train`` as a process of its own (its stderr kept for the error line)."""
+        args = ["-m", "services.cli", "train", "--experiment", "1", "--episodes", str(self.episodes), "--seed", "3",
+                "--out", str(self.out), "--run-id", self.run_id, "--progress", "0", "--timeout", "600"]
+        p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.procs["train"] = p
+        return p
+
+    def router(self, endpoint: str) -> None:
+        p = self.spawn("router", ["-m", "common.router", "--listen", endpoint], stdout=subprocess.PIPE)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            line = p.stdout.readline()
+            if line.startswith("READY"):
+                return
+            if not line and p.poll() is not None:
+                raise RuntimeError("the router did not start")
+        raise RuntimeError("the router was not ready in 30 s")
+
+    def by_hand(self, endpoint: str) -> dict[str, list[str]]:
+        cfg = TrainingConfig(RunConfig(experiment=1, episodes=self.episodes, seed=3), out=self.out,
+                             connect=endpoint, run_id=self.run_id, progress=0)
+        cmds = commands(cfg, endpoint)
+        for name, args in cmds.items():
+            self.spawn(name, args)
+        return cmds
+
+    def close(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5)
+
+
+def flood(endpoint: str, run_id: str, seconds: float) -> int:
+    """Malformed payloads on every cmd key the server reads, for ``seconds``; returns how many."""
+    import zenoh
+
+    from common.bus import BusConfig, close_quietly, open_session
+    from common.keys import Keys
+
+    keys = Keys(run_id)
+    session = open_session(BusConfig(mode="client", connect=[endpoint]))
+    targets = [keys.trainer_cmd, *(keys.cmd(p) for p in ("l1", "l2", "r1", "r2"))]
+    pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.DROP) for k in targets]
+    junk = [b"", b"\xc1", b"\x92\x01", b"\x81\xa5cycle\xcb\x7f\xf0\x00\x00\x00\x00\x00\x00", b"\xff" * 64]
+    n = 0
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            for pub in pubs:
+                pub.put(junk[n % len(junk)])
+                n += 1
+    finally:
+        for pub in pubs:
+            pub.undeclare()
+        close_quietly(session)
+    return n
+
+
+def run_case(case: str, episodes: int, base: Path, outage: float, window: float, flood_s: float) -> Result:
+    out = base / case
+    shutil.rmtree(out, ignore_errors=True)
+    run = Run(out, f"bench-{case}", episodes)
+    res = Result(case, episodes)
+    watch = LogWatch(out)
+    watch.start()
+    t_session = time.time()
+    at = max(1, episodes // 3)
+    try:
+        if case.startswith("kill-"):
+            role = case[len("kill-"):]
+            train = run.train()
+            if not watch.wait_rows(at, lambda: train.poll() is None):
+                raise RuntimeError(f"no {at} rows: {train.stderr.read()[-500:]}")
+            pids = child_pids(out)
+            t_fault = time.monotonic()
+            os.kill(pids[role], signal.SIGKILL)
+            _, err = train.communicate(timeout=600)
+            if role in PLAYERS:
+                if train.returncode != 0:
+                    res.note = f"train exited {train.returncode}: {err.strip().splitlines()[-1:]}"
+            else:
+                last = (err.strip().splitlines() or [""])[-1]
+                res.note = f"stopped (exit {train.returncode}): {last[:110]}"
+                add_summary(res, out, t_session)
+                t_session = time.time()
+                again = run.train()   # the same command: it resumes
+                _, err2 = again.communicate(timeout=600)
+                if again.returncode != 0:
+                    res.note += f"; rerun exited {again.returncode}: {err2.strip()[-200:]}"
+        else:
+            endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+            run.router(endpoint)
+            cmds = run.by_hand(endpoint)
+            trainer = run.procs["trainer"]
+            if not watch.wait_rows(at, lambda: trainer.poll() is None):
+                raise RuntimeError(f"no {at} rows")
+            t_fault = time.monotonic()
+            if case == "router-outage":
+                run.procs["router"].kill()
+                run.procs["router"].wait(timeout=10)
+                time.sleep(outage)
+                run.router(endpoint)
+                res.note = f"router down {outage:g} s"
+            elif case == "server-restart":
+                run.procs["server"].kill()
+                run.procs["server"].wait(timeout=10)
+                run.spawn("server", cmds["server"])
+            elif case == "flood":
+                n = flood(endpoint, run.run_id, flood_s)
+                res.note = f"{n} malformed payloads in {flood_s:g} s"
+            trainer.wait(timeout=600)
+            if trainer.returncode != 0:
+                res.note += f"; trainer exited {trainer.returncode}"
+        add_summary(res, out, t_session)
+        res.stall = watch.stall(t_fault)
+        first = watch.samples[0][0] if watch.samples else t_fault
+        res.rate_before = watch.rate(max(first, t_fault - window), t_fault)
+        res.rate_during = watch.rate(t_fault, t_fault + window)
+    finally:
+        run.close()
+        watch.stop()
+    res.rows = read_rows(out)
+    return res
+
+
+def print_table(results: list[Result]) -> None:
+    head = (f"{'case':<15} {'rows':>5} {'lost':>5} {'dup':>4} {'junk':>5} {'abort':>6} {'replay':>6} {'restarts':>9} "
+            f"{'stall s':>8} {'cyc/s before':>12} {'during':>7}  note")
+    print(head)
+    print("-" * len(head))
+    for r in results:
+        rows, lost, dup, junk = r.counts()
+        stall = "-" if r.stall is None else f"{r.stall:.2f}"
+        restarts = ",".join(f"{k}:{v}" for k, v in sorted(r.restarts.items())) or "0"
+        print(f"{r.case:<15} {rows:>5} {lost:>5} {dup:>4} {junk:>5} {r.aborted:>6} {r.replayed:>6} {restarts:>9} "
+              f"{stall:>8} {r.rate_before:>12.0f} {r.rate_during:>7.0f}  {r.note}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--episodes", type=int, default=120, help="episodes per case (default 120)")
+    p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")
+    p.add_argument("--outage", type=float, default=2.0, help="router outage in seconds (default 2)")
+    p.add_argument("--flood", type=float, default=3.0, help="flood duration in seconds (default 3)")
+    p.add_argument("--window", type=float, default=3.0, help="rate window before/after the fault (default 3 s)")
+    p.add_argument("--keep", default=None, metavar="DIR", help="keep every case's output in DIR")
+    ns = p.parse_args(argv)
+    cases = [c.strip() for c in ns.cases.split(",") if c.strip()]
+    bad = [c for c in cases if c not in CASES]
+    if bad or ns.episodes < 3:
+        p.error(f"unknown case(s) {bad}" if bad else "--episodes must be at least 3")
+    base = Path(ns.keep) if ns.keep else Path(tempfile.mkdtemp(prefix="fk-faults-"))
+    results = []
+    try:
+        for case in cases:
+            t0 = time.monotonic()
+            try:
+                results.append(run_case(case, ns.episodes, base, ns.outage, ns.window, ns.flood))
+            except Exception as exc:   # one case failing must not hide the others
+                results.append(Result(case, ns.episodes, note=f"FAILED: {exc}"))
+            print(f"# {case}: {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
+    finally:
+        if not ns.keep:
+            shutil.rmtree(base, ignore_errors=True)
+    print_table(results)
+    return 0 if all(r.counts()[1:] == (0, 0, 0) and not r.note.startswith("FAILED") for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
