@@ -80,14 +80,14 @@ class LogWatch(threading.Thread):
         super().__init__(daemon=True)
         self.out, self.period = out, period
         self.samples: list[tuple[float, int, int]] = []
-        self._stop = threading.Event()
+        self._halt = threading.Event()
 
     def run(self) -> None:
-        while not self._stop.is_set():
+        while not self._halt.is_set():
             rows = read_rows(self.out)
             cycles = sum(int(r["cycles"]) + SETUP_CYCLES for r in rows if r.get("cycles", "").isdigit())
             self.samples.append((time.monotonic(), len(rows), cycles))
-            self._stop.wait(self.period)
+            self._halt.wait(self.period)
 
     def rows(self) -> int:
         return self.samples[-1][1] if self.samples else 0
@@ -99,7 +99,7 @@ class LogWatch(threading.Thread):
         return self.rows() >= n
 
     def stop(self) -> None:
-        self._stop.set()
+        self._halt.set()
         self.join(timeout=2)
 
     def _cycles_at(self, t: float) -> int:

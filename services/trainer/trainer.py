@@ -237,6 +237,8 @@ class Trainer:
         #: look comes from a server that is back, or a new one that starts afresh at cycle 0
         self._server_lost = False
         self.server_losses = 0
+        #: learners that left since the last replay: a report they still owe will never come
+        self._lost_learners: set[str] = set()
         self._cycles_before = 0   # cycles seen from servers before the current one
         self.last_look_at = time.monotonic()
         #: players whose liveliness token vanished (the server's "left" event) and who have not
@@ -256,6 +258,18 @@ class Trainer:
         if not resumed:
             self.done_episodes += 1
 
+    def _uncount(self, row: dict) -> None:
+        """Take back the _count of a row that is not logged after all (the latest counted one)."""
+        if sum(self.outcomes.values()) <= len(self.first_block):
+            self.first_block.pop()
+        self.outcomes[row["outcome"]] -= 1
+        self.outcomes = +self.outcomes
+        if self.recent:
+            self.recent.pop()
+        self.passes -= row["pass"]
+        self.goals -= row["shot"]
+        self.done_episodes -= 1
+
     def on_report(self, pid: str, msg: dict) -> None:
         ep = msg.get("ep")
         if pid not in (KICKER, RECEIVER) or not isinstance(ep, int):
@@ -271,7 +285,15 @@ class Trainer:
         reps = self.reports.get(row["episode"])
         if reps is not None and len(reps) == 2:
             return True
+        if self._owed(row):
+            return False
         return cycle - row["_at"] >= REPORT_WAIT and time.monotonic() - row["_t"] >= REPORT_WAIT_S
+
+    def _owed(self, row: dict) -> bool:
+        """Whether the row waits for the report of a learner that left (it never comes: the episode
+        is played again, :meth:`_rewind_unreported`, never logged with empty fields)."""
+        reps = self.reports.get(row["episode"], {})
+        return any(pid not in reps for pid in self._lost_learners)
 
     def _flush_rows(self, cycle: int, force: bool = False) -> None:
         """Write the waiting rows in episode order: a row goes once both reports are in, or after
@@ -285,7 +307,7 @@ class Trainer:
                     continue
                 reps = self.reports.get(row["episode"], {})
                 if not force and len(reps) != 2:
-                    if cycle - row["_at"] < REPORT_WAIT:
+                    if cycle - row["_at"] < REPORT_WAIT or self._owed(row):
                         still.append(row)
                         continue
                     if now is None:
@@ -342,6 +364,8 @@ class Trainer:
             if e.by in PLAYERS:
                 if e.type == "left":
                     self.gone.add(e.by)
+                    if e.by in (KICKER, RECEIVER):
+                        self._lost_learners.add(e.by)
                     left = True
                 elif e.type == "joined":
                     self.gone.discard(e.by)
@@ -359,6 +383,29 @@ class Trainer:
     def _all_present(self, look: Look) -> bool:
         present = {p.id for p in look.players}
         return all(p in present and p not in self.gone for p in PLAYERS)
+
+    def _rewind_unreported(self) -> None:
+        """Before the replay: an episode that ended but still waits for the report of a learner that
+        left since will never get it (the learner reports before it writes its state file, so its
+        new process resumes from the episode before).  That episode, and any after it, is played
+        again instead of logged with empty fields (the other learner's update of it is then applied
+        twice, as after a crash between an update and the row: docs/services.md, Resume)."""
+        lost, self._lost_learners = self._lost_learners, set()
+        if not lost or not self.pending:
+            return
+        with self.lock:
+            cut = next((i for i, row in enumerate(self.pending)
+                        if any(pid not in self.reports.get(row["episode"], {}) for pid in lost)), None)
+            if cut is None:
+                return
+            dropped, self.pending = self.pending[cut:], self.pending[:cut]
+            for row in dropped:
+                self.reports.pop(row["episode"], None)
+        for row in reversed(dropped):
+            self._uncount(row)
+        self.episode = dropped[0]["episode"]
+        log.warning("episode %d is played again: %s left before reporting it", self.episode,
+                    " and ".join(sorted(lost)))
 
     def _abort(self, reason: str, cycle: int) -> list[list]:
         """Give the episode up and wait to set it up again (same episode number, same seed)."""
@@ -421,6 +468,10 @@ class Trainer:
             if self._abort_pending:
                 self._abort_pending = False
                 self.replayed += 1
+                self._rewind_unreported()
+                if self.episode >= self.cfg.run.episodes:
+                    self.state, self.state_cycle = self.STOPPING, cycle
+                    return []
                 return self._setup_cmds(cycle)
             self.t_start, self.first_cycle, self._cycles_before = time.monotonic(), cycle, 0
             if self.episode >= self.cfg.run.episodes:
@@ -439,6 +490,12 @@ class Trainer:
             self.judge = EpisodeJudge(KICKER, RECEIVER, max_cycles=self.cfg.max_cycles)
             return [["change_mode", "free_kick_l"], ["say", {"ev": "go", "ep": self.episode}]]
         if state == self.STOPPING:
+            if look.events:
+                self._roster(look)
+            if self._lost_learners and any(self._owed(r) for r in self.pending):
+                # the last episodes wait for a report that never comes: play them again
+                self.state, self.wait_since, self._abort_pending = self.WAIT, time.monotonic(), True
+                return []
             if self.pending and (cycle - self.state_cycle < REPORT_WAIT
                                  or time.monotonic() - self.pending[-1]["_t"] < REPORT_WAIT_S):
                 self._flush_rows(cycle)
@@ -494,12 +551,8 @@ class Trainer:
         if self.pending:
             log.warning("episodes %s not logged: their reports were not in when the run stopped (a resumed run "
                         "plays them again)", ", ".join(str(r["episode"]) for r in self.pending))
-            for row in self.pending:   # nor counted in the summary
-                self.outcomes[row["outcome"]] -= 1
-                self.passes -= row["pass"]
-                self.goals -= row["shot"]
-                self.done_episodes -= 1
-            self.outcomes = +self.outcomes
+            for row in reversed(self.pending):   # nor counted in the summary
+                self._uncount(row)
             self.pending = []
         self.log.close()
         out = Path(self.cfg.out) / "summary.json"
