@@ -198,12 +198,15 @@ class PlayerLink:
         self.errors = 0
         self.failures = 0
         self.senses = 0
-        self._token = declare_token(session, keys.alive(pid))
         self._cmd = session.declare_publisher(keys.cmd(pid), congestion_control=zenoh.CongestionControl.BLOCK)
         self._report = session.declare_publisher(keys.report(pid), congestion_control=zenoh.CongestionControl.BLOCK)
         agent.report_fn = self.report
         self._subs = [session.declare_subscriber(keys.sense(pid), self._on_sense),
                       session.declare_subscriber(keys.error(pid), self._on_error)]
+        # the token last: a player that rejoins a running server (its id is still on the roster) is
+        # waited for as soon as its token shows, so its sense subscriber must already be there (else
+        # the first sense is lost and the cycle waits out the server's synch timeout)
+        self._token = declare_token(session, keys.alive(pid))
 
     def report(self, msg: dict) -> None:
         try:

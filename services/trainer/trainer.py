@@ -568,10 +568,10 @@ class TrainerLink:
         self.trainer, self.stop = trainer, stop
         self.malformed = 0
         self.failures = 0
-        self._token = declare_token(session, keys.alive_trainer)
         self._cmd = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
         self._subs = [session.declare_subscriber(keys.report_all, self._on_report),
                       session.declare_subscriber(keys.look, self._on_look)]
+        self._token = declare_token(session, keys.alive_trainer)   # last, as a player's (PlayerLink)
 
     def _on_report(self, sample: zenoh.Sample) -> None:
         msg = unpack_map(sample.payload.to_bytes())
