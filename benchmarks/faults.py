@@ -20,7 +20,7 @@ For each it prints the rows logged, lost (episodes missing), duplicated, junk (a
 kicker_cell/receiver_cell, more than 50 cycles, or an outcome not among the judge's), the episodes
 aborted and replayed (summary.json, every session of the run), the player restarts, the stall (from
 the fault to the next row logged, seconds), and the cycle rate in the ``--window`` seconds after the
-fault against the window before it.  The rate is that of the logged episodes (their cycles plus the
+fault against the window before it (from the first row on, not the start-up).  The rate is that of the logged episodes (their cycles plus the
 setup cycles, per second of wall time), the same measure whatever the topology.  Target: 0 lost,
 0 duplicated, 0 junk rows in every case.  On the shared 2-core machine the times are noisy.
 """
@@ -296,7 +296,7 @@ def run_case(case: str, episodes: int, base: Path, outage: float, window: float,
                 res.note += f"; trainer exited {trainer.returncode}"
         add_summary(res, out, t_session)
         res.stall = watch.stall(t_fault)
-        first = watch.samples[0][0] if watch.samples else t_fault
+        first = next((ts for ts, n, _ in watch.samples if n > 0), t_fault)   # not the start-up
         res.rate_before = watch.rate(max(first, t_fault - window), t_fault)
         res.rate_during = watch.rate(t_fault, t_fault + window)
     finally:
