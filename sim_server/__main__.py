@@ -7,7 +7,9 @@
 Parameters: the table's defaults, then ``--config`` (JSON or TOML), then every ``--param``, then
 the flags (``--synch``/``--realtime`` set synch_mode, ``--fullstate``, ``--deterministic``,
 ``--seed``).  With ``--mode router --listen E`` the server's own session hosts the router; with
-``--mode peer --listen E`` the clients connect to it directly (a peer star).  Prints ``READY <run>``
+``--mode peer --listen E`` the clients connect to it directly (a peer star).  Once it serves it declares
+the liveliness token ``fk/{run}/alive/server`` (the clients notice a lost server by it; it is no
+participant: the server's ``alive/*`` subscriber ignores it).  Prints ``READY <run>``
 on stdout once it serves; exits 0 on SIGINT/SIGTERM, 2 with one line on bad input.
 """
 
@@ -17,8 +19,15 @@ import argparse
 import os
 import sys
 
-from common.bus import add_bus_arguments, bus_config_from_args, close_quietly, open_session
-from common.keys import check_run_id, parse_player_id
+from common.bus import (
+    add_bus_arguments,
+    bus_config_from_args,
+    close_quietly,
+    declare_token,
+    open_session,
+    undeclare_all,
+)
+from common.keys import Keys, check_run_id, parse_player_id
 from common.runtime import ArgumentParser, UsageError, run_cli, setup_logging, stop_event
 from sim_server.params import ServerParams, load_config, parse_assignment
 
@@ -98,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         setup_logging(PROG, ns.log_level)
         stop = stop_event()
         session = open_session(cfg, wait_s=ns.connect_wait)
-        server = None
+        server = token = None
         try:
             from sim_server.server import SimServer
 
@@ -106,9 +115,13 @@ def main(argv: list[str] | None = None) -> int:
                 server = SimServer(session, ns.run, params, record=ns.record, wait_for=wait_for)
             except ValueError as exc:
                 raise UsageError(str(exc)) from None
+            # the server's presence, once it serves: the clients follow this token and rejoin when
+            # it is back after vanishing (a router outage, a server started again); no participant
+            token = declare_token(session, Keys(ns.run).alive_server)
             print(f"READY {ns.run}", flush=True)
             server.run(stop, max_cycles=ns.max_cycles)
         finally:
+            undeclare_all([token] if token is not None else [])
             if server is not None:
                 server.close()
             close_quietly(session)

@@ -4,7 +4,6 @@ Zenoh entities (keys of PROTOCOL.md, common.keys):
 
 * queryables ``server/init`` (join) and ``server/status`` (StatusReply);
 * a liveliness subscriber on ``alive/*`` (history on): who is present;
-* its own liveliness token ``alive/server`` (not a participant): the clients notice a lost server by it;
 * callback subscribers on ``player/*/cmd`` and ``trainer/cmd``: decode (sim_server.wire's fast path),
   check the cycle, store; the callback that stores the last expected cmd of the cycle steps the
   simulation and publishes the next cycle itself, on its own thread (no hand-over to the loop);
@@ -120,9 +119,6 @@ class SimServer:
             s.declare_subscriber(k.cmd_every, self._on_cmd),
             s.declare_queryable(k.init, self._on_init),
             s.declare_queryable(k.status, self._on_status),
-            # last, once the queryables serve: the clients follow this token, and a client that
-            # saw it vanish rejoins (queries init again) when it is back
-            s.liveliness().declare_token(k.alive_server),
         ]
 
     def close(self) -> None:
