@@ -27,7 +27,9 @@ reports by calling ``self.report_fn(dict)`` when the base gives it one (learners
 
 from __future__ import annotations
 
+import argparse
 import logging
+import math
 import os
 import sys
 import threading
@@ -64,13 +66,24 @@ log = logging.getLogger("services.player")
 SERVER_WAIT_S = 30.0
 
 
+def _seconds(text: str) -> float:
+    """An argparse ``type=``: a positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
+
+
 def base_parser(prog: str, description: str) -> ArgumentParser:
     p = ArgumentParser(prog=prog, description=description)
     p.add_argument("--run", default=os.environ.get("FK_RUN"), help="run id (default $FK_RUN)")
     add_bus_arguments(p)
     p.add_argument("--join-wait", type=float, default=60.0, metavar="SECONDS",
                    help="how long to keep asking the server to let us join (default 60)")
-    p.add_argument("--server-wait", type=float, default=SERVER_WAIT_S, metavar="SECONDS",
+    p.add_argument("--server-wait", type=_seconds, default=SERVER_WAIT_S, metavar="SECONDS",
                    help=f"how long to wait for a lost server to come back before giving up "
                         f"(default {SERVER_WAIT_S:g})")
     p.add_argument("--log-level", default=None, help="logging level (default $FK_LOG_LEVEL or WARNING)")
