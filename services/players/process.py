@@ -62,6 +62,8 @@ from common.runtime import ArgumentParser, UsageError, print_error, run_cli, set
 
 log = logging.getLogger("services.player")
 
+#: the longest wait for one answer to a join query (a loaded server may take seconds)
+JOIN_ATTEMPT_S = 10.0
 #: how long a client waits for a lost server (its liveliness token gone) to come back
 SERVER_WAIT_S = 30.0
 
@@ -109,7 +111,9 @@ def join(session: zenoh.Session, keys: Keys, request: InitRequest, wait_s: float
     payload = encode(request)
     while True:
         left = deadline - time.monotonic()
-        for reply in session.get(keys.init, payload=payload, timeout=max(0.2, min(2.0, left))):
+        # a get with no server there returns at once; a long wait per attempt is for a slow server,
+        # whose answer a retry would turn into "id taken" (by our own first attempt)
+        for reply in session.get(keys.init, payload=payload, timeout=max(0.2, min(JOIN_ATTEMPT_S, left))):
             sample = reply.ok
             if sample is None:
                 continue

@@ -19,7 +19,9 @@ Episode n, cycle by cycle (the trainer answers every look with one trainer cmd):
 
 The learners answer each end with their logging-only report (key ``fk/{run}/player/{id}/report``,
 ``{"ep", "cell", "weights"}``); the row of episode n is written (and flushed) once both reports are
-in, or ``REPORT_WAIT`` cycles later with empty fields for a missing one.  At the end the trainer
+in; a report that has not come ``REPORT_WAIT`` cycles (and ``REPORT_WAIT_S`` seconds) later never
+will (lost with a link, or the learner ignored that end), and the episode is played again instead
+(a row has empty learner fields only for players that never report, such as scripted ones).  At the end the trainer
 says ``{"ev": "stop"}``, writes DIR/summary.json and exits 0.
 
 A lost server (its liveliness token ``fk/{run}/alive/server`` vanished, services.players.process.ServerWatch):
@@ -239,6 +241,8 @@ class Trainer:
         self.server_losses = 0
         #: learners that left since the last replay: a report they still owe will never come
         self._lost_learners: set[str] = set()
+        self._report_lost = False   # a row gave up waiting for a report: abort the episode in flight
+        self._reporters: set[str] = set()   # learners that have reported in this session
         self._cycles_before = 0   # cycles seen from servers before the current one
         self.last_look_at = time.monotonic()
         #: players whose liveliness token vanished (the server's "left" event) and who have not
@@ -276,6 +280,7 @@ class Trainer:
             return
         with self.lock:
             self.reports.setdefault(ep, {})[pid] = msg
+            self._reporters.add(pid)
 
     def _flushable(self, cycle: int) -> bool:
         """Whether _flush_rows(cycle) would write a row: only the first waiting row can go first.
@@ -288,6 +293,15 @@ class Trainer:
         if self._owed(row):
             return False
         return cycle - row["_at"] >= REPORT_WAIT and time.monotonic() - row["_t"] >= REPORT_WAIT_S
+
+    def _owe(self, row: dict) -> bool:
+        """The reports ``row`` still waits for will not come: its episode is to be played again, if
+        one of them is a learner's that has reported before (True)."""
+        reps = self.reports.get(row["episode"], {})
+        missing = {pid for pid in self._reporters if pid not in reps}
+        self._lost_learners |= missing
+        self._report_lost = self._report_lost or bool(missing)
+        return bool(missing)
 
     def _owed(self, row: dict) -> bool:
         """Whether the row waits for the report of a learner that left (it never comes: the episode
@@ -313,6 +327,12 @@ class Trainer:
                     if now is None:
                         now = time.monotonic()
                     if now - row["_t"] < REPORT_WAIT_S:
+                        still.append(row)
+                        continue
+                    # a report that did not come in its time never will (lost with a link, or the
+                    # learner ignored that end): the episode is played again, never logged with holes
+                    # (players that never report, as scripted ones, get their rows with empty fields)
+                    if self._owe(row):
                         still.append(row)
                         continue
                 for pid, cellcol, wcols in _REPORT_FIELDS:
@@ -431,8 +451,9 @@ class Trainer:
             self._cycles_before += max(0, previous - self.first_cycle)
         self.first_cycle = previous = cycle - 1
         self.state_cycle = cycle
-        for row in self.pending:
-            row["_at"] = cycle
+        for row in self.pending:   # a report sent while our link was down is lost: play that episode again
+            self._owe(row)
+        self._report_lost = False   # the caller aborts the episode in flight anyway
         self.gone.clear()
 
     def on_look(self, look: Look) -> list[list]:
@@ -448,6 +469,10 @@ class Trainer:
                 return self._abort("server lost", cycle)
         if self.pending and self._flushable(cycle):
             self._flush_rows(cycle)
+            if self._report_lost:
+                self._report_lost = False
+                if self.state in (self.PLAY, self.SETUP):
+                    return self._abort("report lost", cycle)
         state = self.state
         if state == self.PLAY:   # the common cycle: the judge, and nothing to send until its verdict
             if cycle != previous + 1 or look.events:
