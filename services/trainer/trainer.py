@@ -19,8 +19,16 @@ Episode n, cycle by cycle (the trainer answers every look with one trainer cmd):
 
 The learners answer each end with their logging-only report (key ``fk/{run}/player/{id}/report``,
 ``{"ep", "cell", "weights"}``); the row of episode n is written (and flushed) once both reports are
-in, or ``REPORT_WAIT`` cycles later with empty fields for a missing one.  At the end the trainer
+in; a report that has not come ``REPORT_WAIT`` cycles (and ``REPORT_WAIT_S`` seconds) later never
+will (lost with a link, or the learner ignored that end), and the episode is played again instead
+(a row has empty learner fields only for players that never report, such as scripted ones).  At the end the trainer
 says ``{"ev": "stop"}``, writes DIR/summary.json and exits 0.
+
+A lost server (its liveliness token ``fk/{run}/alive/server`` vanished, services.players.process.ServerWatch):
+the trainer waits up to ``--server-wait`` seconds, joins again when it is back, aborts the episode in
+flight (reason ``server lost``) and sets it up again: a new server starts at cycle 0 with a fresh world.
+Stopped before the end, the trainer logs no row that still waits for a report (the resumed run plays
+that episode again).
 
 Resume: with ``--start-episode K0`` the run starts at episode K0 and rows >= K0 already in
 DIR/episodes.csv are dropped; without it an existing episodes.csv of the same experiment and trial
@@ -52,7 +60,7 @@ from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, dec
 from common.runtime import UsageError, print_error, run_cli, setup_logging, stop_event
 from common.seeding import rng_from
 from services.learning import get_experiment
-from services.players.process import base_parser, check_run, join
+from services.players.process import ServerGone, ServerWatch, base_parser, check_run, join
 from services.run_config import RunConfig, add_run_arguments, check_at_least, flag_type, run_config_from_args
 from services.trainer.episode import EpisodeJudge, sample_placement
 
@@ -229,6 +237,16 @@ class Trainer:
         self.replayed = 0
         self._abort_pending = False
         self.wait_since = time.monotonic()   # when the trainer began waiting for the four players
+        #: the server's liveliness token vanished (set from zenoh's thread by server_lost): the next
+        #: look comes from a server that is back, or a new one that starts afresh at cycle 0
+        self._server_lost = False
+        self.server_losses = 0
+        #: learners that left since the last replay: a report they still owe will never come
+        self._lost_learners: set[str] = set()
+        self._report_lost = False   # a row gave up waiting for a report: abort the episode in flight
+        self._reporters: set[str] = set()   # learners that have reported in this session
+        self._cycles_before = 0   # cycles seen from servers before the current one
+        self.last_look_at = time.monotonic()
         #: players whose liveliness token vanished (the server's "left" event) and who have not
         #: joined again since: their bodies stay on the field, but nobody plays them
         self.gone: set[str] = set()
@@ -246,12 +264,25 @@ class Trainer:
         if not resumed:
             self.done_episodes += 1
 
+    def _uncount(self, row: dict) -> None:
+        """Take back the _count of a row that is not logged after all (the latest counted one)."""
+        if sum(self.outcomes.values()) <= len(self.first_block):
+            self.first_block.pop()
+        self.outcomes[row["outcome"]] -= 1
+        self.outcomes = +self.outcomes
+        if self.recent:
+            self.recent.pop()
+        self.passes -= row["pass"]
+        self.goals -= row["shot"]
+        self.done_episodes -= 1
+
     def on_report(self, pid: str, msg: dict) -> None:
         ep = msg.get("ep")
         if pid not in (KICKER, RECEIVER) or not isinstance(ep, int):
             return
         with self.lock:
             self.reports.setdefault(ep, {})[pid] = msg
+            self._reporters.add(pid)
 
     def _flushable(self, cycle: int) -> bool:
         """Whether _flush_rows(cycle) would write a row: only the first waiting row can go first.
@@ -261,7 +292,24 @@ class Trainer:
         reps = self.reports.get(row["episode"])
         if reps is not None and len(reps) == 2:
             return True
+        if self._owed(row):
+            return False
         return cycle - row["_at"] >= REPORT_WAIT and time.monotonic() - row["_t"] >= REPORT_WAIT_S
+
+    def _owe(self, row: dict) -> bool:
+        """The reports ``row`` still waits for will not come: its episode is to be played again, if
+        one of them is a learner's that has reported before (True)."""
+        reps = self.reports.get(row["episode"], {})
+        missing = {pid for pid in self._reporters if pid not in reps}
+        self._lost_learners |= missing
+        self._report_lost = self._report_lost or bool(missing)
+        return bool(missing)
+
+    def _owed(self, row: dict) -> bool:
+        """Whether the row waits for the report of a learner that left (it never comes: the episode
+        is played again, :meth:`_rewind_unreported`, never logged with empty fields)."""
+        reps = self.reports.get(row["episode"], {})
+        return any(pid not in reps for pid in self._lost_learners)
 
     def _flush_rows(self, cycle: int, force: bool = False) -> None:
         """Write the waiting rows in episode order: a row goes once both reports are in, or after
@@ -275,12 +323,18 @@ class Trainer:
                     continue
                 reps = self.reports.get(row["episode"], {})
                 if not force and len(reps) != 2:
-                    if cycle - row["_at"] < REPORT_WAIT:
+                    if cycle - row["_at"] < REPORT_WAIT or self._owed(row):
                         still.append(row)
                         continue
                     if now is None:
                         now = time.monotonic()
                     if now - row["_t"] < REPORT_WAIT_S:
+                        still.append(row)
+                        continue
+                    # a report that did not come in its time never will (lost with a link, or the
+                    # learner ignored that end): the episode is played again, never logged with holes
+                    # (players that never report, as scripted ones, get their rows with empty fields)
+                    if self._owe(row):
                         still.append(row)
                         continue
                 for pid, cellcol, wcols, role in _REPORT_FIELDS:
@@ -336,6 +390,8 @@ class Trainer:
             if e.by in PLAYERS:
                 if e.type == "left":
                     self.gone.add(e.by)
+                    if e.by in (KICKER, RECEIVER):
+                        self._lost_learners.add(e.by)
                     left = True
                 elif e.type == "joined":
                     self.gone.discard(e.by)
@@ -354,6 +410,29 @@ class Trainer:
         present = {p.id for p in look.players}
         return all(p in present and p not in self.gone for p in PLAYERS)
 
+    def _rewind_unreported(self) -> None:
+        """Before the replay: an episode that ended but still waits for the report of a learner that
+        left since will never get it (the learner reports before it writes its state file, so its
+        new process resumes from the episode before).  That episode, and any after it, is played
+        again instead of logged with empty fields (the other learner's update of it is then applied
+        twice, as after a crash between an update and the row: docs/services.md, Resume)."""
+        lost, self._lost_learners = self._lost_learners, set()
+        if not lost or not self.pending:
+            return
+        with self.lock:
+            cut = next((i for i, row in enumerate(self.pending)
+                        if any(pid not in self.reports.get(row["episode"], {}) for pid in lost)), None)
+            if cut is None:
+                return
+            dropped, self.pending = self.pending[cut:], self.pending[:cut]
+            for row in dropped:
+                self.reports.pop(row["episode"], None)
+        for row in reversed(dropped):
+            self._uncount(row)
+        self.episode = dropped[0]["episode"]
+        log.warning("episode %d is played again: %s left before reporting it", self.episode,
+                    " and ".join(sorted(lost)))
+
     def _abort(self, reason: str, cycle: int) -> list[list]:
         """Give the episode up and wait to set it up again (same episode number, same seed)."""
         log.warning("episode %d aborted at cycle %d (%s): it will be replayed", self.episode, cycle, reason)
@@ -363,14 +442,43 @@ class Trainer:
         self.state, self.state_cycle, self.judge = self.WAIT, cycle, None
         return [["say", {"ev": "abort", "ep": self.episode}]]
 
+    def server_lost(self) -> None:
+        """The server's liveliness token vanished (any thread): the episode in flight is lost."""
+        self._server_lost = True
+
+    def _server_back(self, cycle: int, previous: int) -> None:
+        """The first look after the server was lost: the same server after a router outage, or a new
+        one with a fresh world at cycle 0.  Count the old server's cycles, and let what waits for a
+        number of cycles (rows for their reports, the stop) count from this look.  The roster starts
+        again too: a new server's looks list only who joined it (a player lost meanwhile is missing)."""
+        self._server_lost = False
+        self.server_losses += 1
+        if self.first_cycle is not None:
+            self._cycles_before += max(0, previous - self.first_cycle)
+        self.first_cycle = previous = cycle - 1
+        self.state_cycle = cycle
+        for row in self.pending:   # a report sent while our link was down is lost: play that episode again
+            self._owe(row)
+        self._report_lost = False   # the caller aborts the episode in flight anyway
+        self.gone.clear()
+
     def on_look(self, look: Look) -> list[list]:
         cycle = look.cycle
+        self.last_look_at = time.monotonic()
         previous = self.last_cycle
         if self.first_cycle is None:
             self.first_cycle = previous = cycle - 1
         self.last_cycle = cycle
+        if self._server_lost:
+            self._server_back(cycle, previous)
+            if self.state in (self.PLAY, self.SETUP):
+                return self._abort("server lost", cycle)
         if self.pending and self._flushable(cycle):
             self._flush_rows(cycle)
+            if self._report_lost:
+                self._report_lost = False
+                if self.state in (self.PLAY, self.SETUP):
+                    return self._abort("report lost", cycle)
         state = self.state
         if state == self.PLAY:   # the common cycle: the judge, and nothing to send until its verdict
             if cycle != previous + 1 or look.events:
@@ -391,8 +499,12 @@ class Trainer:
             if self._abort_pending:
                 self._abort_pending = False
                 self.replayed += 1
+                self._rewind_unreported()
+                if self.episode >= self.cfg.run.episodes:
+                    self.state, self.state_cycle = self.STOPPING, cycle
+                    return []
                 return self._setup_cmds(cycle)
-            self.t_start, self.first_cycle = time.monotonic(), cycle
+            self.t_start, self.first_cycle, self._cycles_before = time.monotonic(), cycle, 0
             if self.episode >= self.cfg.run.episodes:
                 self.state, self.state_cycle = self.STOPPING, cycle
                 return []
@@ -409,6 +521,12 @@ class Trainer:
             self.judge = EpisodeJudge(KICKER, RECEIVER, max_cycles=self.cfg.max_cycles)
             return [["change_mode", "free_kick_l"], ["say", {"ev": "go", "ep": self.episode}]]
         if state == self.STOPPING:
+            if look.events:
+                self._roster(look)
+            if self._lost_learners and any(self._owed(r) for r in self.pending):
+                # the last episodes wait for a report that never comes: play them again
+                self.state, self.wait_since, self._abort_pending = self.WAIT, time.monotonic(), True
+                return []
             if self.pending and (cycle - self.state_cycle < REPORT_WAIT
                                  or time.monotonic() - self.pending[-1]["_t"] < REPORT_WAIT_S):
                 self._flush_rows(cycle)
@@ -426,9 +544,13 @@ class Trainer:
             return 0.0, 0.0
         return sum(p for p, _ in rows) / len(rows), sum(s for _, s in rows) / len(rows)
 
+    def cycles(self) -> int:
+        """Cycles seen since the run started (over every server it had)."""
+        return self._cycles_before + self.last_cycle - (self.first_cycle or 0)
+
     def cycles_per_s(self) -> float:
         dt = time.monotonic() - self.t_start
-        return (self.last_cycle - (self.first_cycle or 0)) / dt if dt > 0 else 0.0
+        return self.cycles() / dt if dt > 0 else 0.0
 
     def print_progress(self) -> None:
         p, s = self.rates(self.recent)
@@ -449,12 +571,20 @@ class Trainer:
                 "score_rate": self.goals / total if total else 0.0, "pass_rate_first50": p_first,
                 "score_rate_first50": s_first, "pass_rate_last50": p_last, "score_rate_last50": s_last,
                 "outcomes": dict(self.outcomes), "aborted": dict(self.aborted), "replayed": self.replayed,
-                "wall_s": dt,
-                "cycles": self.last_cycle - (self.first_cycle or 0), "cycles_per_s": self.cycles_per_s(),
+                "server_lost": self.server_losses, "wall_s": dt,
+                "cycles": self.cycles(), "cycles_per_s": self.cycles_per_s(),
                 "episodes_per_s": self.done_episodes / dt if dt > 0 else 0.0}
 
     def close(self) -> None:
-        self._flush_rows(self.last_cycle, force=True)
+        # at the end (DONE) every waiting row has had its wait; a run stopped before (a signal, a lost
+        # server) logs only the rows whose reports are in: the rest are played again on resume
+        self._flush_rows(self.last_cycle, force=self.state == self.DONE)
+        if self.pending:
+            log.warning("episodes %s not logged: their reports were not in when the run stopped (a resumed run "
+                        "plays them again)", ", ".join(str(r["episode"]) for r in self.pending))
+            for row in reversed(self.pending):   # nor counted in the summary
+                self._uncount(row)
+            self.pending = []
         self.log.close()
         out = Path(self.cfg.out) / "summary.json"
         tmp = out.with_suffix(".json.tmp")
@@ -469,10 +599,10 @@ class TrainerLink:
         self.trainer, self.stop = trainer, stop
         self.malformed = 0
         self.failures = 0
-        self._token = declare_token(session, keys.alive_trainer)
         self._cmd = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
         self._subs = [session.declare_subscriber(keys.report_all, self._on_report),
                       session.declare_subscriber(keys.look, self._on_look)]
+        self._token = declare_token(session, keys.alive_trainer)   # last, as a player's (PlayerLink)
 
     def _on_report(self, sample: zenoh.Sample) -> None:
         msg = unpack_map(sample.payload.to_bytes())
@@ -527,6 +657,27 @@ def config_from_args(ns) -> TrainerConfig:
                          placements=None if ns.placements is None else load_placements(ns.placements))
 
 
+def _supervise(trainer: Trainer, watch: ServerWatch, session, request: InitRequest, stop: threading.Event,
+               join_wait: float) -> str | None:
+    """One check of the trainer's main loop: rejoin a server that is back; a one-line reason to give
+    up (the server gone for --server-wait, the players not back, no look for --join-wait) or None."""
+    try:
+        if watch.tend(session, request, stop) is not None:   # back: every bound counts from now
+            trainer.wait_since = trainer.last_look_at = time.monotonic()
+    except ServerGone as exc:
+        return f"{exc} (episode {trainer.episode} not played)"
+    if watch.lost:
+        return None
+    now = time.monotonic()
+    if trainer.state == Trainer.WAIT and now - trainer.wait_since > join_wait:
+        what = "come back" if trainer.aborted else "join"
+        return f"the four players did not {what} within {join_wait:g} s (episode {trainer.episode} not played)"
+    if trainer.state != Trainer.DONE and now - trainer.last_look_at > join_wait:
+        return (f"the server sent no look for {join_wait:g} s (it holds until every participant of the run "
+                f"has joined; episode {trainer.episode} not played)")
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     p = parser()
 
@@ -541,22 +692,25 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(f"cannot write the episode log in {cfg.out}: {exc}") from None
         stop = stop_event()
         session = open_session(bus_config_from_args(ns), wait_s=ns.connect_wait)
-        link = None
+        link = watch = None
         rc = 0
         try:
             link = TrainerLink(session, keys, trainer, stop)
-            join(session, keys, InitRequest(PROTOCOL_VERSION, "trainer", role="trainer"), cfg.join_wait, stop)
-            trainer.wait_since = time.monotonic()
+            watch = ServerWatch(session, keys, "trainer", ns.server_wait, on_lost=trainer.server_lost)
+            request = InitRequest(PROTOCOL_VERSION, "trainer", role="trainer")
+            join(session, keys, request, cfg.join_wait, stop)
+            trainer.wait_since = trainer.last_look_at = time.monotonic()
             while not stop.wait(0.05):
-                if trainer.state == Trainer.WAIT and time.monotonic() - trainer.wait_since > cfg.join_wait:
-                    what = "come back" if trainer.aborted else "join"
-                    print_error("services.trainer", f"the four players did not {what} within {cfg.join_wait:g} s "
-                                f"(episode {trainer.episode} not played)")
+                problem = _supervise(trainer, watch, session, request, stop, cfg.join_wait)
+                if problem is not None:
+                    print_error("services.trainer", problem)
                     rc = 1
                     break
             if trainer.state == Trainer.DONE:
                 time.sleep(0.2)   # let the stop say reach the server before the session goes
         finally:
+            if watch is not None:
+                watch.close()
             if link is not None:
                 link.close()
             close_quietly(session)
