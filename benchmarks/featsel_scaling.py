@@ -45,6 +45,7 @@ REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
+from common.runtime import ArgumentParser, UsageError, print_error  # noqa: E402
 from featsel.kde import grid_kde, similar_pairs  # noqa: E402
 from featsel.selector import DistributionSelector, removal_order  # noqa: E402
 
@@ -285,13 +286,8 @@ def compare(n_samples, n_features, eps_list, use_cfs=True, use_weka=True, repeat
     return results
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        self.exit(2, f"featsel_scaling: {message}\n")
-
-
 def main(argv=None) -> int:
-    ap = _Parser(description=__doc__.splitlines()[0])
+    ap = ArgumentParser(prog="benchmarks/featsel_scaling.py", description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1000,5000,10000", help="comma-separated feature counts")
     ap.add_argument("--instances", type=int, default=1000)
     ap.add_argument("--eps", default="0.002,0.01", help="comma-separated thresholds for the scaling part")
@@ -301,8 +297,14 @@ def main(argv=None) -> int:
     ap.add_argument("--no-cfs", action="store_true")
     ap.add_argument("--no-weka", action="store_true")
     ap.add_argument("--no-scaling", action="store_true")
+    ap.add_argument("--no-wide", action="store_true",
+                    help="skip the wide case: 10,000 features of 40 rows (few rows make many PDFs alike)")
     ap.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except UsageError as exc:   # one line, exit 2 (common.runtime's error path)
+        print_error(ap.prog, exc)
+        return 2
     if args.child:
         print(json.dumps(child(int(args.child[0]), int(args.child[1]), float(args.child[2]))))
         return 0
@@ -319,6 +321,9 @@ def main(argv=None) -> int:
     print(f"# {time.strftime('%Y-%m-%d %H:%M:%S')}  cpus={os.cpu_count()}  load={os.getloadavg()[0]:.2f}")
     if not args.no_scaling:
         scaling(sizes, args.instances, eps_list)
+    if not args.no_wide:
+        print("# wide: 40 rows x 10,000 features (the pair screen's blocks sized to the default 1 GB budget)")
+        scaling([10_000], 40, eps_list[:1])
     compare(cN, cn, ceps, use_cfs=not args.no_cfs, use_weka=not args.no_weka)
     return 0
 
