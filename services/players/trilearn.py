@@ -111,8 +111,7 @@ def am_fastest(wm: WorldModel, power: float, others: str = "all") -> bool:
     my side only) seen in the last ``PLAYER_MAX_AGE`` cycles is assumed to run ``FULL_SPEED`` straight
     at it, I run at my dash power; a tie is mine.  A ball that nobody reaches in ``HORIZON`` cycles is
     nobody's, so not mine either."""
-    p = wm.params
-    radius = p.player_size + p.ball_size + p.kickable_margin
+    radius = wm.pitch.kickable
     # from the next cycle on (Trilearn's count): the kicker next to a ball it has just kicked hard is
     # not "fastest" to it
     path = wm.ball_path(HORIZON)
