@@ -52,6 +52,16 @@ ROLE_SEED = {"kicker": 1, "receiver": 2}
 SAY_REPEAT = 2   # the weight messages are said this many times (one message a cycle)
 
 
+def learner_seed(seed: int, trial: int, role: str) -> int:
+    """The seed of a run's learner of ``role`` (its initial weights U[10, 30])."""
+    return int(np.random.SeedSequence([int(seed), int(trial), ROLE_SEED[role]]).generate_state(1)[0])
+
+
+def cell_rng(seed: int, trial: int, role: str, episode: int) -> np.random.Generator:
+    """The generator of episode ``episode``'s Boltzmann draw (the same when a run is resumed)."""
+    return rng_from(seed, trial, ROLE_SEED[role], episode)
+
+
 def parse_weights(text: str | None) -> list[float | None] | None:
     """``"12,20.5,-,3,7"`` -> [12.0, 20.5, None, 3.0, 7.0]; ValueError with a one-line message."""
     if text is None:
@@ -101,8 +111,7 @@ class LearnerAgent(Agent):
                                  f"{saved.get('experiment')}, not to this {self.role} of experiment "
                                  f"{self.experiment.number}")
             weights = [w if w is not None else 0.0 for w in saved["weights"]]
-        init_seed = np.random.SeedSequence([self.seed, self.trial, ROLE_SEED[self.role]])
-        self.learner = Learner(self.role, self.experiment, seed=init_seed.generate_state(1)[0],
+        self.learner = Learner(self.role, self.experiment, seed=learner_seed(self.seed, self.trial, self.role),
                                teammate_id=self.teammate_id, weights=weights)
         self.last_episode = -1
         if saved is not None:
@@ -217,10 +226,15 @@ class LearnerAgent(Agent):
         self.flush_say(cmd)
 
     def on_go(self, ev: dict, cmd: PlayerCmd) -> None:
-        rng = rng_from(self.seed, self.trial, ROLE_SEED[self.role], self.episode)
-        self.cell = self.learner.begin_episode(self.situation(), rng=rng)
+        self.cell = self.choose_cell(self.situation())
         self.target = (float(CELL_CENTRES[self.cell, 0]), float(CELL_CENTRES[self.cell, 1]))
         self.on_target()
+
+    def choose_cell(self, situation: Situation) -> int:
+        """The episode's target cell: the Boltzmann policy's draw, from a generator seeded by (seed,
+        trial, role, episode).  A subclass may supply the cell from elsewhere (services.rl's
+        cell-level agents take it from the env's action); the play that follows is the same."""
+        return self.learner.begin_episode(situation, rng=cell_rng(self.seed, self.trial, self.role, self.episode))
 
     def on_target(self) -> None:
         pass

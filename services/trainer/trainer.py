@@ -19,7 +19,9 @@ Episode n, cycle by cycle (the trainer answers every look with one trainer cmd):
 
 The learners answer each end with their logging-only report (key ``fk/{run}/player/{id}/report``,
 ``{"ep", "cell", "weights"}``); the row of episode n is written (and flushed) once both reports are
-in, or ``REPORT_WAIT`` cycles later with empty fields for a missing one.  At the end the trainer
+in, or ``REPORT_WAIT`` cycles later with empty fields for a missing one (at once with
+``--no-report-wait``, which services.rl's env uses: its agents need not report).  ``--end-reason``
+adds the judge's HFO-style reason ``"end"`` to the end say (the env's infos).  At the end the trainer
 says ``{"ev": "stop"}``, writes DIR/summary.json and exits 0.
 
 Resume: with ``--start-episode K0`` the run starts at episode K0 and rows >= K0 already in
@@ -157,6 +159,8 @@ class TrainerConfig:
     join_wait: float = 60.0
     progress: int = 50
     placements: list[dict] | None = None   # scripted situations instead of sample_placement
+    wait_reports: bool = True   # False (--no-report-wait): a row is written at once, without the reports
+    end_reason: bool = False    # True (--end-reason): the end say also carries the HFO-style "end" reason
 
     def __post_init__(self) -> None:
         if self.start_episode is not None:
@@ -257,7 +261,7 @@ class Trainer:
         waits for the next look as it would behind the lock.)"""
         row = self.pending[0]
         reps = self.reports.get(row["episode"])
-        if reps is not None and len(reps) == 2:
+        if (reps is not None and len(reps) == 2) or not self.cfg.wait_reports:
             return True
         return cycle - row["_at"] >= REPORT_WAIT and time.monotonic() - row["_t"] >= REPORT_WAIT_S
 
@@ -272,7 +276,7 @@ class Trainer:
                     still.append(row)
                     continue
                 reps = self.reports.get(row["episode"], {})
-                if not force and len(reps) != 2:
+                if not force and len(reps) != 2 and self.cfg.wait_reports:
                     if cycle - row["_at"] < REPORT_WAIT:
                         still.append(row)
                         continue
@@ -314,7 +318,10 @@ class Trainer:
                "run": self.cfg.run_id, "_at": cycle, "_t": time.monotonic()}
         self.pending.append(row)
         self._count(result.outcome, result.passed, result.shot)
-        cmds = [["say", result.end_message(self.episode)]]
+        end = result.end_message(self.episode)
+        if self.cfg.end_reason:
+            end["end"] = result.end
+        cmds = [["say", end]]
         if self.cfg.progress and self.done_episodes % self.cfg.progress == 0:
             self.print_progress()
         self.episode += 1
@@ -511,13 +518,18 @@ def parser():
         p.add_argument(flag, type=flag_type(flag, int), default=default, help=text)
     p.add_argument("--placements", default=None, metavar="FILE",
                    help="JSON list of scripted placements used in turn instead of the paper's random ones")
+    p.add_argument("--no-report-wait", dest="wait_reports", action="store_false",
+                   help="write each row at once, without waiting for the learners' reports (services.rl's env)")
+    p.add_argument("--end-reason", action="store_true",
+                   help="the end say also carries the HFO-style reason \"end\" (services.rl's env)")
     return p
 
 
 def config_from_args(ns) -> TrainerConfig:
     return TrainerConfig(run=run_config_from_args(ns), out=Path(ns.out), run_id=ns.run,
                          start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, max_cycles=ns.max_cycles,
-                         join_wait=ns.join_wait, progress=ns.progress,
+                         join_wait=ns.join_wait, progress=ns.progress, wait_reports=ns.wait_reports,
+                         end_reason=ns.end_reason,
                          placements=None if ns.placements is None else load_placements(ns.placements))
 
 
