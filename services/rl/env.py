@@ -34,7 +34,10 @@ episode is the trainer's: placement, "go", the judge's verdict (docs/services.md
 
 from __future__ import annotations
 
+import atexit
+import copy
 import queue
+import threading
 import time
 import weakref
 from collections.abc import Callable
@@ -159,6 +162,20 @@ class _Resources:
             procs.close()
 
 
+def _close_at_exit(res: _Resources) -> None:
+    """Close ``res`` when the interpreter exits, before it waits for its non-daemon threads (zenoh's
+    callback threads live until their session closes, so an atexit handler would never be reached:
+    threading's own exit hook, the one concurrent.futures uses, runs first)."""
+    hook = getattr(threading, "_register_atexit", None)
+    if hook is not None:
+        try:
+            hook(res.close)
+            return
+        except RuntimeError:   # the interpreter is already shutting down
+            pass
+    atexit.register(res.close)
+
+
 class FreeKickEnv(ParallelEnv):
     """The free-kick scenario as a PettingZoo ParallelEnv (see the module docstring)."""
 
@@ -178,6 +195,7 @@ class FreeKickEnv(ParallelEnv):
             if cfg.action_level == "low" else {}
         self._res = _Resources()
         self._finalizer = weakref.finalize(self, self._res.close)
+        _close_at_exit(self._res)
         self._players: dict[str, Any] = {}
         self._pending: dict[str, Sense] = {}
         self._events: list[dict] = []
@@ -186,6 +204,7 @@ class FreeKickEnv(ParallelEnv):
         self._episode: int | None = None   # the episode in flight (after its "go"), else None
         self._go_cycle = 0
         self.seed_in_use: int | None = None
+        self._fresh: tuple[int, dict, dict] | None = None   # (seed, obs, infos) at a fresh run's first go
         self.restarts = 0
         self.last_restart_s = 0.0
 
@@ -202,17 +221,28 @@ class FreeKickEnv(ParallelEnv):
         return procs.run_id if procs is not None else None
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        if seed is not None or self._res.procs is None:
+        self.agents = list(self.possible_agents)
+        fresh, self._fresh = self._fresh, None
+        if fresh is not None and seed is not None and fresh[0] == int(seed):
+            # still at the first "go" of a fresh run of this seed, nothing played since: that is the
+            # state a restart would reach again, so it is returned without one
+            self._fresh = fresh
+            return copy.deepcopy(fresh[1]), copy.deepcopy(fresh[2])
+        restart = seed is not None or self._res.procs is None
+        if restart:
             self._restart(self.config.seed if seed is None else int(seed))
         elif self._episode is not None:
             self._play_out()
         infos = self._run_to_go()
-        self.agents = list(self.possible_agents)
-        return self._observe(), infos
+        obs = self._observe()
+        if restart:
+            self._fresh = (self.seed_in_use, copy.deepcopy(obs), copy.deepcopy(infos))
+        return obs, infos
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
             raise RuntimeError("the episode is over: call reset() before step()")
+        self._fresh = None
         cfg = self.config
         if cfg.action_level == "cells":
             for pid in self.agents:
@@ -247,6 +277,7 @@ class FreeKickEnv(ParallelEnv):
 
     def close(self) -> None:
         self.agents = []
+        self._fresh = None
         self._res.close()
 
     # ---------------------------------------------------------------- the run
