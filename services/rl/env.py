@@ -56,6 +56,7 @@ from services.rl.spaces import (
     OBSERVATIONS,
     PLAYER_IDS,
     ROLES,
+    action_checker,
     fullstate_obs,
     low_cmd,
     make_spaces,
@@ -192,6 +193,8 @@ class FreeKickEnv(ParallelEnv):
         self._spaces = {pid: make_spaces(pid, cfg.action_level, cfg.observation, self._params, cfg.max_cycles)
                         for pid in cfg.agents}
         self._noop = {pid: noop_low_action(s.action) for pid, s in self._spaces.items()} \
+            if cfg.action_level == "low" else {}
+        self._valid = {pid: action_checker(s.action) for pid, s in self._spaces.items()} \
             if cfg.action_level == "low" else {}
         self._res = _Resources()
         self._finalizer = weakref.finalize(self, self._res.close)
@@ -361,12 +364,15 @@ class FreeKickEnv(ParallelEnv):
         self._events = events
 
     def _answer(self, low: dict[str, dict] | None = None) -> None:
-        """Answer the pending senses: the agents' own commands, or the user's low-level ones."""
+        """Answer the pending senses: the agents' own commands, or the user's low-level ones (the
+        agent, whose command would not be used, is then skipped: it takes the run up again at the
+        end of the episode, whose sense it sees with the next setup)."""
         bus = self._res.bus
         for pid, sense in self._pending.items():
-            cmd = self._players[pid].act(sense)
             if low is not None and pid in low:
                 cmd = low_cmd(low[pid], sense.cycle)
+            else:
+                cmd = self._players[pid].act(sense)
             bus.links[pid].send(cmd)
         self._pending = {}
 
@@ -418,7 +424,7 @@ class FreeKickEnv(ParallelEnv):
             if unknown:
                 raise ValueError(f"action for {pid}: unknown keys {sorted(unknown)}")
             full.update(action)
-        if not self._spaces[pid].action.contains(full):
+        if not self._valid[pid](full):
             raise ValueError(f"action for {pid} is outside its action space (the server's limits): {action!r}")
         return full
 

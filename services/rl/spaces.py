@@ -211,8 +211,62 @@ def _common(sense: Sense, t: int, params: ServerParams, max_cycles: int) -> dict
 
 
 def _clip(space: spaces.Box, values) -> np.ndarray:
-    arr = np.asarray(values, np.float32).reshape(space.shape)
-    return np.clip(np.nan_to_num(arr), space.low, space.high)
+    """``values`` (finite: the codec refuses anything else) clipped into the box, as float32."""
+    lo, hi = _bounds(space)
+    if len(space.shape) == 1:
+        return np.array([hi[i] if v > hi[i] else lo[i] if v < lo[i] else v for i, v in enumerate(values)],
+                        np.float32)
+    return np.clip(np.asarray(values, np.float32).reshape(space.shape), space.low, space.high)
+
+
+def _bounds(space: spaces.Box) -> tuple[list[float], list[float]]:
+    """The box's bounds as Python lists (kept on the space: read once per observation)."""
+    b = getattr(space, "_fk_bounds", None)
+    if b is None:
+        b = space._fk_bounds = (space.low.ravel().tolist(), space.high.ravel().tolist())
+    return b
+
+
+def action_checker(space: spaces.Dict):
+    """A fast ``space.contains`` for a complete low-level action dict (the same answer: the bounds,
+    the shapes, the Discrete ranges, the Text length and alphabet), about ten times quicker than
+    gymnasium's, which matters at one call per agent and cycle."""
+    checks = []
+    for key, sub in space.spaces.items():
+        if isinstance(sub, spaces.Box):
+            lo, hi = _bounds(sub)
+            checks.append((key, "box", (sub.shape, lo, hi)))
+        elif isinstance(sub, spaces.Discrete):
+            checks.append((key, "discrete", (int(sub.start), int(sub.start + sub.n))))
+        else:
+            checks.append((key, "text", (sub.min_length, sub.max_length, frozenset(sub.character_set))))
+    keys = frozenset(space.spaces)
+
+    def check(action: dict) -> bool:
+        if action.keys() != keys:
+            return False
+        for key, kind, arg in checks:
+            v = action[key]
+            if kind == "box":
+                shape, lo, hi = arg
+                try:
+                    arr = np.asarray(v, np.float32)
+                except (TypeError, ValueError):
+                    return False
+                if arr.shape != shape:
+                    return False
+                for x, a, b in zip(arr.ravel().tolist(), lo, hi, strict=True):
+                    if not a <= x <= b:   # also False for NaN
+                        return False
+            elif kind == "discrete":
+                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not arg[0] <= int(v) < arg[1]:
+                    return False
+            else:
+                if not isinstance(v, str) or not arg[0] <= len(v) <= arg[1] or not set(v) <= arg[2]:
+                    return False
+        return True
+
+    return check
 
 
 def sense_obs(space: spaces.Dict, sense: Sense, side: str, t: int, params: ServerParams,
