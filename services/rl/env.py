@@ -331,14 +331,18 @@ class FreeKickEnv(ParallelEnv):
             except queue.Empty:
                 self._check_processes()
                 if time.monotonic() >= deadline:
-                    raise EnvError(f"no {what} within {self.config.step_timeout:g} s (run {self.run_id})") from None
+                    procs = self._res.procs
+                    tail = procs.supervisor.log_tail("server", 2) if procs is not None else ""
+                    raise EnvError(f"no {what} in time (run {self.run_id}; the server's log: {tail or '-'})") from None
 
     def _collect(self) -> None:
         """Take in the next cycle's sense of every agent (and its look, for full-state observations)."""
         bus = self._res.bus
         if bus is None:
             raise RuntimeError("the env is closed: call reset()")
-        deadline = time.monotonic() + self.config.step_timeout
+        # the run's first cycle waits for every process to start and join (a start cost)
+        wait = self.config.start_timeout if self._cycle < 0 else self.config.step_timeout
+        deadline = time.monotonic() + wait
         senses: dict[str, Sense] = {}
         for pid, link in bus.links.items():
             s = self._get(link.inbox, deadline, f"sense for {pid}")
