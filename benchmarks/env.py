@@ -15,7 +15,9 @@
   and the cycles/s of those episodes.
 
 Each measurement runs after a warm-up; ``--repeat`` alternates the lockstep and the env runs (the
-machine's load changes during a run).
+machine's load changes during a run).  Beside each rate: the CPU time per cycle of all the processes
+of the measurement (the env's own process included), which a loaded machine disturbs less than the
+wall-clock rates (the lockstep's is printed by benchmarks/lockstep.py's verbose line).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ if str(REPO) not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from benchmarks.lockstep import run_trivial_lockstep  # noqa: E402
+from benchmarks.lockstep import _cpu_seconds, run_trivial_lockstep  # noqa: E402
 from common.runtime import ArgumentParser, run_cli  # noqa: E402
 
 WARMUP = 100
@@ -46,21 +48,27 @@ def trivial_actions(env, cycle: int) -> dict:
     return {pid: act for pid in env.agents}
 
 
-def env_low_rate(agents: tuple[str, ...], cycles: int) -> float:
+def _cpu(env) -> float:
+    """CPU seconds so far of the env's process and of its run's processes."""
+    return time.process_time() + sum(_cpu_seconds(p.pid) for p in env._res.procs.supervisor.children.values())
+
+
+def env_low_rate(agents: tuple[str, ...], cycles: int) -> tuple[float, float]:
+    """(env steps/s, CPU us per cycle) at the low level with the trivial policy."""
     from services.rl import FreeKickEnv
 
     env = FreeKickEnv(agents=agents, action_level="low")
     try:
         env.reset(seed=0)
-        n, t0 = 0, None
+        n, t0, c0 = 0, 0.0, 0.0
         while n < cycles + WARMUP:
             if not env.agents:
                 env.reset()
             env.step(trivial_actions(env, n))
             n += 1
             if n == WARMUP:
-                t0 = time.perf_counter()
-        return cycles / (time.perf_counter() - t0)
+                t0, c0 = time.perf_counter(), _cpu(env)
+        return cycles / (time.perf_counter() - t0), (_cpu(env) - c0) / cycles * 1e6
     finally:
         env.close()
 
@@ -94,12 +102,14 @@ def main(argv: list[str] | None = None) -> int:
 
     def run() -> int:
         ns = p.parse_args(argv)
-        rows: dict[str, list[float]] = {"lockstep": [], "env low x4": [], "env low x2": [], "env cells ep/s": [],
-                                        "env cells cycles/s": []}
+        rows: dict[str, list[float]] = {"lockstep": [], "env low x4": [], "env low x4 cpu us": [], "env low x2": [],
+                                        "env low x2 cpu us": [], "env cells ep/s": [], "env cells cycles/s": []}
         for _ in range(ns.repeat):
-            rows["lockstep"].append(run_trivial_lockstep("hosted", ns.cycles, lowlatency=True))
-            rows["env low x4"].append(env_low_rate(("l1", "l2", "r1", "r2"), ns.cycles))
-            rows["env low x2"].append(env_low_rate(("l1", "l2"), ns.cycles))
+            rows["lockstep"].append(run_trivial_lockstep("hosted", ns.cycles, lowlatency=True, verbose=True))
+            for n, agents in ((4, ("l1", "l2", "r1", "r2")), (2, ("l1", "l2"))):
+                rate, cpu = env_low_rate(agents, ns.cycles)
+                rows[f"env low x{n}"].append(rate)
+                rows[f"env low x{n} cpu us"].append(cpu)
             eps, cps = env_cells_rate(ns.episodes)
             rows["env cells ep/s"].append(eps)
             rows["env cells cycles/s"].append(cps)

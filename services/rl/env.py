@@ -42,6 +42,7 @@ import time
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from pettingzoo import ParallelEnv
@@ -110,6 +111,7 @@ class EnvConfig:
     start_timeout: float = 120.0               # seconds a (re)start waits for the run to take the agents
     idle_timeout: float = 3600.0               # seconds the server waits for the env's next step
     server_params: dict[str, Any] = field(default_factory=dict)   # --param overrides (and the spaces')
+    log_dir: str | None = None                 # keep each run's logs/ and episodes.csv in log_dir/<run id>/
 
     def __post_init__(self) -> None:
         agents = tuple(self.agents)
@@ -291,7 +293,8 @@ class FreeKickEnv(ParallelEnv):
         run = cfg.run(seed)
         builtin = tuple(p for p in PLAYER_IDS if p not in cfg.agents)
         try:
-            procs = processes.start(run, builtin, cfg.connect, cfg.idle_timeout, cfg.server_args())
+            procs = processes.start(run, builtin, cfg.connect, cfg.idle_timeout, cfg.server_args(),
+                                    keep_in=None if cfg.log_dir is None else Path(cfg.log_dir))
         except (LaunchError, OSError) as exc:
             raise EnvError(f"cannot start the env's processes: {exc}") from None
         self._res.procs = procs

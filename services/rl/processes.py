@@ -16,7 +16,6 @@ import os
 import secrets
 import shutil
 import tempfile
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +43,7 @@ class ProcessSet:
     lowlatency: bool
     supervisor: Supervisor
     out: Path
+    keep: bool = False    # the output directory (episodes.csv, logs/) stays after close
 
     def check(self) -> None:
         """LaunchError (one line, with the log's last lines) when a process has exited."""
@@ -54,15 +54,24 @@ class ProcessSet:
 
     def close(self) -> None:
         self.supervisor.close()
-        shutil.rmtree(self.out, ignore_errors=True)
+        if not self.keep:
+            shutil.rmtree(self.out, ignore_errors=True)
 
 
 def start(run: RunConfig, players: tuple[str, ...], connect: str | None, idle_timeout_s: float,
-          server_args: tuple[str, ...] = (), python: str | None = None) -> ProcessSet:
-    """Start the server, the trainer and the built-in players ``players`` (ids) of one env run."""
-    out = Path(tempfile.mkdtemp(prefix="freekick-env-"))
+          server_args: tuple[str, ...] = (), python: str | None = None, keep_in: Path | None = None) -> ProcessSet:
+    """Start the server, the trainer and the built-in players ``players`` (ids) of one env run.
+
+    The trainer's episodes.csv and every process's log go to a temporary directory deleted at
+    close, or to ``keep_in/<run id>/`` (kept) when ``keep_in`` is given."""
+    run_id = new_run_id()
+    if keep_in is None:
+        out = Path(tempfile.mkdtemp(prefix="freekick-env-"))
+    else:
+        out = Path(keep_in) / run_id
+        out.mkdir(parents=True)
     extra = ("--param", f"synch_timeout_ms={int(idle_timeout_s * 1000)}", *server_args)
-    cfg = TrainingConfig(run=run, out=out, run_id=new_run_id(), connect=connect, progress=0, server_args=extra,
+    cfg = TrainingConfig(run=run, out=out, run_id=run_id, connect=connect, progress=0, server_args=extra,
                          **({"python": python} if python else {}))
     endpoint = connect or f"tcp/127.0.0.1:{free_tcp_port()}"
     cmds = commands(cfg, endpoint)
@@ -74,13 +83,8 @@ def start(run: RunConfig, players: tuple[str, ...], connect: str | None, idle_ti
             sup.start(name, cmds[name], cfg.python)
     except BaseException:
         sup.close()
-        shutil.rmtree(out, ignore_errors=True)
+        if keep_in is None:
+            shutil.rmtree(out, ignore_errors=True)
         raise
-    return ProcessSet(cfg.resolved_run_id(), endpoint, cfg.use_lowlatency(), sup, out)
+    return ProcessSet(cfg.resolved_run_id(), endpoint, cfg.use_lowlatency(), sup, out, keep_in is not None)
 
-
-def wait_gone(procs: ProcessSet, timeout_s: float = 5.0) -> None:
-    """Wait (bounded) until every process of ``procs`` has exited (after :meth:`ProcessSet.close`)."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end and any(p.poll() is None for p in procs.supervisor.children.values()):
-        time.sleep(0.02)
