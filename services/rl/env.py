@@ -66,6 +66,7 @@ from services.rl.spaces import (
 )
 from services.run_config import DEFAULT_STRENGTH, ConfigError, RunConfig
 from services.study.launcher import LaunchError
+from sim_server.params import DEFAULTS as PARAM_DEFAULTS
 from sim_server.params import ServerParams
 
 RUN_EPISODES = 10**9   # the trainer's episode budget of an env run: never reached
@@ -130,6 +131,9 @@ class EnvConfig:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)!r}")
         self.run(self.seed)   # validates experiment, trial, seed and the strengths
+        unknown = sorted(set(self.server_params) - set(PARAM_DEFAULTS))
+        if unknown:
+            raise ConfigError(f"server_params: unknown server parameters {', '.join(map(str, unknown))}")
         try:
             self.params()
         except (TypeError, ValueError) as exc:

@@ -60,7 +60,7 @@ def test_parallel_seed_low():
 
 
 def test_seeded_episodes_repeat_and_differ_by_seed():
-    env = FreeKickEnv()
+    env = FreeKickEnv(reward_fn=lambda o: 1.0 if o.passed else 0.0)
     try:
         runs = {}
         for seed in (5, 6, 5):
@@ -69,6 +69,7 @@ def test_seeded_episodes_repeat_and_differ_by_seed():
             for cell in (20, 3, 33):
                 _, rew, term, trunc, info = env.step({"l1": cell, "l2": cell})
                 assert term["l1"] and not trunc["l1"] and info["l1"]["outcome"]
+                assert rew["l1"] == float(info["l1"]["pass"])   # the user's reward_fn
                 rows.append((rew["l1"], info["l1"]["outcome"]))
                 env.reset()
             runs.setdefault(seed, []).append(rows)
@@ -94,6 +95,10 @@ def test_bad_config_and_actions():
         EnvConfig(agents=("x9",))
     with pytest.raises(ConfigError):
         EnvConfig(action_level="joystick")
+    with pytest.raises(ConfigError, match="unknown server parameters"):
+        EnvConfig(server_params={"say_msg_sise": 12})
+    wide = FreeKickEnv(action_level="low", server_params={"say_msg_size": 12})
+    assert wide.action_space("l1")["say"].max_length == 12   # the spaces follow the server's parameters
     env = FreeKickEnv(action_level="low")
     try:
         env.reset(seed=1)
