@@ -88,6 +88,19 @@ def test_gym_wrapper_passes_check_env():
         env.close()
 
 
+def test_gym_wrapper_with_the_scripted_receiver():
+    with pytest.raises(ConfigError):
+        KickerEnv(action_level="low", teammate="follow")
+    env = KickerEnv(teammate="follow")
+    try:
+        obs, info = env.reset(seed=4)
+        assert obs in env.observation_space and "situation" in info
+        _, reward, terminated, truncated, info = env.step(20)
+        assert terminated and not truncated and reward in (-30.0, 5.0, 100.0) and info["outcome"]
+    finally:
+        env.close()
+
+
 def test_bad_config_and_actions():
     with pytest.raises(ConfigError):
         EnvConfig(agents=("l1", "r2"))          # the cell level is the learners'
