@@ -62,6 +62,9 @@ MODULES: dict[str, list[list[str]]] = {
     "services.study.calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--goalie-strengths", "1", "2"]],
     "services.viewer": [["--bogus-flag"], ["--run", "r", "--fps", "100"]],
     "services.viewer.app": [["--bogus-flag"]],
+    "services.rl.examples.random_policy": [["--bogus-flag"], ["--level", "high"]],
+    "services.rl.examples.paper_learner": [["--bogus-flag"], ["--episodes", "x"]],
+    "services.rl.examples.reinforce_cells": [["--bogus-flag"]],
     "featsel.cli": [["--bogus-flag"], ["select"]],
     "featsel.evaluate": [["sweep", "--dataset", "ecoli", "--bogus-flag"], ["sweep"]],
 }

@@ -14,11 +14,11 @@ weights, and the env's cell-level agents say their built-in learner's weights, n
 
 from __future__ import annotations
 
-import argparse
 import csv
 import tempfile
 from pathlib import Path
 
+from common.runtime import ArgumentParser, run_cli
 from services.learning import Learner, get_experiment
 from services.players.learning_player import cell_rng, learner_seed
 from services.rl import FreeKickEnv
@@ -74,20 +74,24 @@ def rate(rows: list[dict], key: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m services.rl.examples.paper_learner", description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--experiment", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--compare", action="store_true", help="also run freekick train and compare")
-    ns = p.parse_args(argv)
-    rows = run(ns.episodes, ns.experiment, ns.seed)
-    print(f"env + paper learner: {len(rows)} episodes, pass {rate(rows, 'pass'):.1%}, score {rate(rows, 'shot'):.1%}")
-    if ns.compare:
-        ref = train_rows(ns.episodes, ns.experiment, ns.seed)
-        same = sum(a == b for a, b in zip(rows, ref, strict=False))
-        print(f"freekick train:      {len(ref)} episodes, pass {rate(ref, 'pass'):.1%}, score {rate(ref, 'shot'):.1%}; "
-              f"{same} of {len(rows)} episodes identical (outcome, pass, shot, both cells)")
-    return 0
+
+    def body() -> int:
+        ns = p.parse_args(argv)
+        rows = run(ns.episodes, ns.experiment, ns.seed)
+        print(f"env + paper learner: {len(rows)} episodes, pass {rate(rows, 'pass'):.1%}, score {rate(rows, 'shot'):.1%}")
+        if ns.compare:
+            ref = train_rows(ns.episodes, ns.experiment, ns.seed)
+            same = sum(a == b for a, b in zip(rows, ref, strict=False))
+            print(f"freekick train:      {len(ref)} episodes, pass {rate(ref, 'pass'):.1%}, score {rate(ref, 'shot'):.1%}; "
+                  f"{same} of {len(rows)} episodes identical (outcome, pass, shot, both cells)")
+        return 0
+
+    return run_cli("python -m services.rl.examples.paper_learner", body)
 
 
 if __name__ == "__main__":

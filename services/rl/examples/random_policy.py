@@ -5,9 +5,9 @@
 
 from __future__ import annotations
 
-import argparse
 from collections import Counter
 
+from common.runtime import ArgumentParser, run_cli
 from services.rl import FreeKickEnv
 
 
@@ -30,13 +30,17 @@ def run(episodes: int = 20, level: str = "cells", seed: int = 0) -> Counter[str]
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m services.rl.examples.random_policy", description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--level", choices=("cells", "low"), default="cells")
     p.add_argument("--seed", type=int, default=0)
-    ns = p.parse_args(argv)
-    print(dict(run(ns.episodes, ns.level, ns.seed)))
-    return 0
+
+    def body() -> int:
+        ns = p.parse_args(argv)
+        print(dict(run(ns.episodes, ns.level, ns.seed)))
+        return 0
+
+    return run_cli("python -m services.rl.examples.random_policy", body)
 
 
 if __name__ == "__main__":

@@ -7,11 +7,11 @@ of the episode reward, with a running-mean baseline.
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from common.runtime import ArgumentParser, run_cli
 from services.learning import N_CELLS
 from services.rl import FreeKickEnv
 
@@ -55,15 +55,19 @@ def run(episodes: int = 300, seed: int = 0, lr: float = 0.05) -> list[float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="python -m services.rl.examples.reinforce_cells", description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=300)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lr", type=float, default=0.05)
-    ns = p.parse_args(argv)
-    rewards = run(ns.episodes, ns.seed, ns.lr)
-    half = len(rewards) // 2
-    print(f"mean reward: first half {np.mean(rewards[:half]):.1f}, second half {np.mean(rewards[half:]):.1f}")
-    return 0
+
+    def body() -> int:
+        ns = p.parse_args(argv)
+        rewards = run(ns.episodes, ns.seed, ns.lr)
+        half = len(rewards) // 2
+        print(f"mean reward: first half {np.mean(rewards[:half]):.1f}, second half {np.mean(rewards[half:]):.1f}")
+        return 0
+
+    return run_cli("python -m services.rl.examples.reinforce_cells", body)
 
 
 if __name__ == "__main__":
