@@ -21,6 +21,14 @@ def _pct(m: float, lo: float, hi: float) -> str:
     return f"{100 * m:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
+def _opponents(run) -> str:
+    """The opponent model and its knobs, in words."""
+    if run.opponents == "planner":
+        return f"planner, strength defender {run.defender_strength:g}, goalie {run.goalie_strength:g}"
+    knobs = " ".join((*run.defender_args, *run.goalie_args))
+    return f"trilearn ({knobs or 'default knobs'})"
+
+
 def write_outputs(cfg, wall_s: float) -> Path:
     """Draw the figures, test the claims and write REPORT.md in ``cfg.out``; returns the report path."""
     out: Path = cfg.out
@@ -34,7 +42,7 @@ def write_outputs(cfg, wall_s: float) -> Path:
         "# Reproduction report: free-kick learning (IJAE 2(1), 2011)",
         "",
         f"Study: experiments {', '.join(map(str, sorted(data)))}; {cfg.trials} trials x {cfg.run.episodes} episodes "
-        f"each; opponent strength defender {cfg.run.defender_strength:g}, goalie {cfg.run.goalie_strength:g}; "
+        f"each; opponents {_opponents(cfg.run)}; "
         f"perception {'fullstate' if cfg.run.fullstate else 'noisy sense (default)'}; base seed {cfg.run.seed}.",
         f"Wall time of this invocation: {wall_s:.0f} s with {cfg.jobs} runs at once ({_timing_note(out)}).",
         "",

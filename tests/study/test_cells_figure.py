@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from types import SimpleNamespace
 
 import matplotlib.image as mpimg
 import numpy as np
 
+from services.run_config import RunConfig, StudyConfig
 from services.study.analysis import load_episodes
 from services.study.figures import cells_figure, chosen_cells
 from services.study.report import write_outputs
@@ -53,8 +53,7 @@ def test_cells_png_one_row_per_experiment(tmp_path):
 
 def test_the_report_writes_cells_png(tmp_path):
     converging_log(tmp_path / "episodes.csv", n=120, trials=2, exps=(1, 2, 3, 4))
-    cfg = SimpleNamespace(out=tmp_path, trials=2, episodes=120, defender_strength=0.75, goalie_strength=1.0,
-                          fullstate=False, seed=1, jobs=1)
+    cfg = StudyConfig(out=tmp_path, trials=2, jobs=1, run=RunConfig(episodes=120, seed=1))
     report = write_outputs(cfg, 1.0)
     assert (tmp_path / "cells.png").is_file()
     assert "![cells](cells.png)" in report.read_text()
