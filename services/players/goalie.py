@@ -52,7 +52,6 @@ from services.players.world_model import WorldModel, norm_deg
 GUARD_DEPTH = 2.0   # metres out from the goal line
 STANCE = 90.0   # degrees between the body and the direction to the ball while guarding
 MOVING = 0.25
-CATCH_BAN = 5
 #: margins for the noisy ball position: the catch is tried this much inside the rectangle
 CATCH_MARGIN_L = 0.1
 CATCH_MARGIN_W = 0.05
@@ -282,7 +281,7 @@ class Goalie(OpponentAgent):
             ok, direction = catchable_now(wm, p.reach)
         if (ok and age <= 1 and wm.mode == "play_on" and wm.cycle >= self.ban_until
                 and wm.pitch.penalty_area.contains(wm.ball.x, wm.ball.y, self.sign)):
-            self.ban_until = wm.cycle + CATCH_BAN
+            self.ban_until = wm.cycle + wm.params.catch_ban_cycle
             cmd.body = ["catch", round(direction, 1)]
             return
         if age <= 1 and wm.mode == "play_on" and wm.kickable():

@@ -16,7 +16,7 @@ Knobs, in the opponents' own terms (flags of both processes; the goalie alone ha
   searches the ball;
 * ``--dash-power P``: the power of every dash (positioning and interception);
 * ``--catch-probability Q`` (goalie): the goalie's own chance of trying a catch when the ball is
-  catchable; otherwise it fumbles (no command that cycle, no catch for ``CATCH_BAN`` cycles, as after a
+  catchable; otherwise it fumbles (no command that cycle, no catch for the server's ``catch_ban_cycle`` cycles, as after a
   failed server catch).  The server's ``catch_probability`` (1.0) stays untouched, so the server's game
   is the same for both opponent models.  The draws come from the goalie's own generator, seeded from
   the run's seed and trial.
@@ -52,8 +52,6 @@ FULL_SPEED = 1.0
 FACE_TOLERANCE = 1.0
 #: the body turn of one search step, degrees (the normal view is 120 degrees wide)
 SEARCH_TURN = 90.0
-#: cycles without a catch after a fumbled one (the server's catch_ban_cycle)
-CATCH_BAN = 5
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,6 @@ from common.protocol import PlayerCmd
 from services.players import skills
 from services.players.process import main_for, run_player
 from services.players.trilearn import (
-    CATCH_BAN,
     HORIZON,
     TrilearnAgent,
     TrilearnKnobs,
@@ -137,7 +136,7 @@ class TrilearnGoalie(TrilearnAgent):
         if wm.mode == "play_on":
             ok, direction = self.catchable()
             if ok:
-                self.ban_until = wm.cycle + CATCH_BAN
+                self.ban_until = wm.cycle + wm.params.catch_ban_cycle
                 if self.rng.random() < k.catch_probability:
                     self.decision = "catch"
                     cmd.body = ["catch", round(direction, 1)]
