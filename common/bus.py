@@ -114,6 +114,10 @@ class BusConfig:
         A zenoh configuration file (JSON5) the project's settings are applied on top of.
     auth : BusAuth or None
         usrpwd credentials and, for a process that accepts connections, its users and ACL.
+    shared_memory : bool
+        zenoh's shared-memory transport (off unless asked for: each sending process otherwise maps a
+        16 MB segment that its receivers lock and never free, and payloads over 3 kB bypass the
+        receive-size limit; REFERENCE-zenoh.md).
     """
 
     mode: str = "client"
@@ -124,6 +128,7 @@ class BusConfig:
     lease_ms: int | None = None
     base_config: str | None = None
     auth: BusAuth | None = None
+    shared_memory: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -153,6 +158,7 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
     if cfg.listen or not cfg.base_config:
         put("listen/endpoints", cfg.listen)
     put("scouting/multicast/enabled", cfg.multicast)
+    put("transport/shared_memory/enabled", bool(cfg.shared_memory))
     put("connect/retry", FAST_RETRY)
     # a reconnect to a vanished container address otherwise waits out the 10 s default, and closing
     # the session waits for it (a compose stop then overruns its grace period)
@@ -249,6 +255,8 @@ def add_bus_arguments(parser: argparse.ArgumentParser, default_mode: str = "clie
     g.add_argument("--multicast-scouting", action="store_true", help="enable zenoh multicast scouting (off by default)")
     g.add_argument("--lowlatency", action="store_true", help="zenoh lowlatency transport (all nodes must agree)")
     g.add_argument("--lease-ms", type=int, default=None, help="zenoh transport lease in ms (presence timeout)")
+    g.add_argument("--shared-memory", action="store_true",
+                   help="zenoh's shared-memory transport (off unless asked for)")
     g.add_argument("--connect-wait", type=float, default=float(os.environ.get("FK_CONNECT_WAIT", "30")),
                    metavar="SECONDS", help="how long a client retries to reach its router (default 30)")
     add_auth_arguments(g)
@@ -304,7 +312,8 @@ def bus_config_from_args(ns: argparse.Namespace) -> BusConfig:
     peer_acl = ns.mode == "peer" and bool(connect)
     return BusConfig(mode=ns.mode, connect=connect, listen=listen, multicast=ns.multicast_scouting,
                      lowlatency=getattr(ns, "lowlatency", False), lease_ms=getattr(ns, "lease_ms", None),
-                     base_config=base_config_from_args(ns), auth=bus_auth_from_args(ns, peer_acl))
+                     base_config=base_config_from_args(ns), auth=bus_auth_from_args(ns, peer_acl),
+                     shared_memory=getattr(ns, "shared_memory", False))
 
 
 def _env_list(name: str) -> list[str]:

@@ -94,3 +94,14 @@ def test_client_reaches_router_started_later(spawn):
     wait_ready(pub)
     out, _ = sub.communicate(timeout=15)
     assert "RECEIVED late" in out
+
+
+def test_shared_memory_is_off_unless_asked_for():
+    """zenoh's default is on: every sender's 16 MB segment stayed mapped in the server and router."""
+    import json
+
+    from common.bus import BusConfig, zenoh_config
+
+    ep = ["tcp/127.0.0.1:7447"]
+    assert json.loads(zenoh_config(BusConfig(connect=ep)).get_json("transport/shared_memory/enabled")) is False
+    assert json.loads(zenoh_config(BusConfig(connect=ep, shared_memory=True)).get_json("transport/shared_memory/enabled")) is True
