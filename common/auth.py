@@ -194,9 +194,14 @@ def acl_for(users: Iterable[str]) -> dict:
     # everyone may look in (receive, subscribe, ask the server), on every run of this users file: an empty
     # subject matches every link, also those this node opened itself, which carry no user name (a run's
     # router linked up to a study router); every incoming link has passed usrpwd
+    # ... and may find the runs whose trainer is there (how a viewer follows a study's trials): the
+    # trainers' tokens of any run, read-only (the tokens themselves pass by the runs' receive rules)
+    rules.append(_rule("discover:trainers", ["declare_liveliness_subscriber", "liveliness_query"], ["ingress"],
+                       ["fk/*/alive/trainer"]))
     subjects.append({"id": "everyone"})
     policies.append({"id": "everyone", "subjects": ["everyone"],
-                     "rules": [f"{run}:{what}" for run in sorted(by_run) for what in ("receive", "read", "ask")]})
+                     "rules": ["discover:trainers",
+                               *(f"{run}:{what}" for run in sorted(by_run) for what in ("receive", "read", "ask"))]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 

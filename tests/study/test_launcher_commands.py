@@ -50,8 +50,9 @@ def test_peer_topology_links_the_learners_to_the_trainer():
     cmds = commands(TrainingConfig(topology="peer"), "tcp/127.0.0.1:6000", trainer_endpoint="tcp/127.0.0.1:6001")
     t, k, d = cmds["trainer"], cmds["kicker"], cmds["defender"]
     assert t[t.index("--listen") + 1] == "tcp/127.0.0.1:6001"
-    # every player links to the trainer: peers do not route, and the trainer judges presence by the tokens
-    assert "tcp/127.0.0.1:6001" in k and "tcp/127.0.0.1:6001" in d
+    # the learners link to the trainer for their reports (peers do not route); the trainer learns who
+    # left from the server's roster events, so the opponents need no link to it
+    assert "tcp/127.0.0.1:6001" in k and "tcp/127.0.0.1:6001" not in d
 
 
 @pytest.mark.parametrize("bad", [dict(experiment=9), dict(episodes=0), dict(goalie_strength=2.0),
