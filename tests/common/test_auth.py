@@ -117,8 +117,11 @@ def test_acl_is_default_deny_and_grants_each_role_its_own_keys():
     assert set(puts("server")) == {KEYS.sense("*"), KEYS.error("*"), KEYS.look, KEYS.monitor}
     assert rules[f"{RUN}.l2:liveliness_token"]["key_exprs"] == [KEYS.alive("l2")]
     assert rules[f"{RUN}.server:reply"]["key_exprs"] == [KEYS.init, KEYS.status]
-    # everyone of the run may receive within the run, send nothing outside it
-    assert all(e.startswith(f"fk/{RUN}/") for r in acl["rules"] for e in r["key_exprs"])
+    # everyone of the run may receive within the run, send nothing outside it; outside the run it may only
+    # find the runs whose trainer is there (read-only)
+    outside = [r for r in acl["rules"] if not all(e.startswith(f"fk/{RUN}/") for e in r["key_exprs"])]
+    assert [(r["id"], r["key_exprs"]) for r in outside] == [("discover:trainers", ["fk/*/alive/trainer"])]
+    assert set(outside[0]["messages"]) == {"declare_liveliness_subscriber", "liveliness_query"}
 
 
 @pytest.mark.parametrize("bad", ["noroleatall", "run.l12", "bad run.l1", ".server", "run.admin"])
