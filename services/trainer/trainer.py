@@ -344,7 +344,9 @@ class Trainer:
                         continue
                 for pid, cellcol, wcols, role in _REPORT_FIELDS:
                     rep = reps.get(pid) or {}
-                    ws = rep.get("weights") or [None] * 5
+                    ws = rep.get("weights")
+                    if not isinstance(ws, list):   # a report is untrusted: weights=5 once raised here
+                        ws = []
                     cell = rep.get("cell")
                     row[cellcol] = cell if type(cell) is int and 0 <= cell < 35 else None
                     for key in ("max_pi", "entropy"):   # the policy's concentration (logging only)
