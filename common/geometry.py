@@ -22,6 +22,8 @@ def norm_deg(a: float) -> float:
     """Normalise an angle in degrees to (-180, 180]."""
     if -180.0 < a <= 180.0:
         return a
+    if a - a != 0.0:   # inf (a sum of two untrusted 1e308 angles) or NaN: fmod would raise or give NaN
+        return 0.0
     a = math.fmod(a, 360.0)
     if a > 180.0:
         a -= 360.0

@@ -354,7 +354,8 @@ class Trainer:
                         row[f"{role}_{key}"] = v if isinstance(v, float) and math.isfinite(v) else None
                     for j, col in enumerate(wcols):
                         w = ws[j] if j < len(ws) else None
-                        row[col] = w if isinstance(w, (int, float)) and math.isfinite(w) else None
+                        # (a bool is an int to isinstance: a report's False once logged as a weight)
+                        row[col] = w if type(w) in (int, float) and math.isfinite(w) else None
                 self.reports.pop(row["episode"], None)
                 self.log.write(row)
             self.pending = still

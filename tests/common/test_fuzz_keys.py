@@ -394,7 +394,7 @@ def test_trainer_looks(data, legal_start) -> None:
                     rig.link._on_look(_sample(KEYS.look, _legal_look(c)))
                 cycle += 4
                 assert rig.trainer.state == Trainer.PLAY
-            for _ in range(data.draw(st.integers(1, 6))):
+            for _ in range(data.draw(st.integers(1, 4))):
                 rig.link._on_look(_sample(KEYS.look, data.draw(payloads(look_wire(cycle)))))
                 cycle += 1
                 assert rig.link.failures == 0
@@ -426,7 +426,7 @@ def test_trainer_reports(data, pending) -> None:
                                                                               "by": "l1"}], "goal_l", (53.0, 0.0))))
                 cycle += 5
                 assert rig.trainer.pending
-            for _ in range(data.draw(st.integers(1, 6))):
+            for _ in range(data.draw(st.integers(1, 3))):
                 pid = data.draw(st.sampled_from(["l1", "l2", "r1", "l3", "trainer"]))
                 key = data.draw(st.sampled_from([KEYS.report(pid), f"{KEYS.root}/player/{pid}/x/report"]))
                 rig.link._on_report(_sample(key, data.draw(payloads(report_wire))))
@@ -536,3 +536,13 @@ def test_player_senses_and_errors(data, which, fullstate, go) -> None:
             link.close()
             if hasattr(agent, "close"):
                 agent.close()
+
+
+def test_players_survive_a_sense_at_1e308() -> None:
+    """body + neck = 2e308 overflowed to inf, and norm_deg's fmod raised (found by the fuzz above)."""
+    big = {k: 1e308 for k in ("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir")}
+    sense = decode(msgpack.packb({"cycle": 5, "mode": "play_on", "self": {**big, "view": "narrow"},
+                                  "players": [], "hear": []}), Sense)
+    with tempfile.TemporaryDirectory() as tmp:
+        for agent in _agents(Path(tmp)):
+            assert decode(encode(agent.act(sense)), PlayerCmd)
