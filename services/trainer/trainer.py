@@ -344,7 +344,9 @@ class Trainer:
                         continue
                 for pid, cellcol, wcols, role in _REPORT_FIELDS:
                     rep = reps.get(pid) or {}
-                    ws = rep.get("weights") or [None] * 5
+                    ws = rep.get("weights")
+                    if not isinstance(ws, list):   # a report is untrusted: weights=5 once raised here
+                        ws = []
                     cell = rep.get("cell")
                     row[cellcol] = cell if type(cell) is int and 0 <= cell < 35 else None
                     for key in ("max_pi", "entropy"):   # the policy's concentration (logging only)
@@ -352,7 +354,8 @@ class Trainer:
                         row[f"{role}_{key}"] = v if isinstance(v, float) and math.isfinite(v) else None
                     for j, col in enumerate(wcols):
                         w = ws[j] if j < len(ws) else None
-                        row[col] = w if isinstance(w, (int, float)) and math.isfinite(w) else None
+                        # (a bool is an int to isinstance: a report's False once logged as a weight)
+                        row[col] = w if type(w) in (int, float) and math.isfinite(w) else None
                 self.reports.pop(row["episode"], None)
                 self.log.write(row)
             self.pending = still
