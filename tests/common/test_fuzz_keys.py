@@ -57,6 +57,7 @@ from services.run_config import RunConfig
 from services.trainer.trainer import Trainer, TrainerConfig, TrainerLink
 from sim_server.params import ServerParams
 from sim_server.server import STEPPING, TRAINER, SimServer
+from tests.stand_in import StandInSession
 
 RUN = "fuzz"
 KEYS = Keys(RUN)
@@ -214,37 +215,7 @@ error_wire = st.fixed_dictionaries({"cycle": st.one_of(st.integers(-(2**53), 2**
 
 
 # ---- a stand-in zenoh session (as tests/sim/test_golden.py's) ----------------------------------
-class _Pub:
-    def __init__(self, key: str, log: list) -> None:
-        self.key, self.log = key, log
-
-    def put(self, data: bytes) -> None:
-        self.log.append((self.key, bytes(data)))
-
-    def undeclare(self) -> None:
-        pass
-
-    def declare_matching_listener(self, cb):
-        return self
-
-
-class _Session:
-    def __init__(self) -> None:
-        self.log: list[tuple[str, bytes]] = []
-
-    def declare_publisher(self, key, **kw) -> _Pub:
-        return _Pub(str(key), self.log)
-
-    def declare_subscriber(self, *a, **kw) -> _Pub:
-        return _Pub("", [])
-
-    declare_queryable = declare_subscriber
-
-    def declare_token(self, key) -> _Pub:
-        return _Pub(str(key), [])
-
-    def liveliness(self):
-        return self
+_Session = StandInSession
 
 
 def _sample(key: str, data: bytes) -> SimpleNamespace:

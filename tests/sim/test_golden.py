@@ -21,6 +21,7 @@ from common.protocol import PlayerCmd
 from sim_server.params import ServerParams
 from sim_server.simulation import Simulation
 from sim_server.wire import LookEncoder, SenseEncoder
+from tests.stand_in import StandInSession
 
 PLAYERS = (("l", 1, "kicker", False), ("l", 2, "receiver", False), ("r", 1, "goalie", True),
            ("r", 2, "defender", False))
@@ -156,34 +157,7 @@ def test_look_encoder_falls_back_to_the_packer_for_ints_and_odd_values() -> None
 
 
 # ---- the same through the server's lockstep (a stand-in zenoh session records every put) --------
-class _Pub:
-    def __init__(self, key: str, log: list) -> None:
-        self.key, self.log = key, log
-
-    def put(self, data: bytes) -> None:
-        self.log.append((self.key, bytes(data)))
-
-    def undeclare(self) -> None:
-        pass
-
-    def declare_matching_listener(self, cb):
-        return self
-
-
-class _Session:
-    def __init__(self) -> None:
-        self.log: list[tuple[str, bytes]] = []
-
-    def declare_publisher(self, key, **kw) -> _Pub:
-        return _Pub(str(key), self.log)
-
-    def declare_subscriber(self, *a, **kw) -> _Pub:
-        return _Pub("", [])
-
-    declare_queryable = declare_subscriber
-
-    def liveliness(self):
-        return self
+_Session = StandInSession
 
 
 SERVER_GOLDEN = {  # recorded with commit e704f38's server
