@@ -4,7 +4,6 @@ seed, once the player is back; a player that never comes back ends the run with 
 
 from __future__ import annotations
 
-import csv
 import json
 import signal
 import time
@@ -12,16 +11,11 @@ from pathlib import Path
 
 from services.run_config import RunConfig
 from services.study.launcher import TrainingConfig, commands
+from tests.study.episode_log import rows as _rows
 
 EPISODES = 40
 
 
-def _rows(out: Path) -> list[dict]:
-    try:
-        with open(out / "episodes.csv", newline="") as fh:
-            return list(csv.DictReader(fh))
-    except FileNotFoundError:
-        return []
 
 
 def _start(spawn, router, out: Path, run: str, join_wait: float = 30.0) -> tuple[dict, dict]:

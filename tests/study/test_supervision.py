@@ -6,7 +6,6 @@ liveliness token: every client rejoins and the run completes."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -17,16 +16,11 @@ from pathlib import Path
 from services.run_config import RunConfig
 from services.study.launcher import LaunchError, TrainingConfig, child_pids, commands, run_training
 from services.trainer.episode import OUTCOMES
+from tests.study.episode_log import rows as _rows
 
 EPISODES = 30
 
 
-def _rows(out: Path) -> list[dict]:
-    try:
-        with open(out / "episodes.csv", newline="") as fh:
-            return list(csv.DictReader(fh))
-    except FileNotFoundError:
-        return []
 
 
 def _assert_clean(out: Path, episodes: int) -> dict:
