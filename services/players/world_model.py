@@ -12,7 +12,11 @@ read positions in global coordinates (metres, degrees from +x towards +y, as PRO
   estimates, including the player's own pose.
 
 :meth:`WorldModel.update` reads the attributes of a decoded ``common.protocol.Sense`` (the codec has
-validated types and finiteness), nothing else.
+validated types and finiteness), nothing else.  Finite is not plausible: a hostile or broken sender
+can put 1e308 in a position, whose distances then overflow to inf in the players' planning.  So every
+position the model believes is clipped to :data:`WORLD_LIMIT` metres and every velocity to
+:data:`SPEED_LIMIT` metres a cycle (far beyond what a real server reports), and a NaN reached by
+such arithmetic is read as 0.
 """
 
 from __future__ import annotations
@@ -24,6 +28,19 @@ from typing import Any
 
 from common.geometry import Pitch, norm_deg
 from sim_server.params import ServerParams
+
+#: no believed coordinate is farther than this from the centre (the pitch is 105 x 68 m)
+WORLD_LIMIT = 1000.0
+#: no believed speed component is larger than this, in metres a cycle (a kicked ball: at most 3)
+SPEED_LIMIT = 100.0
+
+
+def _clip(v: float, limit: float) -> float:
+    """``v`` within +-limit (NaN -> 0.0)."""
+    if -limit <= v <= limit:
+        return v
+    return limit if v > limit else -limit if v < -limit else 0.0
+
 
 #: the parameter table's defaults: a world model's parameters until its init reply has come
 TABLE_DEFAULTS = ServerParams()
@@ -115,9 +132,10 @@ class WorldModel:
         self.cycle = sense.cycle
         self.mode = sense.mode or self.mode
         me = sense.me
-        self.x, self.y, self.body, self.neck = me.x, me.y, me.body, me.neck
+        self.x, self.y = _clip(me.x, WORLD_LIMIT), _clip(me.y, WORLD_LIMIT)
+        self.body, self.neck = me.body, me.neck
         self.stamina, self.view = me.stamina, me.view or self.view
-        speed = me.speed or 0.0
+        speed = _clip(me.speed or 0.0, SPEED_LIMIT)
         if speed:
             a = math.radians(me.speed_dir or 0.0)   # freekick's sim: global direction (rcssserver: head-relative)
             self.vx, self.vy = speed * math.cos(a), speed * math.sin(a)
@@ -136,14 +154,16 @@ class WorldModel:
 
     def _update_full(self, full: Any) -> None:
         b = full.ball
-        self.ball = Tracked(b.x, b.y, b.vx, b.vy, self.cycle)
+        W, V = WORLD_LIMIT, SPEED_LIMIT
+        self.ball = Tracked(_clip(b.x, W), _clip(b.y, W), _clip(b.vx, V), _clip(b.vy, V), self.cycle)
         my_id = self.my_id
         for p in full.players:
             pid = p.id or f"{p.side}{p.unum}"
+            x, y, vx, vy = _clip(p.x, W), _clip(p.y, W), _clip(p.vx, V), _clip(p.vy, V)
             if pid == my_id:
-                self.x, self.y, self.vx, self.vy, self.body = p.x, p.y, p.vx, p.vy, p.body
+                self.x, self.y, self.vx, self.vy, self.body = x, y, vx, vy, p.body
                 continue
-            self.players[pid] = Tracked(p.x, p.y, p.vx, p.vy, self.cycle, p.side, p.unum, p.goalie, p.body)
+            self.players[pid] = Tracked(x, y, vx, vy, self.cycle, p.side, p.unum, p.goalie, p.body)
 
     def _update_ball(self, b: Any, prev_cycle: int, head: float) -> None:
         decay = self.params.ball_decay
@@ -178,12 +198,14 @@ class WorldModel:
             vx, vy = ball.vx, ball.vy
         else:
             vx = vy = 0.0
-        self.ball = Tracked(bx, by, vx, vy, self.cycle)
+        W, V = WORLD_LIMIT, SPEED_LIMIT
+        self.ball = Tracked(_clip(bx, W), _clip(by, W), _clip(vx, V), _clip(vy, V), self.cycle)
 
     def _update_player(self, p: Any, head: float) -> None:
         dist = p.dist
         a = math.radians(head + p.dir)   # relative to the head -> global
-        px, py = self.x + dist * math.cos(a), self.y + dist * math.sin(a)
+        px = _clip(self.x + dist * math.cos(a), WORLD_LIMIT)
+        py = _clip(self.y + dist * math.sin(a), WORLD_LIMIT)
         side, unum, goalie, body = p.side, p.unum, p.goalie, p.body
         if side is not None and unum is not None:
             pid = f"{side}{unum}"

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import threading
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -327,7 +328,7 @@ def test_server_init_queries(data) -> None:
 # ---- the trainer -------------------------------------------------------------------------------
 class _TrainerRig:
     def __init__(self, out: Path) -> None:
-        import threading
+
         self.out = out
         self.trainer = Trainer(TrainerConfig(run=RunConfig(experiment=2, episodes=3), out=out, run_id=RUN,
                                              progress=0))
@@ -467,7 +468,7 @@ def test_player_senses_and_errors(data, which, fullstate, go) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         agent = _agents(Path(tmp))[which]
         session = _Session()
-        import threading
+
         link = PlayerLink(session, KEYS, agent.wm.my_id, agent, threading.Event())
         try:
             cycle = 5
@@ -510,10 +511,27 @@ def test_player_senses_and_errors(data, which, fullstate, go) -> None:
 
 
 def test_players_survive_a_sense_at_1e308() -> None:
-    """body + neck = 2e308 overflowed to inf, and norm_deg's fmod raised (found by the fuzz above)."""
+    """body + neck = 2e308 overflowed to inf, and norm_deg's fmod raised; after a go, the planner
+    goalie's distance to a 1e308 position overflowed to inf in ``math.ceil`` (both found by the fuzz
+    above, the second one by CI).  The world model now clips what it believes to WORLD_LIMIT."""
     big = {k: 1e308 for k in ("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir")}
-    sense = decode(msgpack.packb({"cycle": 5, "mode": "play_on", "self": {**big, "view": "narrow"},
-                                  "players": [], "hear": []}), Sense)
-    with tempfile.TemporaryDirectory() as tmp:
-        for agent in _agents(Path(tmp)):
-            assert decode(encode(agent.act(sense)), PlayerCmd)
+    big["y"] = 1.7976931348623157e308
+    for mode in ("play_on", "back_pass_l", "free_kick_l"):
+        sense = decode(msgpack.packb({"cycle": 7, "mode": mode, "self": {**big, "view": "narrow"},
+                                      "ball": {"dist": 1e308, "dir": 1e308, "dist_chg": 1e308, "dir_chg": 1e308},
+                                      "players": [{"dist": 1e308, "dir": -1e308}], "hear": []}), Sense)
+        assert sense is not None
+        for go in (False, True):
+            with tempfile.TemporaryDirectory() as tmp:
+                for agent in _agents(Path(tmp)):
+                    link = PlayerLink(_Session(), KEYS, agent.wm.my_id, agent, threading.Event())
+                    try:
+                        if go:
+                            _go(link, 5)
+                        assert decode(encode(agent.act(sense)), PlayerCmd), (mode, go, type(agent).__name__)
+                        wm = agent.wm
+                        assert all(abs(v) <= 1000.0 for v in (wm.x, wm.y, wm.ball.x, wm.ball.y))
+                    finally:
+                        link.close()
+                        if hasattr(agent, "close"):
+                            agent.close()
