@@ -27,6 +27,7 @@ from services.learning import N_CELLS, Learner, Situation, get_experiment
 log = logging.getLogger("services.viewer")
 
 ROLES = {"l1": "kicker", "l2": "receiver"}
+KEEP = 16   # reports kept per learner, by episode (more than the episodes between two polls)
 
 
 def trainer_says(cmd: Any) -> list[dict]:
@@ -70,11 +71,18 @@ class EpisodeTracker:
     The trainer says ``end`` of episode n and ``setup`` of n + 1 in one cmd, and the learners report
     their cells after the end, so the chosen cells, the outcome and the policy they were drawn from
     are shown together for the *last finished* episode, while ``current`` says what is being played.
+
+    The two sources do not arrive in order: the says are drained from a ring channel at the page's
+    pace (a whole episode can pass between two polls), the reports come through a callback as they
+    are put.  So a report may come before the says of its episode; the newest :data:`KEEP` reports
+    of each learner are kept by episode, and an episode takes its cells (and its policy, the report
+    of the episode before) from them whenever its says are processed.
     """
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._reports: dict[str, dict] = {}       # pid -> last report
+        self._by_ep: dict[str, dict[int, dict]] = {pid: {} for pid in ROLES}   # pid -> ep -> report (KEEP)
         self._current: dict[str, Any] = {}
         self._last: dict[str, Any] | None = None
         self._go_positions: dict[str, tuple[float, float]] | None = None
@@ -87,7 +95,7 @@ class EpisodeTracker:
             cur = self._current
             if kind == "setup":
                 self._current = {"ep": ev.get("ep"), "exp": ev.get("exp"), "trial": ev.get("trial"),
-                                 "phase": "setup", "cells": {}, "policy": {}}
+                                 "phase": "setup", "cells": self._cells_of(ev.get("ep")), "policy": {}}
             elif kind == "go" and cur.get("ep") == ev.get("ep"):
                 cur["phase"] = "play"
                 cur["at_go"] = {k: [round(x, 2), round(y, 2)] for k, (x, y) in positions.items()}
@@ -96,6 +104,7 @@ class EpisodeTracker:
             elif kind == "end" and cur.get("ep") == ev.get("ep"):
                 cur.update(phase="end", outcome=ev.get("outcome"), reward=ev.get("reward"), passed=ev.get("pass"),
                            shot=ev.get("shot"))
+                cur["cells"].update(self._cells_of(cur.get("ep")))
                 self._last = cur
             else:
                 return
@@ -107,19 +116,26 @@ class EpisodeTracker:
             return
         with self._lock:
             self._reports[pid] = msg
+            kept = self._by_ep[pid]
+            kept[msg["ep"]] = msg
+            while len(kept) > KEEP:
+                del kept[min(kept)]
             for ep in (self._last, self._current):
                 if ep is not None and ep.get("ep") == msg["ep"] and isinstance(msg.get("cell"), int):
                     ep["cells"][role] = msg["cell"]
             self.version += 1
 
-    def _policies(self, ep: dict, go: dict[str, tuple[float, float]], reports: dict[str, dict]) -> dict:
-        pols = {}
-        for pid, role in ROLES.items():
-            rep = reports.get(pid)
-            # the report of the episode before carries the weights (and teammate model) it was drawn with
-            if rep is not None and isinstance(ep.get("ep"), int) and rep.get("ep") == ep["ep"] - 1:
-                pols[role] = policy(role, ep["exp"], rep, go)
-        return pols
+    def _cells_of(self, ep: Any) -> dict[str, int]:
+        """The chosen cells of episode ``ep`` among the kept reports (lock held)."""
+        if not isinstance(ep, int):
+            return {}
+        return {ROLES[pid]: r["cell"] for pid, kept in self._by_ep.items()
+                if (r := kept.get(ep)) is not None and isinstance(r.get("cell"), int)}
+
+    def _policies(self, ep: dict, go: dict[str, tuple[float, float]], before: dict[str, dict]) -> dict:
+        """``before``: pid -> the report of the episode before ``ep``, which carries the weights (and
+        teammate model) ``ep`` was drawn with."""
+        return {ROLES[pid]: policy(ROLES[pid], ep["exp"], rep, go) for pid, rep in before.items()}
 
     def snapshot(self) -> dict[str, Any]:
         """The panel's message for the page (computes the policies of a new ``go`` here, on the
@@ -128,9 +144,12 @@ class EpisodeTracker:
             cur = self._current
             go, pending = self._go_positions, self._pending_policy
             reports = dict(self._reports)
+            ep = cur.get("ep")
+            before = {pid: r for pid, kept in self._by_ep.items()
+                      if isinstance(ep, int) and (r := kept.get(ep - 1)) is not None}
             self._pending_policy = False
         if pending and go is not None and isinstance(cur.get("exp"), int):
-            pols = self._policies(cur, go, reports)
+            pols = self._policies(cur, go, before)
             with self._lock:
                 cur["policy"] = pols
         with self._lock:

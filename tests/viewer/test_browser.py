@@ -7,8 +7,6 @@ import select
 import shutil
 import time
 
-import pytest
-
 from common.bus import BusConfig, close_quietly, open_session
 from common.keys import Keys
 from common.protocol import StatusReply, decode
@@ -42,8 +40,6 @@ def _wait(what: str, cond, timeout: float):
     raise AssertionError(f"not within {timeout:g} s: {what}")
 
 
-@pytest.mark.xfail(strict=False, reason="known flaky bug (issue 15): the live panel sometimes shows the last "
-                   "episode without its chosen cells within 60 s (failed 3 of 5 runs here). Open, see the session note")
 def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path):
     run = "viewlive"
     url = start_viewer(spawn, "--run", run, "--connect", router)

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from services.learning import Learner, Situation
-from services.viewer.episodes import EpisodeTracker, trainer_says
+from services.viewer.episodes import KEEP, EpisodeTracker, trainer_says
 from services.viewer.gamelog import GameLog
 from tests.conftest import REPO, child_env
 from tests.sim.small_game import write_game_log
@@ -58,6 +58,29 @@ def test_the_panel_computes_the_learners_policy_from_their_reports():
     want = ref.policy(Situation(kicker=pos["l1"], receiver=pos["l2"], opponents=(pos["r1"], pos["r2"]),
                                 ball=pos["ball"]))
     assert max(abs(a - b) for a, b in zip(pi, want, strict=True)) < 1e-4
+
+
+def test_reports_that_come_before_their_episodes_says_still_give_its_cells_and_policy():
+    """The says are drained from a ring at the page's pace, the reports arrive by callback: a whole
+    episode (its setup, go, end and both reports) can pass between two polls, so the reports of
+    episode 5 are in before the tracker has seen its setup (the browser test's flaky "?" cells)."""
+    tr = EpisodeTracker()
+    pos = {"l1": (28.0, 3.0), "l2": (40.0, -5.0), "r1": (50.0, 0.0), "r2": (44.0, 1.0), "ball": (28.5, 3.0)}
+    weights = [12.0, 25.0, 18.0, 9.0, None]
+    for ep, cells in ((4, (33, 17)), (5, (21, 8))):
+        tr.on_report("l1", {"ep": ep, "cell": cells[0], "weights": weights, "teammate": [20.0] * 4})
+        tr.on_report("l2", {"ep": ep, "cell": cells[1], "weights": weights, "teammate": [20.0] * 4})
+    for ev in ({"ev": "setup", "ep": 5, "exp": 1, "trial": 0}, {"ev": "go", "ep": 5}):
+        tr.on_say(ev, pos)
+    assert len(tr.snapshot()["current"]["policy"]["kicker"]) == 35   # from the report of episode 4
+    tr.on_say({"ev": "end", "ep": 5, "outcome": "GOAL", "pass": 1, "shot": 1, "reward": 100}, pos)
+    tr.on_say({"ev": "setup", "ep": 6, "exp": 1, "trial": 0}, pos)
+    snap = tr.snapshot()
+    assert snap["last"]["ep"] == 5 and snap["last"]["cells"] == {"kicker": 21, "receiver": 8}
+    assert snap["current"]["ep"] == 6 and snap["current"]["cells"] == {}
+    for ep in range(7, 7 + 3 * KEEP):   # the kept reports stay bounded
+        tr.on_report("l1", {"ep": ep, "cell": 1, "weights": weights})
+    assert len(tr._by_ep["l1"]) == KEEP
 
 
 def test_trainer_says_are_picked_from_a_trainer_cmd():
