@@ -15,6 +15,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("services.study.launcher:train_main", "one training run: router + server + trainer + 4 players"),
     "reproduce": ("services.study.reproduce:main", "the paper's four experiments, figures and claims"),
     "calibrate": ("services.study.calibrate:main", "calibrate the opponents' strength"),
+    "replay-check": ("services.study.replay_check:main", "rerun a finished study's trials, compare their rows"),
     "view": ("services.viewer.app:main", "watch a live run or a game log in the browser"),
 }
 

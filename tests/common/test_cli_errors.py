@@ -60,6 +60,7 @@ MODULES: dict[str, list[list[str]]] = {
     "services.study.launcher": [["--bogus-flag"], ["--experiment", "9"]],
     "services.study.reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"]],
     "services.study.calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--goalie-strengths", "1", "2"]],
+    "services.study.replay_check": [["OUT", "--bogus-flag"], ["OUT"]],
     "services.viewer": [["--bogus-flag"], ["--run", "r", "--fps", "100"]],
     "services.viewer.app": [["--bogus-flag"]],
     "services.rl.examples.random_policy": [["--bogus-flag"], ["--level", "high"]],
@@ -81,6 +82,7 @@ SUBCOMMANDS: dict[str, dict[str, list[list[str]]]] = {
         "reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"],
                       ["--out", "OUT", "--defender-strength", "2"], ["--out", "OUT", "--trials", "0"]],
         "calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--defender-strengths", "2"]],
+        "replay-check": [["OUT", "--bogus-flag"], ["OUT", "--jobs", "0"], ["no-such-study"]],
         "view": [["--bogus-flag"], ["no-such-log.msgpack"], ["--run", "r", "--port", "99999"]],
     },
     "featsel": {

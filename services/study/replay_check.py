@@ -1,0 +1,203 @@
+"""``freekick replay-check DIR``: does a finished study replay from its seeds?
+
+A study's trials are reproducible (the server holds its start until every participant has joined,
+every generator is seeded from the run's seed: tests/study/test_reproducible.py), so a committed
+study needs no second copy to be trusted: rerun some of its trials and compare.  This command
+reads the study's parameters from ``DIR/study.json``, reruns the chosen trials, each as the
+``freekick train`` run the study started for it (same flags, same run id, so the ``run`` column
+replays too), and compares every row with that trial's rows in ``DIR/episodes.csv`` (or the
+committed ``DIR/episodes.csv.gz``), field by field.
+
+It prints one line per trial (identical, or the first row and column that differ) and exits 0 when
+every checked trial replays, 1 when one does not.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import json
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging
+from services.run_config import ConfigError, RunConfig, StudyConfig
+
+#: study.json's fields that decide the trials' runs (StudyConfig.record(); a study from before the
+#: opponent models had the planner opponents)
+_RUN_FIELDS = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
+               "defender_args", "goalie_args")
+
+
+@dataclass
+class Check:
+    """One trial's verdict."""
+
+    name: str
+    rows: int
+    difference: str | None = None   # None: identical
+    seconds: float = 0.0
+
+    def line(self) -> str:
+        if self.difference is None:
+            return f"{self.name}: identical ({self.rows} rows, {self.seconds:.0f} s)"
+        return f"{self.name}: DIFFERS: {self.difference}"
+
+
+def saved_study(out: Path) -> StudyConfig:
+    """The StudyConfig a study directory was run with (from its study.json)."""
+    path = out / "study.json"
+    try:
+        saved = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"{path} does not exist: not a study directory") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path} is not valid JSON ({exc})") from None
+    if not isinstance(saved, dict):
+        raise UsageError(f"{path} does not hold a study's parameters")
+    saved = {"opponents": "planner", "defender_args": [], "goalie_args": [], **saved}
+    try:
+        run = RunConfig(**{k: saved[k] for k in _RUN_FIELDS if k in saved})
+        return StudyConfig(out=out, experiments=tuple(saved.get("experiments", (1, 2, 3, 4))),
+                           trials=int(saved.get("trials", 10)), run=run)
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise UsageError(f"{path}: {exc}") from None
+
+
+def study_rows(out: Path) -> tuple[list[str], dict[str, list[list[str]]]]:
+    """The study's merged log: its header and each trial's rows (by trial name, in episode order)."""
+    plain, packed = out / "episodes.csv", out / "episodes.csv.gz"
+    if plain.is_file():
+        text = plain.read_text()
+    elif packed.is_file():
+        with gzip.open(packed, "rt") as fh:
+            text = fh.read()
+    else:
+        raise UsageError(f"{out} has no episodes.csv or episodes.csv.gz: nothing to check against")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader, None)
+    if not header or "experiment" not in header or "trial" not in header:
+        raise UsageError(f"{out}: the episode log has no experiment/trial header")
+    e, t = header.index("experiment"), header.index("trial")
+    trials: dict[str, list[list[str]]] = {}
+    for row in reader:
+        if len(row) == len(header):
+            trials.setdefault(RunConfig(experiment=int(row[e]), trial=int(row[t])).name, []).append(row)
+    return header, trials
+
+
+def compare(name: str, header: list[str], want: list[list[str]], got_path: Path) -> Check:
+    """Compare a rerun trial's episodes.csv with its rows in the study's log, field by field."""
+    try:
+        with open(got_path, newline="") as fh:
+            reader = csv.reader(fh)
+            got_header = next(reader, [])
+            got = list(reader)
+    except FileNotFoundError:
+        return Check(name, 0, "the rerun wrote no episodes.csv")
+    if got_header != header:
+        return Check(name, len(got), f"other columns ({len(got_header)} against the study's {len(header)})")
+    for i, (a, b) in enumerate(zip(want, got, strict=False)):
+        if a != b:
+            if len(b) != len(a):
+                return Check(name, len(got), f"row {i + 1} of the rerun has {len(b)} fields, not {len(a)}")
+            col = next(j for j in range(len(header)) if a[j] != b[j])
+            return Check(name, len(got), f"row {i + 1} (episode {a[header.index('episode')]}), column "
+                                         f"{header[col]!r}: study {a[col]!r}, rerun {b[col]!r}")
+    if len(want) != len(got):
+        return Check(name, len(got), f"{len(got)} rows rerun, {len(want)} in the study")
+    return Check(name, len(got))
+
+
+def _train_command(study: StudyConfig, trial: RunConfig, out: Path) -> list[str]:
+    run_id = f"s{study.run.seed}-e{trial.experiment}t{trial.trial}"[:64]   # the study's run id (reproduce.Study)
+    return [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(out), "--run-id", run_id,
+            "--progress", "0", "--fresh"]
+
+
+def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: float) -> list[Check]:
+    header, rows = study_rows(study.out)
+    by_name = {t.name: t for t in study.trial_runs()}
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise UsageError(f"no trial {unknown[0]!r} in the study (one of {', '.join(sorted(by_name)[:4])}, ...)")
+    missing = [n for n in names if n not in rows]
+    if missing:
+        raise UsageError(f"trial {missing[0]!r} has no rows in the study's episode log")
+    results: dict[str, Check] = {}
+    lock = threading.Lock()
+    queue = list(names)
+
+    def worker(tmp: Path) -> None:
+        while True:
+            with lock:
+                if not queue:
+                    return
+                name = queue.pop(0)
+            trial, out = by_name[name], tmp / name
+            t0 = time.monotonic()
+            with open(tmp / f"{name}.log", "w") as log:
+                proc = subprocess.Popen(_train_command(study, trial, out), stdout=log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
+                try:
+                    rc = proc.wait(timeout=timeout_s)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(timeout=10)
+                    rc = None
+            if rc == 0:
+                check = compare(name, header, rows[name], out / "episodes.csv")
+            else:
+                tail = (tmp / f"{name}.log").read_text(errors="replace").strip().splitlines()[-1:] or [""]
+                check = Check(name, 0, f"the rerun failed ({'timed out' if rc is None else f'exit {rc}'}): {tail[0]}")
+            check.seconds = time.monotonic() - t0
+            with lock:
+                results[name] = check
+                print(f"[replay-check] {check.line()}", file=sys.stderr, flush=True)
+
+    with tempfile.TemporaryDirectory(prefix="fk-replay-check-") as tmp:
+        threads = [threading.Thread(target=worker, args=(Path(tmp),), daemon=True) for _ in range(jobs)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout_s * len(names) + 60)
+    return [results[n] for n in names if n in results]
+
+
+def _parser() -> ArgumentParser:
+    ap = ArgumentParser(prog="freekick replay-check", description=__doc__.splitlines()[0])
+    ap.add_argument("study", type=Path, help="a study directory (study.json + episodes.csv or episodes.csv.gz)")
+    ap.add_argument("--trials", nargs="+", default=None, metavar="NAME",
+                    help="trials to rerun, e.g. exp1_trial00 (default: the first trial of every experiment)")
+    ap.add_argument("--jobs", type=int, default=2, help="trials rerun at once (default 2)")
+    ap.add_argument("--trial-timeout", type=float, default=1800.0, help="seconds one rerun may take (default 1800)")
+    ap.add_argument("--log-level", default=None)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    def run() -> int:
+        ns = _parser().parse_args(argv)
+        setup_logging("replay-check", ns.log_level)
+        if ns.jobs < 1:
+            raise UsageError(f"--jobs must be at least 1, got {ns.jobs}")
+        if not ns.trial_timeout > 0:
+            raise UsageError(f"--trial-timeout must be positive, got {ns.trial_timeout}")
+        study = saved_study(ns.study)
+        names = ns.trials or [RunConfig(experiment=e, trial=0).name for e in study.experiments]
+        checks = check_trials(study, list(dict.fromkeys(names)), ns.jobs, ns.trial_timeout)
+        bad = [c for c in checks if c.difference is not None]
+        print(f"[replay-check] {len(checks) - len(bad)} of {len(names)} trials replay identically", file=sys.stderr)
+        return 0 if checks and not bad and len(checks) == len(names) else 1
+
+    return run_cli("freekick replay-check", run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""``freekick replay-check``: a finished study's trials rerun from its study.json give its rows, and a
+log that was changed afterwards is caught (the row and column named)."""
+
+from __future__ import annotations
+
+import gzip
+import subprocess
+import sys
+
+from tests.conftest import REPO, child_env
+
+EPISODES = 20
+
+
+def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "services.cli", *args], cwd=REPO, env=child_env(),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_a_study_replays_and_an_edited_log_does_not(tmp_path):
+    out = tmp_path / "study"
+    r = _cli("reproduce", "--out", str(out), "--experiments", "1", "3", "--trials", "2", "--episodes", str(EPISODES),
+             "--no-figures", "--seed", "21")
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = _cli("replay-check", str(out), "--trials", "exp1_trial01", "exp3_trial00")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "exp1_trial01: identical (20 rows" in r.stderr and "2 of 2 trials replay identically" in r.stderr
+    # the committed form: only the gzipped log, and one field of one row changed
+    text = (out / "episodes.csv").read_text()
+    (out / "episodes.csv").unlink()
+    lines = text.splitlines(keepends=True)
+    header = lines[0].strip().split(",")
+    row = lines[1 + EPISODES + 3].split(",")        # exp1_trial01's 4th episode
+    assert row[:2] == ["1", "1"]
+    col = header.index("kicker_cell")
+    row[col] = str((int(row[col]) + 1) % 35)
+    lines[1 + EPISODES + 3] = ",".join(row)
+    with gzip.open(out / "episodes.csv.gz", "wt", newline="") as fh:
+        fh.write("".join(lines))
+    r = _cli("replay-check", str(out), "--trials", "exp1_trial01")
+    assert r.returncode == 1, r.stderr[-3000:]
+    assert "exp1_trial01: DIFFERS: row 4 (episode 3), column 'kicker_cell'" in r.stderr, r.stderr
+    r = _cli("replay-check", str(out), "--trials", "exp2_trial00")
+    assert r.returncode == 2 and "no trial 'exp2_trial00'" in r.stderr, r.stderr
