@@ -100,7 +100,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--phases", type=int, default=6)
     ap.add_argument("--experiment", type=int, default=1)
     ap.add_argument("--fps", type=float, default=5.0, help="the viewer's --fps (default 5, the viewer's)")
+    ap.add_argument("--pin-run", type=int, default=None, metavar="CPU",
+                    help="pin the run and its router to CPU (freekick train --cpu), the viewer and the browser to "
+                         "the other CPUs, as a pinned study trial sits beside a watcher")
     ns = ap.parse_args(argv)
+    if ns.pin_run is not None:
+        others = os.sched_getaffinity(0) - {ns.pin_run}
+        if ns.pin_run not in os.sched_getaffinity(0) or not others:
+            raise SystemExit(f"viewer benchmark: --pin-run {ns.pin_run} needs that CPU and at least one other")
+    else:
+        others = None
     run = "benchview"
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     py, env = sys.executable, child_env()
@@ -115,18 +124,26 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(tempfile.mkdtemp(prefix="fk-bench-view-"))
     driver = session = None
     try:
-        _ready(start("common.router", "--listen", endpoint, "--lowlatency", stdout=subprocess.PIPE), "READY")
+        router = start("common.router", "--listen", endpoint, "--lowlatency", stdout=subprocess.PIPE)
+        if ns.pin_run is not None:
+            os.sched_setaffinity(router.pid, {ns.pin_run})
+        _ready(router, "READY")
         viewer = start("services.viewer", "--run", run, "--connect", endpoint, "--lowlatency", "--port", "0",
                        "--fps", str(ns.fps), stdout=subprocess.PIPE)
+        if others is not None:
+            os.sched_setaffinity(viewer.pid, others)
         url = _ready(viewer, "VIEW").split()[1]
         train = start("services.cli", "train", "--connect", endpoint, "--lowlatency", "--run-id", run, "--episodes",
-              "1000000", "--experiment", str(ns.experiment), "--out", str(out), "--progress", "0", "--fresh")
+              "1000000", "--experiment", str(ns.experiment), "--out", str(out), "--progress", "0", "--fresh",
+              *(["--cpu", str(ns.pin_run)] if ns.pin_run is not None else []))
         session = open_session(BusConfig(connect=[endpoint], lowlatency=True))
         keys = Keys(run)
 
         def cycle(wait_s: float = 60.0) -> int:
             deadline = time.monotonic() + wait_s
             while time.monotonic() < deadline:
+                if train.poll() is not None:
+                    raise SystemExit(f"viewer benchmark: freekick train exited with code {train.returncode}")
                 for reply in session.get(keys.status, timeout=2.0):
                     st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
                     if st:
@@ -137,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
         start_c = cycle()
         while cycle() - start_c < 300:   # the run is going (players joined, episodes under way)
             time.sleep(0.2)
+        if others is not None:   # the browser's processes inherit this (train pinned itself already)
+            os.sched_setaffinity(0, others)
         driver = _browser()
         driver.get("about:blank")
         time.sleep(2.0)
