@@ -475,11 +475,17 @@ def _ratio(c: PaperClaim, num: np.ndarray, den: np.ndarray, _tol: float | None) 
         boots.append(np.nanmean(num[i]) / d if d > 0 else np.inf)
     boots = np.array(boots)
     finite = boots[np.isfinite(boots)]
-    lo, hi = (np.percentile(finite, [2.5, 97.5]) if len(finite) > 10 else (math.nan, math.nan))
+    # a percentile interval needs (almost) every resample defined: the finite ones alone are the resamples
+    # whose denominator happened to be positive, a biased subset when the mean is near 0
+    defined = len(finite) >= 0.975 * len(boots) and np.nanmean(den) > 0
+    lo, hi = np.percentile(finite, [2.5, 97.5]) if defined else (math.nan, math.nan)
     p = _one_sided(c, num, den)
     test = c.method + " (ratio of means, bootstrap 95% CI over trials; p: one-sided t-test that the numerator is larger)"
     if not np.nanmean(den) > 0:
         test += "; the ratio is undefined: the denominator's mean is not positive"
+    elif not defined:
+        test += (f"; no interval: the denominator's mean is not positive in {len(boots) - len(finite)} of "
+                 f"{len(boots)} resamples")
     return Claim(c.id, c.paper, ratio, float(lo), float(hi), test, p, _interval_verdict(lo, hi, c.value, p))
 
 

@@ -122,3 +122,24 @@ def test_difference_ci_is_welch_t_interval():
     assert d == pytest.approx(a.mean() - b.mean()) and (lo, hi) == (ci.low, ci.high)
     assert mean_ci(np.array([1.0, 1.0]), versus=np.array([0.5, 0.5])) == (0.5, 0.5, 0.5)
     assert np.isnan(mean_ci(np.array([1.0]), versus=b)[1])
+
+
+def test_a_ratio_over_a_mean_near_zero_is_inconclusive_not_reproduced():
+    """Exp 4 / Exp 3 expected reward with Exp 3's mean reward about 0 (30 Trilearn trials): the
+    bootstrap resamples whose denominator happened to be positive gave an interval [2.7, 427] that
+    held the paper's x3, and the claim read "reproduced" with an undefined ratio."""
+    from services.study.analysis import _ratio
+
+    claim = PaperClaim("r", "x3", "ratio", Rate(1, "reward", "end"), Rate(3, "reward", "end"), value=3.0,
+                       paired=False)
+    rng = np.random.default_rng(1)
+    num = rng.normal(5.0, 6.0, 30)
+    den = rng.normal(0.0, 5.0, 30)
+    den -= den.mean() + 0.01           # the mean just below 0
+    c = _ratio(claim, num, den, None)
+    assert c.verdict == "inconclusive" and np.isnan(c.ci_low) and "undefined" in c.test
+    den += 0.3                          # the mean just above 0, yet many resamples below
+    c = _ratio(claim, num, den, None)
+    assert c.verdict == "inconclusive" and np.isnan(c.ci_low) and "no interval" in c.test
+    c = _ratio(claim, num + 10.0, np.abs(den) + 4.0, None)   # a well-defined ratio still gets its CI
+    assert np.isfinite(c.ci_low) and c.ci_low < c.ours < c.ci_high
