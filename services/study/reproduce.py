@@ -22,7 +22,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Protocol
 
 from common import outlock
 from common.auth import OBSERVER, RUN_ROLES, UPLINK, AuthError, BusAuth, CredentialStore
@@ -30,6 +33,7 @@ from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
 from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
+from services.study.cluster import Scheduler, check_cluster_flags, parse_scheduler
 from services.study.launcher import available_cpus
 
 DEFAULT_SEED = 2011
@@ -60,8 +64,65 @@ def trial_complete(d: Path, episodes: int) -> bool:
     return len(eps) == episodes and len(set(eps)) == episodes
 
 
+#: a run unit: the trials that one executor slot runs together (one trial each: :meth:`Study.units`)
+Unit = tuple[RunConfig, ...]
+
+
+class Executor(Protocol):
+    """Where a study's units run: :class:`LocalExecutor` (here, on the study router) or
+    :class:`services.study.cluster.DaskExecutor` (on the workers of a Dask cluster).
+
+    ``run_unit`` runs one unit to its end and leaves each trial's files in its directory under
+    ``Study.runs_dir`` only as a finished run writes them; it returns, for each trial, how its run
+    ended (``"exit 0"``, ``"timed out"``, ...), which the study quotes for a trial that is not complete.
+    ``stop`` (from a signal handler) makes every ``run_unit`` return soon.
+    """
+
+    slots: int   # units in flight at once
+
+    def run_unit(self, unit: Unit) -> dict[str, str]: ...
+
+    def stop(self) -> None: ...
+
+
+def prepare_trial_dir(d: Path) -> None:
+    """Make ``d`` ready for a fresh run of its trial: a half-done trial's log is kept aside as
+    ``episodes.partial.csv``, its summary and learner states go (its rows are never reused)."""
+    if d.exists():
+        partial = d / "episodes.csv"
+        if partial.exists():
+            shutil.move(str(partial), str(d / "episodes.partial.csv"))
+        (d / "summary.json").unlink(missing_ok=True)
+        for state in d.glob("state_*.json*"):
+            state.unlink()
+    d.mkdir(parents=True, exist_ok=True)
+
+
+def train_command(trial: RunConfig, out: Path, run_id: str, endpoint: str | None = None, bus: str = "linked",
+                  auth_dir: Path | None = None, insecure: bool = False, bus_config: str | None = None,
+                  cpu: int | None = None) -> list[str]:
+    """The ``freekick train`` command of one trial, writing into ``out`` under ``run_id``.
+
+    ``endpoint``: the study router the run links its own router to (``bus`` "linked": ``--uplink``)
+    or joins (``--connect``); None: the run hosts its own router and links to nothing (a Dask worker).
+    ``auth_dir``: the study's credential store; without it the run writes fresh credentials of its
+    own (common.auth), or none with ``insecure``.
+    """
+    cmd = [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(out), "--run-id", run_id,
+           "--progress", "0", "--fresh", "--lowlatency"]
+    if endpoint is not None:
+        cmd += ["--uplink" if bus == "linked" else "--connect", endpoint]
+    if cpu is not None:
+        cmd += ["--cpu", str(cpu)]
+    if auth_dir is not None:
+        cmd += ["--auth-dir", str(auth_dir)]
+    elif insecure:
+        cmd += ["--insecure-bus"]
+    return cmd + (["--bus-config", bus_config] if bus_config else [])
+
+
 class Study:
-    """Runs the trials of a :class:`StudyConfig` on one router, ``jobs`` at a time, with one progress line."""
+    """Runs the trials of a :class:`StudyConfig`, unit by unit on an :class:`Executor`, with one progress line."""
 
     def __init__(self, cfg: StudyConfig, study_id: str | None = None, auth_dir: Path | None = None,
                  bus_config: str | None = None) -> None:
@@ -72,22 +133,12 @@ class Study:
         self.study_id = study_id or f"s{cfg.run.seed}"
         self.runs_dir = cfg.out / "runs"
         self.lock = threading.Lock()
-        self.running: dict[str, subprocess.Popen] = {}
+        self.active: set[str] = set()    # trials of the units in flight
         self.failed: list[str] = []
         self.finished: set[str] = set()  # names of complete trials (checked once each, not every second)
         self.stopping = threading.Event()
-        self.cpus = sorted(available_cpus())
-        self.cpu_of: dict[str, int] = {}   # running trial -> the CPU it is pinned to
+        self.executor: Executor | None = None
         self.trials = cfg.trial_runs()
-
-    def _pick_cpu(self, name: str) -> int:
-        """The CPU with the fewest pinned runs now (called under the lock)."""
-        load = {c: 0 for c in self.cpus}
-        for c in self.cpu_of.values():
-            load[c] = load.get(c, 0) + 1
-        cpu = min(self.cpus, key=lambda c: (load[c], c))
-        self.cpu_of[name] = cpu
-        return cpu
 
     def trial_dir(self, trial: RunConfig) -> Path:
         return self.runs_dir / trial.name
@@ -101,69 +152,46 @@ class Study:
                 todo.append(trial)
         return todo
 
+    def units(self, todo: list[RunConfig]) -> list[Unit]:
+        """The run units of the pending trials: one trial each."""
+        return [(trial,) for trial in todo]
+
     def run_id(self, trial: RunConfig) -> str:
         return f"{self.study_id}-e{trial.experiment}t{trial.trial}"[:64]
 
-    def _command(self, trial: RunConfig, endpoint: str, cpu: int | None = None) -> list[str]:
-        bus = ["--uplink", endpoint] if self.cfg.bus == "linked" else ["--connect", endpoint]
-        cmd = [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(self.trial_dir(trial)),
-               *bus, "--run-id", self.run_id(trial), "--progress", "0", "--fresh", "--lowlatency"]
-        if cpu is not None:
-            cmd += ["--cpu", str(cpu)]
-        cmd += ["--auth-dir", str(self.auth_dir)] if self.auth_dir is not None else ["--insecure-bus"]
-        return cmd + (["--bus-config", self.bus_config] if self.bus_config else [])
-
-    def _prepare(self, trial: RunConfig) -> None:
-        d = self.trial_dir(trial)
-        if d.exists():  # a half-done trial: keep its partial log aside, start clean
-            partial = d / "episodes.csv"
-            if partial.exists():
-                shutil.move(str(partial), str(d / "episodes.partial.csv"))
-            for name in ("summary.json",):
-                (d / name).unlink(missing_ok=True)
-            for state in d.glob("state_*.json*"):
-                state.unlink()
-        d.mkdir(parents=True, exist_ok=True)
-
-    def _run_one(self, trial: RunConfig, endpoint: str) -> None:
-        self._prepare(trial)
-        log_path = self.trial_dir(trial) / "train.log"
+    def _run_unit(self, executor: Executor, unit: Unit) -> None:
+        names = [trial.name for trial in unit]
+        for trial in unit:
+            prepare_trial_dir(self.trial_dir(trial))
         with self.lock:
-            cpu = self._pick_cpu(trial.name) if self.cfg.pin else None
-        with open(log_path, "w") as log_fh:
-            proc = subprocess.Popen(self._command(trial, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
+            self.active.update(names)
+        try:
+            ended = executor.run_unit(unit)
+        finally:
             with self.lock:
-                self.running[trial.name] = proc
-            try:
-                rc = proc.wait(timeout=self.cfg.trial_timeout_s)
-            except subprocess.TimeoutExpired:
-                _stop(proc)
-                rc = -1
-            finally:
-                with self.lock:
-                    self.running.pop(trial.name, None)
-                    self.cpu_of.pop(trial.name, None)
-        complete = trial_complete(self.trial_dir(trial), trial.episodes)
-        with self.lock:
-            if complete:
-                self.finished.add(trial.name)
-            elif not self.stopping.is_set():
-                self.failed.append(f"{trial.name} (exit {rc}; see {log_path})")
+                self.active.difference_update(names)
+        for trial in unit:
+            complete = trial_complete(self.trial_dir(trial), trial.episodes)
+            with self.lock:
+                if complete:
+                    self.finished.add(trial.name)
+                elif not self.stopping.is_set():
+                    how = ended.get(trial.name, "no result")
+                    self.failed.append(f"{trial.name} ({how}; see {self.trial_dir(trial) / 'train.log'})")
 
-    def run(self, endpoint: str, progress: bool = True) -> None:
+    def run(self, executor: Executor, progress: bool = True) -> None:
+        self.executor = executor
         todo = self.pending()
         total_eps = sum(s.episodes for s in self.trials)
         done_before = sum(s.episodes for s in self.trials if s not in todo)
-        queue = list(todo)
+        queue = self.units(todo)
         threads: list[threading.Thread] = []
         t0 = time.monotonic()
         last_print = 0.0
         while (queue or any(t.is_alive() for t in threads)) and not self.stopping.is_set():
             threads = [t for t in threads if t.is_alive()]
-            while queue and len(threads) < self.cfg.jobs and not self.stopping.is_set():
-                trial = queue.pop(0)
-                t = threading.Thread(target=self._run_one, args=(trial, endpoint), daemon=True)
+            while queue and len(threads) < executor.slots and not self.stopping.is_set():
+                t = threading.Thread(target=self._run_unit, args=(executor, queue.pop(0)), daemon=True)
                 t.start()
                 threads.append(t)
             if progress and time.monotonic() - last_print >= 1.0:
@@ -177,7 +205,7 @@ class Study:
 
     def _progress(self, todo: list[RunConfig], total: int, before: int, t0: float, final: bool = False) -> None:
         with self.lock:
-            finished, running_names = set(self.finished), set(self.running)
+            finished, running_names = set(self.finished), set(self.active)
         now_done = before + sum(s.episodes if s.name in finished else
                                 min(s.episodes, _count_rows(self.trial_dir(s) / "episodes.csv"))
                                 for s in todo if s.name in finished or s.name in running_names)
@@ -185,8 +213,7 @@ class Study:
         elapsed = time.monotonic() - t0
         rate = (now_done - before) / elapsed if elapsed > 0 else 0.0
         eta = (total - now_done) / rate if rate > 0 else float("nan")
-        with self.lock:
-            running = ", ".join(sorted(self.running)) or "-"
+        running = ", ".join(sorted(running_names)) or "-"
         line = (f"[reproduce] trials {complete}/{len(self.trials)} | episodes {now_done}/{total} "
                 f"({100 * now_done / max(1, total):.0f}%) | {rate:.1f} ep/s | elapsed {elapsed:.0f}s"
                 f"{'' if eta != eta else f' | ETA {eta:.0f}s'} | running: {running}")
@@ -195,6 +222,64 @@ class Study:
 
     def stop(self) -> None:
         self.stopping.set()
+        if self.executor is not None:
+            self.executor.stop()
+
+
+class LocalExecutor:
+    """Runs each trial of a unit as a ``freekick train`` child of this process whose router links to
+    the study router at ``endpoint``; ``cfg.jobs`` units at once, each run pinned to a CPU (``cfg.pin``)."""
+
+    def __init__(self, study: Study, endpoint: str) -> None:
+        self.study, self.endpoint = study, endpoint
+        self.slots = study.cfg.jobs
+        self.lock = threading.Lock()
+        self.running: dict[str, subprocess.Popen] = {}
+        self.cpus = sorted(available_cpus())
+        self.cpu_of: dict[str, int] = {}   # running trial -> the CPU it is pinned to
+
+    def _pick_cpu(self, name: str) -> int:
+        """The CPU with the fewest pinned runs now (called under the lock)."""
+        load = {c: 0 for c in self.cpus}
+        for c in self.cpu_of.values():
+            load[c] = load.get(c, 0) + 1
+        cpu = min(self.cpus, key=lambda c: (load[c], c))
+        self.cpu_of[name] = cpu
+        return cpu
+
+    def command(self, trial: RunConfig, cpu: int | None = None) -> list[str]:
+        s = self.study
+        return train_command(trial, s.trial_dir(trial), s.run_id(trial), self.endpoint, s.cfg.bus, s.auth_dir,
+                             s.auth_dir is None, s.bus_config, cpu)
+
+    def run_unit(self, unit: Unit) -> dict[str, str]:
+        started = [self._start(trial) for trial in unit]
+        deadline = time.monotonic() + self.study.cfg.trial_timeout_s
+        return {name: self._wait(name, proc, deadline) for name, proc in started}
+
+    def _start(self, trial: RunConfig) -> tuple[str, subprocess.Popen]:
+        with self.lock:
+            cpu = self._pick_cpu(trial.name) if self.study.cfg.pin else None
+        with open(self.study.trial_dir(trial) / "train.log", "w") as log_fh:   # the child keeps its copy
+            proc = subprocess.Popen(self.command(trial, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
+        with self.lock:
+            self.running[trial.name] = proc
+        return trial.name, proc
+
+    def _wait(self, name: str, proc: subprocess.Popen, deadline: float) -> str:
+        try:
+            rc = proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            return f"exit {rc}"
+        except subprocess.TimeoutExpired:
+            _stop(proc)
+            return f"timed out after {self.study.cfg.trial_timeout_s:.0f} s"
+        finally:
+            with self.lock:
+                self.running.pop(name, None)
+                self.cpu_of.pop(name, None)
+
+    def stop(self) -> None:
         with self.lock:
             procs = list(self.running.values())
         for p in procs:
@@ -261,6 +346,9 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--pin", action=argparse.BooleanOptionalAction, default=True,
                     help="pin each run's processes to one CPU, runs spread over the CPUs (default on)")
     ap.add_argument("--listen", default=None, help="router endpoint (default: a free loopback port)")
+    ap.add_argument("--scheduler", type=parse_scheduler, default=None, metavar="tcp://HOST:PORT|local:N",
+                    help="run the units on a Dask cluster: a running scheduler, or a LocalCluster of N worker "
+                         "processes here (needs freekick[cluster]; docs/cluster.md)")
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
@@ -277,6 +365,8 @@ def main(argv: list[str] | None = None) -> int:
     def run() -> int:
         ns = _parser().parse_args(argv)
         setup_logging("reproduce", ns.log_level)
+        if ns.scheduler is not None and not ns.report_only:
+            check_cluster_flags(ns.scheduler, view=ns.view, listen=ns.listen)
         preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin)}
         if ns.report_only:  # describe the study that wrote DIR, not the defaults
             saved = _saved_study(ns.out)
@@ -300,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
         return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view, insecure=ns.insecure_bus,
-                         bus_config=ns.bus_config)
+                         bus_config=ns.bus_config, scheduler=ns.scheduler)
 
     return run_cli("freekick reproduce", run)
 
@@ -311,52 +401,71 @@ def _given(value: int | None, preset: int) -> int:
 
 
 def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True, view: bool = False,
-              insecure: bool = False, bus_config: str | None = None) -> int:
+              insecure: bool = False, bus_config: str | None = None, scheduler: Scheduler | None = None) -> int:
+    """Run the study's pending trials (here, or on the Dask cluster of ``scheduler``), merge, report."""
     with outlock.hold(cfg.out, ".study.lock", "freekick reproduce"):   # one study per --out
-        return _run_study(cfg, listen, figures, view, insecure, bus_config)
+        return _run_study(cfg, listen, figures, view, insecure, bus_config, scheduler)
 
 
-def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool, insecure: bool,
-               bus_config: str | None) -> int:
-    _check_study_file(cfg)
+@contextmanager
+def local_executor(study: Study, listen: str | None, view: bool, insecure: bool,
+                   bus_config: str | None) -> Iterator[LocalExecutor]:
+    """The study router (fresh credentials for every run of the study), the viewer with ``view``,
+    and the :class:`LocalExecutor` on them."""
+    cfg = study.cfg
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
-    study = Study(cfg, bus_config=bus_config)
     # fresh credentials for every run of the study (its roles, and its router's uplink to this one)
     store = None if insecure else study_credentials(study)
     router = start_router([endpoint], lowlatency=True,  # every run's processes use lowlatency too
                           auth=BusAuth(users_file=store.users_file) if store else None, base_config=bus_config)
     study.auth_dir = store.root if store else None
     viewer = None
-    if view:   # the browser viewer follows the study's running trials (services/viewer/beside.py)
-        from services.viewer.beside import ViewerError, start_beside
-        try:
-            # any user of the study's users file may look in on every run of it: one trial's observer
-            seen = store.flags(study.run_id(cfg.trial_runs()[0]), OBSERVER) if store is not None else []
-            viewer, url = start_beside(None, endpoint, lowlatency=True, follow=f"{study.study_id}-", bus_args=seen)
-        except ViewerError as exc:
-            close_quietly(router)
-            raise UsageError(str(exc)) from None
-        print(f"[reproduce] watch the trials at {url}", file=sys.stderr, flush=True)
+    try:
+        if view:   # the browser viewer follows the study's running trials (services/viewer/beside.py)
+            from services.viewer.beside import ViewerError, start_beside
+            try:
+                # any user of the study's users file may look in on every run of it: one trial's observer
+                seen = store.flags(study.run_id(cfg.trial_runs()[0]), OBSERVER) if store is not None else []
+                viewer, url = start_beside(None, endpoint, lowlatency=True, follow=f"{study.study_id}-",
+                                           bus_args=seen)
+            except ViewerError as exc:
+                raise UsageError(str(exc)) from None
+            print(f"[reproduce] watch the trials at {url}", file=sys.stderr, flush=True)
+        yield LocalExecutor(study, endpoint)
+    finally:
+        if viewer is not None:
+            stop_processes([viewer])
+        close_quietly(router)
+
+
+def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool, insecure: bool,
+               bus_config: str | None, scheduler: Scheduler | None) -> int:
+    _check_study_file(cfg)
+    study = Study(cfg, bus_config=bus_config)
+    if scheduler is None:
+        executor = local_executor(study, listen, view, insecure, bus_config)
+    else:
+        from services.study.cluster import dask_executor
+
+        executor = dask_executor(scheduler, study, insecure, bus_config)
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def on_signal(signum, frame):
-        print("\n[reproduce] stopping: every child gets SIGTERM; finished trials are kept", file=sys.stderr)
+        print("\n[reproduce] stopping: every run gets SIGTERM; finished trials are kept", file=sys.stderr)
         study.stop()
 
     for s in previous:
         signal.signal(s, on_signal)
     t0 = time.monotonic()
     try:
-        study.run(endpoint)
+        with executor as ex:
+            study.run(ex)
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
-        if viewer is not None:
-            stop_processes([viewer])
-        close_quietly(router)
     wall = time.monotonic() - t0
     n = merge_episodes(cfg, study.runs_dir, cfg.out / "episodes.csv")
-    _write_timing(cfg, wall, n)
+    _write_timing(cfg, wall, n, "local" if scheduler is None else scheduler.text)
     if study.stopping.is_set():
         print(f"[reproduce] interrupted after {wall:.0f} s; {n} episodes kept; rerun the same command to resume",
               file=sys.stderr)
@@ -408,7 +517,7 @@ def _check_study_file(cfg: StudyConfig) -> None:
     path.write_text(json.dumps(mine, indent=2))
 
 
-def _write_timing(cfg: StudyConfig, wall: float, episodes: int) -> None:
+def _write_timing(cfg: StudyConfig, wall: float, episodes: int, executor: str = "local") -> None:
     path = cfg.out / "timing.json"
     history = []
     if path.exists():
@@ -416,7 +525,7 @@ def _write_timing(cfg: StudyConfig, wall: float, episodes: int) -> None:
             history = json.loads(path.read_text()).get("sessions", [])
         except json.JSONDecodeError:
             history = []
-    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs,
+    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs, "executor": executor,
                     "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
     path.write_text(json.dumps({"sessions": history, "config": cfg.record()}, indent=2, default=str))
 
