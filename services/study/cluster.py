@@ -51,7 +51,6 @@ SLOTS = 512
 #: its tasks go to other workers, up to distributed.scheduler.allowed-failures times)
 RETRIES = 2
 POLL_S = 0.5                 # how often a waiting unit looks at its children, or its future
-STOP_CHECK_S = 2.0           # how often a unit on a worker asks whether its study was stopped
 #: what a trial directory holds that is not returned: the run's credentials, the writers' locks
 SKIP_DIRS = ("auth",)
 SKIP_SUFFIXES = (".lock",)
@@ -114,7 +113,6 @@ class UnitJob:
     insecure: bool = False
     bus_config: str | None = None   # the text of the study's --bus-config (its path is the study machine's)
     timeout_s: float = 3600.0
-    stop_event: str | None = None   # the distributed.Event that stops the study's units
 
 
 @dataclass(frozen=True)
@@ -151,7 +149,7 @@ def run_unit(job: UnitJob) -> UnitOutput:
             cmd = train_command(trial, out, run_id, insecure=job.insecure, bus_config=bus_config)
             procs.append(subprocess.Popen(cmd, stdout=logs[-1], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                           preexec_fn=die_with_parent))
-        ended = _wait_all(procs, job.timeout_s, job.stop_event)
+        ended = _wait_all(procs, job.timeout_s)
         return UnitOutput(worker=_worker_name(), trials=tuple(
             TrialOutput(trial.name, how, read_tree(tmp / trial.name)) for trial, how in zip(job.trials, ended,
                                                                                              strict=True)))
@@ -161,20 +159,17 @@ def run_unit(job: UnitJob) -> UnitOutput:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _wait_all(procs: list[subprocess.Popen], timeout_s: float, stop_event: str | None) -> list[str]:
-    """Wait for every run (bounded by ``timeout_s``, or until the study is stopped); how each ended."""
+def _wait_all(procs: list[subprocess.Popen], timeout_s: float) -> list[str]:
+    """Wait for every run, bounded by ``timeout_s``, or until nobody wants the unit any more; how each ended."""
     from services.study.reproduce import _stop
 
     deadline = time.monotonic() + timeout_s
-    next_check = time.monotonic() + STOP_CHECK_S
     why = None
     while any(p.poll() is None for p in procs):
-        now = time.monotonic()
-        if now >= deadline:
+        if time.monotonic() >= deadline:
             why = f"timed out after {timeout_s:.0f} s"
-        elif stop_event is not None and now >= next_check:
-            next_check = now + STOP_CHECK_S
-            why = "stopped" if _is_set(stop_event) else None
+        elif _cancelled():
+            why = "cancelled"
         if why is not None:
             for p in procs:
                 _stop(p)
@@ -183,13 +178,18 @@ def _wait_all(procs: list[subprocess.Popen], timeout_s: float, stop_event: str |
     return [why or f"exit {p.returncode}" for p in procs]
 
 
-def _is_set(name: str) -> bool:
+def _cancelled() -> bool:
+    """Whether this worker was told to forget the task that runs here: the study cancelled it (it
+    was stopped) or went away (the scheduler releases a client's tasks when it leaves).  Dask cannot
+    interrupt a running task; the unit stops its runs itself.  False outside a Dask worker."""
     try:
-        from distributed import Event
+        from distributed import get_worker
 
-        return Event(name).is_set()
-    except Exception:   # no client here (run_unit called outside Dask), the scheduler gone: run on
+        worker = get_worker()
+        task = worker.state.tasks.get(worker.get_current_task())
+    except (ImportError, ValueError, KeyError):
         return False
+    return task is None or task.state == "cancelled"
 
 
 def _scratch_dir() -> str | None:
@@ -278,7 +278,6 @@ class DaskExecutor:
         self.client, self.study = client, study
         self.insecure, self.bus_config_text = insecure, bus_config_text
         self.slots = SLOTS
-        self.stop_event = f"freekick-stop-{study.study_id}-{uuid.uuid4().hex[:8]}"
         self.stopping = threading.Event()
         self._stopped_remote = False
         self.lock = threading.Lock()
@@ -286,8 +285,7 @@ class DaskExecutor:
 
     def job(self, unit: Unit) -> UnitJob:
         return UnitJob(trials=tuple(unit), run_ids=tuple(self.study.run_id(t) for t in unit), insecure=self.insecure,
-                       bus_config=self.bus_config_text, timeout_s=self.study.cfg.trial_timeout_s,
-                       stop_event=self.stop_event)
+                       bus_config=self.bus_config_text, timeout_s=self.study.cfg.trial_timeout_s)
 
     def run_unit(self, unit: Unit) -> dict[str, str]:
         from distributed import CancelledError, KilledWorker
@@ -322,16 +320,13 @@ class DaskExecutor:
         self.stopping.set()
 
     def _stop_remote(self) -> None:
-        """Stop the units on the workers (the event their runs poll) and drop the queued ones."""
+        """Cancel every unit: the queued ones never start, the running ones stop their runs (_cancelled)."""
         with self.lock:
             if self._stopped_remote:
                 return
             self._stopped_remote = True
             futures = list(self.futures.values())
         try:
-            from distributed import Event
-
-            Event(self.stop_event, client=self.client).set()
             self.client.cancel(futures)
         except Exception as exc:   # the scheduler gone: nothing left to stop there
             logging.getLogger("reproduce").warning("could not stop the units on the cluster: %s", exc)

@@ -79,7 +79,11 @@ SUBCOMMANDS: dict[str, dict[str, list[list[str]]]] = {
                   ["--opponents", "planner", "--goalie-arg=--dash-power=50"],
                   ["--goalie-strength", "nan"], ["--topology", "mesh"], ["--setup-cycles", "0"]],
         "reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"],
-                      ["--out", "OUT", "--defender-strength", "2"], ["--out", "OUT", "--trials", "0"]],
+                      ["--out", "OUT", "--defender-strength", "2"], ["--out", "OUT", "--trials", "0"],
+                      ["--out", "OUT", "--scheduler", "local:0"], ["--out", "OUT", "--scheduler", "local:x"],
+                      ["--out", "OUT", "--scheduler", "foo://"], ["--out", "OUT", "--scheduler", "tcp://"],
+                      ["--out", "OUT", "--scheduler", "tcp://host:99999"],
+                      ["--out", "OUT", "--scheduler", "local:2", "--view"]],
         "calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--defender-strengths", "2"]],
         "view": [["--bogus-flag"], ["no-such-log.msgpack"], ["--run", "r", "--port", "99999"]],
     },
@@ -100,7 +104,11 @@ def _cases() -> list[tuple[str, list[str]]]:
     return cases
 
 
-CASES = _cases()
+#: the freekick command in a Python where dask.distributed cannot be imported (the cluster extra missing)
+NO_DASK = [sys.executable, "-c", "import sys; sys.modules['distributed'] = None; from services.cli import main; "
+                                 "sys.exit(main())"]
+CASES = _cases() + [("freekick reproduce --scheduler local:2 (no dask)",
+                     [*NO_DASK, "reproduce", "--out", "OUT", "--scheduler", "local:2"])]
 
 
 @pytest.fixture(scope="module")
