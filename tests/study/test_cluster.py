@@ -121,6 +121,9 @@ def test_killing_a_worker_mid_unit_loses_no_trial_and_duplicates_no_row(local_st
         assert study.returncode == 0, err[-3000:]
         gone, alive = psutil.wait_procs(orphans, timeout=30)
         assert not alive, f"the killed worker's runs outlived it: {alive}"
+        # the scheduler's own story of the killed unit: sent to a worker twice, done once
+        story = [t[2:4] for t in client.story(key) if t[0] == "scheduler"]
+        assert sum(end == "processing" for _, end in story) >= 2 and ("processing", "memory") in story, story
     _same_episodes(out, local_study)
 
 
