@@ -1,7 +1,10 @@
 """``freekick reproduce``: the paper's study (experiments x trials x episodes), figures, claims, report.
 
-One router (hosted in this process's own zenoh session) carries every run; each (experiment, trial)
-pair is a ``freekick train`` child under its own run id, ``--jobs`` of them at once.  The study is
+The trials run in units (:data:`Unit`, one trial each) on an :class:`Executor`.  The local one
+(the default): one router (hosted in this process's own zenoh session) carries every run; each
+(experiment, trial) pair is a ``freekick train`` child under its own run id, ``--jobs`` of them at
+once.  With ``--scheduler`` the units go to the workers of a Dask cluster instead
+(:mod:`services.study.cluster`, docs/cluster.md).  The study is
 resumable: a finished trial (its ``summary.json`` says complete and its CSV has every episode) is
 never rerun; a half-done trial is restarted from scratch (its partial log is kept aside as
 ``episodes.partial.csv``), so the merged ``DIR/episodes.csv`` never loses or duplicates an episode.
