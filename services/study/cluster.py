@@ -132,16 +132,16 @@ class UnitOutput:
 
 def run_unit(job: UnitJob) -> UnitOutput:
     """Run ``job``'s trials here (on a Dask worker), each with its own router, and return their files."""
-    from services.study.reproduce import train_command
+    from services.study.reproduce import _stop, train_command
 
     tmp = Path(tempfile.mkdtemp(prefix="freekick-unit-", dir=_scratch_dir()))
     logs = []
+    procs: list[subprocess.Popen] = []
     try:
         bus_config = None
         if job.bus_config is not None:
             (tmp / "bus-config.json5").write_text(job.bus_config)
             bus_config = str(tmp / "bus-config.json5")
-        procs = []
         for trial, run_id in zip(job.trials, job.run_ids, strict=True):
             out = tmp / trial.name
             out.mkdir()
@@ -154,6 +154,8 @@ def run_unit(job: UnitJob) -> UnitOutput:
             TrialOutput(trial.name, how, read_tree(tmp / trial.name)) for trial, how in zip(job.trials, ended,
                                                                                              strict=True)))
     finally:
+        for p in procs:   # none left but after an error here
+            _stop(p)
         for fh in logs:
             fh.close()
         shutil.rmtree(tmp, ignore_errors=True)
