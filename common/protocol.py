@@ -26,6 +26,8 @@ from typing import Any, TypeVar
 import msgpack
 
 PROTOCOL_VERSION = 1
+#: the length of a join token (InitReply.token, the attachment of every cmd of a client that asked for one)
+JOIN_TOKEN_BYTES = 16
 
 #: rcssserver's say alphabet: ``[-0-9a-zA-Z ().+*/?<>_]`` (74 symbols).
 SAY_ALPHABET: frozenset[str] = frozenset(
@@ -210,22 +212,30 @@ class InitRequest:
     unum: int = 0
     role: str = ""
     goalie: bool = False
+    #: extension: the client attaches the join token of the reply to every cmd it puts
+    #: (docs/protocol-extensions.md "Join tokens"); absent on the wire when False
+    token: bool = False
 
     def to_wire(self) -> dict:
-        return {"protocol": self.protocol, "client": self.client, "side": self.side,
-                "unum": self.unum, "role": self.role, "goalie": self.goalie}
+        d = {"protocol": self.protocol, "client": self.client, "side": self.side,
+             "unum": self.unum, "role": self.role, "goalie": self.goalie}
+        if self.token:
+            d["token"] = True
+        return d
 
     @classmethod
     def from_wire(cls, d: dict) -> InitRequest:
         w = "init"
         client = _str(d, "client", w, CLIENT_KINDS)
+        token = _bool(d, "token", w, False)
         if client == "trainer":
             return cls(protocol=_int(d, "protocol", w), client=client,
                        side=d.get("side") if d.get("side") in SIDES else "l",
                        unum=0, role=d.get("role") if isinstance(d.get("role"), str) else "trainer",
-                       goalie=False)
+                       goalie=False, token=token)
         return cls(protocol=_int(d, "protocol", w), client=client, side=_str(d, "side", w, SIDES),
-                   unum=_int(d, "unum", w), role=_str(d, "role", w), goalie=_bool(d, "goalie", w, False))
+                   unum=_int(d, "unum", w), role=_str(d, "role", w), goalie=_bool(d, "goalie", w, False),
+                   token=token)
 
 
 @dataclass(slots=True)
@@ -237,11 +247,22 @@ class InitReply:
     cycle: int | None = None
     server_params: dict | None = None
     error: str | None = None
+    #: extension: the join token (JOIN_TOKEN_BYTES random bytes) to attach to every cmd, when the
+    #: request asked for one
+    token: bytes | None = None
+    #: extension, on a refusal: a later attempt may succeed (the joiner's liveliness token not seen yet)
+    retry: bool = False
 
     def to_wire(self) -> dict:
         if self.ok:
-            return {"ok": True, "id": self.id, "cycle": self.cycle, "server_params": self.server_params or {}}
-        return {"ok": False, "error": self.error or "refused"}
+            d = {"ok": True, "id": self.id, "cycle": self.cycle, "server_params": self.server_params or {}}
+            if self.token is not None:
+                d["token"] = self.token
+            return d
+        d = {"ok": False, "error": self.error or "refused"}
+        if self.retry:
+            d["retry"] = True
+        return d
 
     @classmethod
     def from_wire(cls, d: dict) -> InitReply:
@@ -249,8 +270,11 @@ class InitReply:
         if _bool(d, "ok", w):
             params = d.get("server_params") or {}
             _map(params, "init reply.server_params")
-            return cls(ok=True, id=_str(d, "id", w), cycle=_int(d, "cycle", w), server_params=params)
-        return cls(ok=False, error=_str(d, "error", w))
+            token = d.get("token")
+            if token is not None and not (isinstance(token, bytes) and len(token) == JOIN_TOKEN_BYTES):
+                raise _Invalid(f"{w}.token must be {JOIN_TOKEN_BYTES} bytes")
+            return cls(ok=True, id=_str(d, "id", w), cycle=_int(d, "cycle", w), server_params=params, token=token)
+        return cls(ok=False, error=_str(d, "error", w), retry=_bool(d, "retry", w, False))
 
 
 @dataclass(slots=True)

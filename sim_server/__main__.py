@@ -51,6 +51,9 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--wait-for", metavar="IDS", default="",
                    help="comma-separated participants (trainer, l1, ..., r11) the run starts with: hold at "
                         "cycle 0, drawing nothing, until every one of them has joined (a reproducible start)")
+    p.add_argument("--require-token", action="store_true",
+                   help="admit only clients that ask for a join token and attach it to every cmd (refuses "
+                        "PROTOCOL.md-only clients; docs/protocol-extensions.md)")
     p.add_argument("--max-cycles", type=int, default=None, help="stop after this many steps (benchmarks, tests)")
     p.add_argument("--log-level", default=None)
     add_bus_arguments(p)
@@ -112,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             from sim_server.server import SimServer
 
             try:
-                server = SimServer(session, ns.run, params, record=ns.record, wait_for=wait_for)
+                server = SimServer(session, ns.run, params, record=ns.record, wait_for=wait_for,
+                                   require_token=ns.require_token)
             except ValueError as exc:
                 raise UsageError(str(exc)) from None
             # the server's presence, once it serves: the clients follow this token and rejoin when

@@ -4,8 +4,9 @@ Zenoh entities (keys of PROTOCOL.md, common.keys):
 
 * queryables ``server/init`` (join) and ``server/status`` (StatusReply);
 * a liveliness subscriber on ``alive/*`` (history on): who is present;
-* callback subscribers on ``player/*/cmd`` and ``trainer/cmd``: decode (sim_server.wire's fast path),
-  check the cycle, store; the callback that stores the last expected cmd of the cycle steps the
+* one callback subscriber on ``**/cmd`` (the players' and the trainer's): drop what is not on a joined
+  participant's key or lacks the token of its join (before decoding), decode (sim_server.wire's fast
+  path), check the cycle, store; the callback that stores the last expected cmd of the cycle steps the
   simulation and publishes the next cycle itself, on its own thread (no hand-over to the loop);
 * declared publishers: one ``sense`` and one ``error`` per joined player, ``trainer/look`` (all
   lockstep keys with congestion control BLOCK), and ``monitor`` (DROP; published only while its
@@ -29,6 +30,7 @@ from typing import Any
 
 import zenoh
 
+from common.cmd_token import new_token
 from common.keys import Keys, id_from_key, player_id
 from common.protocol import PROTOCOL_VERSION, DecodeError, InitReply, InitRequest, StatusReply, decode, encode
 from sim_server.params import ServerParams
@@ -40,7 +42,7 @@ log = logging.getLogger("sim_server")
 
 TRAINER = "trainer"
 COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins",
-            "monitor_sent", "silenced")
+            "monitor_sent", "silenced", "forged")
 #: a participant that missed this many cycles in a row (each a synch timeout) is no longer waited for
 #: until it answers again, as rcssserver drops a client that stays silent
 SILENT_AFTER = 3
@@ -55,7 +57,7 @@ class SimServer:
 
     def __init__(self, session: zenoh.Session, run: str, params: ServerParams,
                  record: str | None = None, seed: int | None = None,
-                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = ()) -> None:
+                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = (), require_token: bool = False) -> None:
         self.session = session
         self.keys = Keys(run)
         self.params = params
@@ -88,7 +90,11 @@ class SimServer:
         self.counters: dict[str, int] = dict.fromkeys(COUNTERS, 0)
         #: wall time spent per phase of the loop, microseconds (reported in status as us_*)
         self.timing: dict[str, int] = {"us_publish": 0, "us_put": 0, "us_wait": 0, "us_step": 0}
-        self._key_ids: dict[str, str] = {}
+        #: the cmd key of every joined participant -> (its id, its join token; None for a client that
+        #: asked for none): the cmd callback's gate, read without the lock (replaced, never mutated)
+        self._gates: dict[str, tuple[str, bytes | None]] = {}
+        #: refuse a join that asks for no token (``--require-token``: every cmd is checked before decoding)
+        self.require_token = require_token
         self._sense_pubs: dict[str, zenoh.Publisher] = {}
         self._error_pubs: dict[str, zenoh.Publisher] = {}
         self._monitor_on = False
@@ -171,23 +177,25 @@ class SimServer:
             log.warning("%s message #%d%s", name, n, f": {detail}" if detail else "")
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        if key == self.keys.trainer_cmd:
-            self._store(TRAINER, decode_trainer_cmd(sample.payload.to_bytes()))
-        else:
-            self._on_player_cmd(sample, key)
+        """The one cmd subscriber (``fk/{run}/**/cmd``): what is not on a joined participant's own cmd key
+        (``fk/{run}/player/l1/x/cmd`` is nobody's), or does not carry the token of its join, is counted
+        and dropped before anything is decoded: a flood costs a dict look-up and a comparison each."""
+        gate = self._gates.get(str(sample.key_expr))
+        if gate is None:
+            self._drop("unjoined", str(sample.key_expr))
+            return
+        pid, token = gate
+        if token is not None:
+            attachment = sample.attachment
+            if attachment is None or attachment.to_bytes() != token:
+                self._drop("forged", f"{pid}: no join token" if attachment is None else f"{pid}: a wrong join token")
+                return
+        payload = sample.payload.to_bytes()
+        self._store(pid, decode_trainer_cmd(payload) if pid == TRAINER else decode_player_cmd(payload))
 
-    def _on_player_cmd(self, sample: zenoh.Sample, key: str) -> None:
-        pid = self._key_ids.get(key)
-        if pid is None:
-            pid = id_from_key(key)
-            # the one cmd subscriber hears fk/{run}/**/cmd: only a player's own cmd key counts
-            # (fk/{run}/player/l1/x/cmd is nobody's); only the (at most 22) valid keys are cached
-            if pid is not None and key != self.keys.cmd(pid):
-                pid = None
-            elif pid is not None:
-                self._key_ids[key] = pid
-        self._store(pid, decode_player_cmd(sample.payload.to_bytes()))
+    def _drop(self, name: str, detail: str) -> None:
+        with self.lock:
+            self._count(name, detail)
 
     def _store(self, pid: str | None, msg: Any) -> None:
         claim = False
@@ -214,7 +222,7 @@ class SimServer:
         req = decode(payload.to_bytes(), InitRequest) if payload is not None else DecodeError("empty init query")
         try:
             with self.sim_lock, self.lock:
-                reply = self._join(req)
+                reply = self._join(req, token_seen=True)
         except Exception as exc:  # a bug or a zenoh failure must not leave the querier without an answer
             log.exception("join failed")
             reply = InitReply(ok=False, error=f"server error: {type(exc).__name__}")
@@ -223,8 +231,11 @@ class SimServer:
         except Exception as exc:  # the querier may be gone already
             log.warning("init reply failed: %s", exc)
 
-    def _join(self, req: InitRequest | DecodeError) -> InitReply:
-        # caller holds sim_lock and lock
+    def _join(self, req: InitRequest | DecodeError, token_seen: bool = False) -> InitReply:
+        """Admit a participant (caller holds sim_lock and lock).  With ``token_seen`` (a join over the
+        bus) only one whose liveliness token the server has seen: a refusal the client may retry, as
+        the token may still be on its way.  In-process callers (the tests, the offline benchmark)
+        mark the participants alive themselves."""
         if isinstance(req, DecodeError):
             self._count("init_refused", req.reason)
             return InitReply(ok=False, error=f"bad init request: {req.reason}")
@@ -240,6 +251,14 @@ class SimServer:
             except ValueError as exc:
                 self._count("init_refused", str(exc))
                 return InitReply(ok=False, error=str(exc))
+        if token_seen and pid not in self.alive:
+            self._count("init_refused", f"{pid}: no liveliness token")
+            return InitReply(ok=False, retry=True,
+                             error=f"no liveliness token {self.keys.alive(pid)} seen: declare it before joining")
+        if self.require_token and not req.token:
+            self._count("init_refused", f"{pid}: no join token asked for")
+            return InitReply(ok=False, error="this server requires join tokens (--require-token): ask for one "
+                                             "with \"token\": true in the init request (docs/protocol-extensions.md)")
         self._missed.pop(pid, None)   # a (re)join starts its count of missed cycles afresh
         if pid in self.silent:
             self.silent.discard(pid)
@@ -263,10 +282,15 @@ class SimServer:
             self.joined.append(pid)
         self._roster_version += 1
         self.bound.add(pid)
+        token = new_token() if req.token else None   # a rejoin voids the token of the earlier join
+        self._gates = {**self._gates, self._cmd_key(pid): (pid, token)}
         self.counters["joins"] += 1
         self._check_start()
         log.info("%s joined at cycle %d", pid, self.cycle)
-        return InitReply(ok=True, id=pid, cycle=self.cycle, server_params=self.params.as_dict())
+        return InitReply(ok=True, id=pid, cycle=self.cycle, server_params=self.params.as_dict(), token=token)
+
+    def _cmd_key(self, pid: str) -> str:
+        return self.keys.trainer_cmd if pid == TRAINER else self.keys.cmd(pid)
 
     def status(self) -> StatusReply:
         with self.lock:

@@ -47,6 +47,7 @@ from common.bus import (
     open_session,
     undeclare_all,
 )
+from common.cmd_token import CmdPublisher
 from common.keys import Keys, player_id
 from common.protocol import (
     PROTOCOL_VERSION,
@@ -102,13 +103,16 @@ def check_run(run: str | None) -> Keys:
 
 
 def join(session: zenoh.Session, keys: Keys, request: InitRequest, wait_s: float,
-         stop: threading.Event | None = None) -> InitReply:
-    """Ask the server to let us join, retrying until it answers or ``wait_s`` passes.
+         stop: threading.Event | None = None, cmd: CmdPublisher | None = None) -> InitReply:
+    """Ask the server to let us join, retrying until it answers or ``wait_s`` passes; ``cmd`` (the
+    joiner's cmd publisher) is armed with the reply's join token before the reply is returned.
 
+    A refusal marked ``retry`` (the server has not seen our liveliness token yet) is asked again.
     Raises BusError with a one-line reason when the server refuses or never answers.
     """
     deadline = time.monotonic() + max(0.1, wait_s)
     payload = encode(request)
+    refusal = None
     while True:
         left = deadline - time.monotonic()
         # a get with no server there returns at once; a long wait per attempt is for a slow server,
@@ -122,9 +126,15 @@ def join(session: zenoh.Session, keys: Keys, request: InitRequest, wait_s: float
                 log.warning("malformed init reply: %s", msg.reason)
                 continue
             if msg.ok:
+                if cmd is not None:
+                    cmd.arm(msg)
                 return msg
-            raise BusError(f"the server refused to let {request.client} join: {msg.error}")
+            if not msg.retry:
+                raise BusError(f"the server refused to let {request.client} join: {msg.error}")
+            refusal = msg.error
         if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
+            if refusal is not None:
+                raise BusError(f"the server refused to let {request.client} join: {refusal}")
             raise BusError(f"no simulation server answered on {keys.init} within {wait_s:g} s")
         time.sleep(0.1)
 
@@ -144,8 +154,8 @@ class ServerWatch:
     """
 
     def __init__(self, session: zenoh.Session, keys: Keys, who: str, wait_s: float,
-                 on_lost: Any = None) -> None:
-        self.keys, self.who, self.wait_s, self.on_lost = keys, who, max(0.1, wait_s), on_lost
+                 on_lost: Any = None, cmd: CmdPublisher | None = None) -> None:
+        self.keys, self.who, self.wait_s, self.on_lost, self.cmd = keys, who, max(0.1, wait_s), on_lost, cmd
         self._lock = threading.Lock()
         self.present = False
         self.lost_at: float | None = None   # monotonic time the token vanished; None: not lost
@@ -166,6 +176,8 @@ class ServerWatch:
             self.losses += 1
         log.warning("%s: the server of run %s is gone; waiting up to %g s for it to come back",
                     self.who, self.keys.run, self.wait_s)
+        if self.cmd is not None:   # its join token is void: a new join brings the next
+            self.cmd.disarm()
         if self.on_lost is not None:
             try:
                 self.on_lost()
@@ -194,7 +206,7 @@ class ServerWatch:
                 raise ServerGone(f"the server of run {self.keys.run} has been gone for {self.wait_s:g} s "
                                  f"(--server-wait): giving up")
             return None
-        reply = join(session, self.keys, request, max(1.0, left), stop)
+        reply = join(session, self.keys, request, max(1.0, left), stop, self.cmd)
         with self._lock:
             if self.lost_at == lost_at:   # not lost again meanwhile
                 self.lost_at, self._back = None, False
@@ -215,7 +227,7 @@ class PlayerLink:
         self.errors = 0
         self.failures = 0
         self.senses = 0
-        self._cmd = session.declare_publisher(keys.cmd(pid), congestion_control=zenoh.CongestionControl.BLOCK)
+        self.cmd = CmdPublisher(session, keys.cmd(pid))   # attaches the join token
         self._report = session.declare_publisher(keys.report(pid), congestion_control=zenoh.CongestionControl.BLOCK)
         agent.report_fn = self.report
         self._subs = [session.declare_subscriber(keys.sense(pid), self._on_sense),
@@ -247,7 +259,7 @@ class PlayerLink:
                 log.exception("%s: agent failed on cycle %d (%d failures)", self.pid, sense.cycle, self.failures)
             cmd = PlayerCmd(sense.cycle)
         try:
-            self._cmd.put(encode(cmd))
+            self.cmd.put(encode(cmd))
         except zenoh.ZError:   # the session is closing under an in-flight callback: nothing to answer
             return
         if getattr(self.agent, "done", False):
@@ -266,7 +278,7 @@ class PlayerLink:
             handler(err)
 
     def close(self) -> None:
-        undeclare_all([*self._subs, self._token])
+        undeclare_all([*self._subs, self._token, self.cmd])
 
 
 def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: str) -> int:
@@ -295,9 +307,9 @@ def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: s
         rc = 0
         try:
             link = PlayerLink(session, keys, pid, agent, stop)
-            watch = ServerWatch(session, keys, pid, ns.server_wait)
-            request = InitRequest(PROTOCOL_VERSION, "player", ns.side, ns.unum, agent.role, agent.goalie)
-            reply = join(session, keys, request, ns.join_wait, stop)
+            watch = ServerWatch(session, keys, pid, ns.server_wait, cmd=link.cmd)
+            request = InitRequest(PROTOCOL_VERSION, "player", ns.side, ns.unum, agent.role, agent.goalie, token=True)
+            reply = join(session, keys, request, ns.join_wait, stop, link.cmd)
             while reply is not None or not stop.wait(0.2):
                 if reply is not None:
                     if hasattr(agent, "on_joined"):

@@ -40,7 +40,7 @@ class QueuedPlayerLink(PlayerLink):
         self.inbox.put(sense)
 
     def send(self, cmd: PlayerCmd) -> None:
-        self._cmd.put(encode(cmd))
+        self.cmd.put(encode(cmd))
 
 
 class EnvBus:
@@ -63,8 +63,10 @@ class EnvBus:
                 self.links[pid] = QueuedPlayerLink(self.session, self.keys, pid, agent, self.stop)
             deadline = time.monotonic() + wait_s
             for pid, agent in agents.items():
-                request = InitRequest(PROTOCOL_VERSION, "player", pid[0], int(pid[1:]), agent.role, agent.goalie)
-                reply = join(self.session, self.keys, request, max(0.5, deadline - time.monotonic()), self.stop)
+                request = InitRequest(PROTOCOL_VERSION, "player", pid[0], int(pid[1:]), agent.role, agent.goalie,
+                                      token=True)
+                reply = join(self.session, self.keys, request, max(0.5, deadline - time.monotonic()), self.stop,
+                             self.links[pid].cmd)
                 agent.on_joined(reply)
         except BaseException:
             self.close()

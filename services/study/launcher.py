@@ -416,7 +416,7 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         trainer_bus += auth.flags(run, "trainer", serve=cfg.topology == "peer" and cfg.connect is None)
     pauth = {pid: auth.flags(run, pid) if auth is not None else [] for pid in ("l1", "l2", "r1", "r2")}
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(play.seed * 1000 + play.trial),
-              "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2",
+              "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2", "--require-token",
               # a run replays from its seed only when no cycle times out: wait long for a starved
               # process (one that stays silent is dropped after SILENT_AFTER cycles, and a dead
               # one at once, by its liveliness token)

@@ -58,6 +58,7 @@ import zenoh
 
 from common import outlock
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
+from common.cmd_token import CmdPublisher
 from common.keys import id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
 from common.runtime import UsageError, print_error, run_cli, setup_logging, stop_event
@@ -610,7 +611,7 @@ class TrainerLink:
         self.trainer, self.stop = trainer, stop
         self.malformed = 0
         self.failures = 0
-        self._cmd = session.declare_publisher(keys.trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
+        self.cmd = CmdPublisher(session, keys.trainer_cmd)   # attaches the join token
         self._subs = [session.declare_subscriber(keys.report_all, self._on_report),
                       session.declare_subscriber(keys.look, self._on_look)]
         self._token = declare_token(session, keys.alive_trainer)   # last, as a player's (PlayerLink)
@@ -637,14 +638,14 @@ class TrainerLink:
             log.exception("trainer failed on cycle %d", look.cycle)
             cmds = []
         try:
-            self._cmd.put(encode(TrainerCmd(look.cycle, cmds)))
+            self.cmd.put(encode(TrainerCmd(look.cycle, cmds)))
         except zenoh.ZError:   # the session is closing under an in-flight callback: nothing to answer
             return
         if self.trainer.state == Trainer.DONE:
             self.stop.set()
 
     def close(self) -> None:
-        undeclare_all([*self._subs, self._token])
+        undeclare_all([*self._subs, self._token, self.cmd])
 
 
 def parser():
@@ -712,9 +713,9 @@ def main(argv: list[str] | None = None) -> int:
         rc = 0
         try:
             link = TrainerLink(session, keys, trainer, stop)
-            watch = ServerWatch(session, keys, "trainer", ns.server_wait, on_lost=trainer.server_lost)
-            request = InitRequest(PROTOCOL_VERSION, "trainer", role="trainer")
-            join(session, keys, request, cfg.join_wait, stop)
+            watch = ServerWatch(session, keys, "trainer", ns.server_wait, on_lost=trainer.server_lost, cmd=link.cmd)
+            request = InitRequest(PROTOCOL_VERSION, "trainer", role="trainer", token=True)
+            join(session, keys, request, cfg.join_wait, stop, link.cmd)
             trainer.wait_since = trainer.last_look_at = time.monotonic()
             while not stop.wait(0.05):
                 problem = _supervise(trainer, watch, session, request, stop, cfg.join_wait)

@@ -51,10 +51,11 @@ def players_on_bus(router: str, run: str, agents: dict, wait_s: float = 30.0):
     try:
         for pid, agent in agents.items():
             links.append(PlayerLink(session, keys, pid, agent, stop))
-        for pid, agent in agents.items():
+        for link, (pid, agent) in zip(links, agents.items(), strict=True):
             goalie = bool(getattr(agent, "goalie", False))
             reply = join(session, keys, InitRequest(PROTOCOL_VERSION, "player", pid[0], int(pid[1:]),
-                                                    getattr(agent, "role", "scripted") or "scripted", goalie), wait_s)
+                                                    getattr(agent, "role", "scripted") or "scripted", goalie,
+                                                    token=True), wait_s, cmd=link.cmd)
             if hasattr(agent, "on_joined"):
                 agent.on_joined(reply)
         yield links

@@ -27,6 +27,23 @@ from common.protocol import (
 )
 
 
+def init(session: zenoh.Session, keys: Keys, req: InitRequest, timeout: float = 10.0) -> InitReply:
+    """Query ``server/init`` until a reply that is not a refusal marked ``retry`` (the server has not
+    seen our liveliness token yet); the last refusal when ``timeout`` passes."""
+    deadline = time.monotonic() + timeout
+    reply = None
+    while time.monotonic() < deadline:
+        for r in session.get(keys.init, payload=encode(req), timeout=2.0):
+            if r.ok is not None:
+                reply = decode(r.ok.payload.to_bytes(), InitReply)
+                if not (reply and reply.retry):
+                    return reply
+        time.sleep(0.1)
+    if reply is not None:
+        return reply
+    raise AssertionError("no init reply")
+
+
 class Client:
     """Join as trainer and/or players; ``sense``/``look`` queues hold the decoded messages."""
 
@@ -39,18 +56,15 @@ class Client:
         self._entities: list[Any] = []
         self._tokens: dict[str, Any] = {}
         self._pubs: dict[str, zenoh.Publisher] = {}
+        self.join_tokens: dict[str, bytes | None] = {}  # id -> the token of its join (attached to its cmds)
 
     def _init(self, req: InitRequest, timeout: float = 10.0) -> InitReply:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            replies = self.session.get(self.keys.init, payload=encode(req), timeout=2.0)
-            for r in replies:
-                if r.ok is not None:
-                    return decode(r.ok.payload.to_bytes(), InitReply)
-            time.sleep(0.1)
-        raise AssertionError("no init reply")
+        return init(self.session, self.keys, req, timeout)
 
-    def join_player(self, side: str, unum: int, role: str = "", goalie: bool = False) -> InitReply:
+    def join_player(self, side: str, unum: int, role: str = "", goalie: bool = False, token: bool = False,
+                    alive: bool = True) -> InitReply:
+        """Join as player ``side``/``unum``; ``token``: ask for a join token (attached to its cmds from
+        then on); ``alive=False``: without declaring its liveliness token first (the server refuses)."""
         pid = f"{side}{unum}"
         q: queue.Queue = queue.Queue()
         eq: queue.Queue = queue.Queue()
@@ -59,19 +73,26 @@ class Client:
             self.keys.sense(pid), lambda s: q.put(decode(s.payload.to_bytes(), Sense))))
         self._entities.append(self.session.declare_subscriber(
             self.keys.error(pid), lambda s: eq.put(decode(s.payload.to_bytes(), ErrorMsg))))
-        self._tokens[pid] = declare_token(self.session, self.keys.alive(pid))
+        if alive:
+            self._tokens[pid] = declare_token(self.session, self.keys.alive(pid))
         self._pubs[pid] = self.session.declare_publisher(self.keys.cmd(pid),
                                                          congestion_control=zenoh.CongestionControl.BLOCK)
-        return self._init(InitRequest(protocol=PROTOCOL_VERSION, client="player", side=side, unum=unum,
-                                      role=role, goalie=goalie))
+        reply = self._init(InitRequest(protocol=PROTOCOL_VERSION, client="player", side=side, unum=unum,
+                                       role=role, goalie=goalie, token=token), timeout=10.0 if alive else 2.0)
+        if reply and reply.ok:
+            self.join_tokens[pid] = reply.token
+        return reply
 
-    def join_trainer(self) -> InitReply:
+    def join_trainer(self, token: bool = False) -> InitReply:
         self._entities.append(self.session.declare_subscriber(
             self.keys.look, lambda s: self.looks.put(decode(s.payload.to_bytes(), Look))))
         self._tokens["trainer"] = declare_token(self.session, self.keys.alive_trainer)
         self._pubs["trainer"] = self.session.declare_publisher(self.keys.trainer_cmd,
                                                                congestion_control=zenoh.CongestionControl.BLOCK)
-        return self._init(InitRequest(protocol=PROTOCOL_VERSION, client="trainer"))
+        reply = self._init(InitRequest(protocol=PROTOCOL_VERSION, client="trainer", token=token))
+        if reply and reply.ok:
+            self.join_tokens["trainer"] = reply.token
+        return reply
 
     def leave(self, pid: str) -> None:
         tok = self._tokens.pop(pid, None)
@@ -79,10 +100,10 @@ class Client:
             tok.undeclare()
 
     def send(self, pid: str, msg: Any) -> None:
-        self._pubs[pid].put(encode(msg))
+        self._pubs[pid].put(encode(msg), attachment=self.join_tokens.get(pid))
 
-    def send_raw(self, key: str, data: bytes) -> None:
-        self.session.put(key, data)
+    def send_raw(self, key: str, data: bytes, attachment: bytes | None = None) -> None:
+        self.session.put(key, data, attachment=attachment)
 
     def status(self, wait: float = 10.0) -> StatusReply:
         """The server's status; retried (bounded) because a query sent before this client's session
@@ -126,10 +147,8 @@ def trivial_player(endpoint: str, run: str, side: str, unum: int, seconds: float
 
     sub = session.declare_subscriber(keys.sense(pid), on_sense)
     token = declare_token(session, keys.alive(pid))
-    for r in session.get(keys.init, payload=encode(InitRequest(protocol=PROTOCOL_VERSION, client="player",
-                                                                side=side, unum=unum)), timeout=5.0):
-        if r.ok is not None:
-            print("JOINED", decode(r.ok.payload.to_bytes(), InitReply).ok, flush=True)
+    print("JOINED", init(session, keys, InitRequest(protocol=PROTOCOL_VERSION, client="player", side=side,
+                                                    unum=unum)).ok, flush=True)
     done.wait(seconds)
     token.undeclare()
     sub.undeclare()

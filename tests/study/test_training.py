@@ -124,8 +124,8 @@ def test_weight_messages_reach_the_teammate_on_schedule_and_foreign_says_change_
     def start_rogues():
         for rg in rogues:
             links.append(PlayerLink(session, keys, rg.pid, rg, stop))
-            join(session, keys, InitRequest(PROTOCOL_VERSION, "player", rg.pid[0], int(rg.pid[1:]), "rogue"),
-                 30.0, stop)
+            join(session, keys, InitRequest(PROTOCOL_VERSION, "player", rg.pid[0], int(rg.pid[1:]), "rogue",
+                                            token=True), 30.0, stop, links[-1].cmd)
 
     t = threading.Thread(target=start_rogues, daemon=True)
     t.start()
