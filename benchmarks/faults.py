@@ -1,7 +1,7 @@
 """Faults injected into real training runs, and what reached the episode log.
 
     python benchmarks/faults.py [--episodes 120] [--cases kill-kicker,router-outage,...] [--outage 2]
-                                [--window 3] [--keep DIR]
+                                [--window 3] [--floods 8] [--payloads 100000] [--keep DIR]
 
 Cases (each a fresh experiment-1 run; the fault is injected once a third of the episodes is logged):
 
@@ -13,8 +13,13 @@ Cases (each a fresh experiment-1 run; the fault is injected once a third of the 
   players each started by hand): the router SIGKILLed and started again on the same port after
   ``--outage`` seconds;
 * ``server-restart``: the hand-spawned topology, the server SIGKILLed and started again at once;
-* ``flood``: the hand-spawned topology, ``--flood`` seconds of malformed payloads on the cmd keys the
-  server reads (every player's and the trainer's), from one foreign client.
+* ``flood``: the hand-spawned topology (an open router: the bus admits the flooder), ``--floods`` floods,
+  ``--window`` s apart, each of ``--payloads`` malformed payloads on the cmd keys the server reads
+  (every player's and the trainer's, in turn) put as fast as one client process can, without a join
+  token.  Besides its row, a table per flood: the server's cycle rate (its status, sampled every 50 ms)
+  in the window before the flood and from the first put to the last payload the server counted,
+  their ratio (target >= 0.80: a flood costs at most 20%), and the server's RSS before and after
+  (flat through the floods: zenoh shared memory is off).  The run is stopped (SIGTERM) after the floods.
 
 For each it prints the rows logged, lost (episodes missing), duplicated, junk (an empty
 kicker_cell/receiver_cell, more than 50 cycles, or an outcome not among the judge's), the episodes
@@ -53,6 +58,7 @@ CASES = ("kill-kicker", "kill-receiver", "kill-defender", "kill-goalie", "kill-t
          "router-outage", "server-restart", "flood")
 SETUP_CYCLES = 2
 MAX_CYCLES = 50
+FLOOD_EPISODES = 1500   # the flood case's episodes at least (8 floods and their windows take about 40 s)
 
 
 # ------------------------------------------------------------------------------------ the log
@@ -134,6 +140,7 @@ class Result:
     rate_before: float = 0.0
     rate_during: float = 0.0
     note: str = ""
+    floods: list = field(default_factory=list)   # the flood case's Flood records
 
     def counts(self) -> tuple[int, int, int, int]:
         eps = [int(r["episode"]) for r in self.rows if r.get("episode", "").isdigit()]
@@ -213,8 +220,10 @@ class Run:
                 p.wait(timeout=5)
 
 
-def flood(endpoint: str, run_id: str, seconds: float) -> int:
-    """Malformed payloads on every cmd key the server reads, for ``seconds``; returns how many."""
+def flood_child(endpoint: str, run_id: str, payloads: int) -> int:
+    """``faults.py --flood-child ENDPOINT RUN N``: put N malformed payloads on every cmd key the server
+    reads (every player's and the trainer's), in turn and as fast as one client can, with no join
+    token (a client the bus admits, as on an open bus, that did not join); prints the seconds taken."""
     import zenoh
 
     from common.bus import BusConfig, close_quietly, open_session
@@ -225,29 +234,147 @@ def flood(endpoint: str, run_id: str, seconds: float) -> int:
     targets = [keys.trainer_cmd, *(keys.cmd(p) for p in ("l1", "l2", "r1", "r2"))]
     pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.DROP) for k in targets]
     junk = [b"", b"\xc1", b"\x92\x01", b"\x81\xa5cycle\xcb\x7f\xf0\x00\x00\x00\x00\x00\x00", b"\xff" * 64]
-    n = 0
-    end = time.monotonic() + seconds
+    t0 = time.perf_counter()
     try:
-        while time.monotonic() < end:
-            for pub in pubs:
-                pub.put(junk[n % len(junk)])
-                n += 1
+        for n in range(payloads):
+            pubs[n % len(pubs)].put(junk[n % len(junk)])
+        print(f"{time.perf_counter() - t0:.3f}", flush=True)
     finally:
         for pub in pubs:
             pub.undeclare()
         close_quietly(session)
-    return n
+    return 0
 
 
-def run_case(case: str, episodes: int, base: Path, outage: float, window: float, flood_s: float) -> Result:
+def rss_mb(pid: int) -> float:
+    """A process's resident set size, MB (Linux /proc)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+class StatusWatch(threading.Thread):
+    """Samples the server's status every ``period`` s: (time, cycle, payloads it dropped or refused:
+    forged + unjoined + malformed)."""
+
+    def __init__(self, endpoint: str, run_id: str, period: float = 0.05):
+        super().__init__(daemon=True)
+        from common.bus import BusConfig, open_session
+        from common.keys import Keys
+
+        self.keys, self.period = Keys(run_id), period
+        self.session = open_session(BusConfig(mode="client", connect=[endpoint]))
+        self.samples: list[tuple[float, int, int]] = []
+        self._halt = threading.Event()
+
+    def run(self) -> None:
+        from common.protocol import StatusReply, decode
+
+        while not self._halt.is_set():
+            for reply in self.session.get(self.keys.status, timeout=1.0):
+                st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
+                if st:
+                    c = st.counters
+                    self.samples.append((time.monotonic(), st.cycle,
+                                         c.get("forged", 0) + c.get("unjoined", 0) + c.get("malformed", 0)))
+            self._halt.wait(self.period)
+
+    def stop(self) -> None:
+        from common.bus import close_quietly
+
+        self._halt.set()
+        self.join(timeout=3)
+        close_quietly(self.session)
+
+    def rate(self, t0: float, t1: float) -> float:
+        inside = [(t, c) for t, c, _ in self.samples if t0 <= t <= t1]
+        if len(inside) < 2 or inside[-1][0] <= inside[0][0]:
+            return 0.0
+        return (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
+
+    def drained(self, t0: float) -> float:
+        """The time of the last sample after ``t0`` at which the server had counted more dropped payloads."""
+        base = next((d for t, _, d in self.samples if t >= t0), 0)
+        last = t0
+        for t, _, d in self.samples:
+            if t >= t0 and d > base:
+                base, last = d, t
+        return last
+
+
+@dataclass
+class Flood:
+    """One flood of a ``flood`` case: the cycle rate (server status) in the window before it and while
+    the server handled it (the first put to its last payload counted), and the server's RSS."""
+
+    payloads: int
+    seconds: float
+    busy: float
+    dropped: int
+    before: float
+    during: float
+    rss_before: float
+    rss_after: float
+
+    @property
+    def ratio(self) -> float:
+        return self.during / self.before if self.before > 0 else 0.0
+
+
+def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) -> list[Flood]:
+    """``count`` floods of ``payloads`` each, ``window`` s apart, against a running hand-spawned run."""
+    server = run.procs["server"].pid
+    status = StatusWatch(endpoint, run.run_id)
+    status.start()
+    done: list[Flood] = []
+    try:
+        for _ in range(count):
+            time.sleep(window)
+            rss0 = rss_mb(server)
+            t0 = time.monotonic()
+            d0 = status.samples[-1][2] if status.samples else 0
+            child = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--flood-child", endpoint,
+                                    run.run_id, str(payloads)], cwd=REPO, env=child_env(), capture_output=True,
+                                   text=True, timeout=120)
+            if child.returncode != 0:
+                raise RuntimeError(f"the flooder failed: {child.stderr.strip()[-300:]}")
+            time.sleep(0.5)   # the server's queue drains
+            t_end = max(status.drained(t0), t0 + float(child.stdout.split()[-1]))
+            d1 = status.samples[-1][2] if status.samples else 0
+            done.append(Flood(payloads, float(child.stdout.split()[-1]), t_end - t0, d1 - d0,
+                              status.rate(t0 - window, t0), status.rate(t0, t_end), rss0, rss_mb(server)))
+    finally:
+        status.stop()
+    return done
+
+
+def print_floods(fl: list[Flood]) -> None:
+    print(f"{'flood':>5} {'payloads':>9} {'put s':>6} {'busy s':>7} {'counted':>8} {'cyc/s before':>12} "
+          f"{'during':>7} {'ratio':>6} {'RSS MB before':>13} {'after':>6}")
+    for i, f in enumerate(fl, 1):
+        print(f"{i:>5} {f.payloads:>9} {f.seconds:>6.2f} {f.busy:>7.2f} {f.dropped:>8} {f.before:>12.0f} "
+              f"{f.during:>7.0f} {f.ratio:>6.2f} {f.rss_before:>13.1f} {f.rss_after:>6.1f}")
+    if fl:
+        worst = min(f.ratio for f in fl)
+        print(f"worst ratio {worst:.2f} (target >= 0.80); RSS {fl[0].rss_before:.1f} -> {fl[-1].rss_after:.1f} MB")
+
+
+def run_case(case: str, episodes: int, base: Path, outage: float, window: float, n_floods: int,
+             payloads: int) -> Result:
     out = base / case
+    at = max(1, episodes // 3)
+    if case == "flood":   # the run must outlast every flood and its window before: it is stopped after them
+        episodes = max(episodes, FLOOD_EPISODES)
     shutil.rmtree(out, ignore_errors=True)
     run = Run(out, f"bench-{case}", episodes)
     res = Result(case, episodes)
     watch = LogWatch(out)
     watch.start()
     t_session = time.time()
-    at = max(1, episodes // 3)
     try:
         if case.startswith("kill-"):
             role = case[len("kill-"):]
@@ -289,8 +416,9 @@ def run_case(case: str, episodes: int, base: Path, outage: float, window: float,
                 run.procs["server"].wait(timeout=10)
                 run.spawn("server", cmds["server"])
             elif case == "flood":
-                n = flood(endpoint, run.run_id, flood_s)
-                res.note = f"{n} malformed payloads in {flood_s:g} s"
+                res.floods = floods(run, endpoint, n_floods, payloads, window)
+                res.note = f"{n_floods} floods of {payloads} malformed payloads (table below); stopped after them"
+                trainer.terminate()   # SIGTERM: the rows whose reports are in are logged, a resume plays the rest
             trainer.wait(timeout=600)
             if trainer.returncode != 0:
                 res.note += f"; trainer exited {trainer.returncode}"
@@ -303,6 +431,8 @@ def run_case(case: str, episodes: int, base: Path, outage: float, window: float,
         run.close()
         watch.stop()
     res.rows = read_rows(out)
+    if case == "flood":   # stopped after the floods: the episodes up to the last one logged must all be there
+        res.episodes = 1 + max((int(r["episode"]) for r in res.rows if r.get("episode", "").isdigit()), default=-1)
     return res
 
 
@@ -320,11 +450,15 @@ def print_table(results: list[Result]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--flood-child"]:   # the flooder's own process (flood_child)
+        return flood_child(argv[1], argv[2], int(argv[3]))
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=120, help="episodes per case (default 120)")
     p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")
     p.add_argument("--outage", type=float, default=2.0, help="router outage in seconds (default 2)")
-    p.add_argument("--flood", type=float, default=3.0, help="flood duration in seconds (default 3)")
+    p.add_argument("--floods", type=int, default=8, help="floods in the flood case (default 8)")
+    p.add_argument("--payloads", type=int, default=100_000, help="malformed payloads per flood (default 100000)")
     p.add_argument("--window", type=float, default=3.0, help="rate window before/after the fault (default 3 s)")
     p.add_argument("--keep", default=None, metavar="DIR", help="keep every case's output in DIR")
     ns = p.parse_args(argv)
@@ -338,7 +472,7 @@ def main(argv: list[str] | None = None) -> int:
         for case in cases:
             t0 = time.monotonic()
             try:
-                results.append(run_case(case, ns.episodes, base, ns.outage, ns.window, ns.flood))
+                results.append(run_case(case, ns.episodes, base, ns.outage, ns.window, ns.floods, ns.payloads))
             except Exception as exc:   # one case failing must not hide the others
                 results.append(Result(case, ns.episodes, note=f"FAILED: {exc}"))
             print(f"# {case}: {time.monotonic() - t0:.0f} s", file=sys.stderr, flush=True)
@@ -346,6 +480,10 @@ def main(argv: list[str] | None = None) -> int:
         if not ns.keep:
             shutil.rmtree(base, ignore_errors=True)
     print_table(results)
+    for r in results:
+        if r.floods:
+            print(f"\n{r.case}: the server's cycle rate before and while it handles each flood, and its RSS")
+            print_floods(r.floods)
     return 0 if all(r.counts()[1:] == (0, 0, 0) and not r.note.startswith("FAILED") for r in results) else 1
 
 
