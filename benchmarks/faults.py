@@ -20,6 +20,8 @@ Cases (each a fresh experiment-1 run; the fault is injected once a third of the 
   in the window before the flood and from the first put to the last payload the server counted,
   their ratio (target >= 0.80: a flood costs at most 20%), and the server's RSS before and after
   (flat through the floods: zenoh shared memory is off).  The run is stopped (SIGTERM) after the floods.
+* ``flood-observer``: the same on a secured bus (per-run credentials, the router's ACL), the flooder
+  presenting the run's observer credentials: the router drops its puts on the cmd keys.
 
 For each it prints the rows logged, lost (episodes missing), duplicated, junk (an empty
 kicker_cell/receiver_cell, more than 50 cycles, or an outcome not among the judge's), the episodes
@@ -48,6 +50,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from common.auth import OBSERVER, RUN_ROLES, CredentialStore  # noqa: E402
 from common.bus import free_tcp_port  # noqa: E402
 from services.run_config import RunConfig  # noqa: E402
 from services.study.launcher import PLAYERS, TrainingConfig, child_env, child_pids, commands  # noqa: E402
@@ -55,7 +58,7 @@ from services.trainer.episode import OUTCOMES  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CASES = ("kill-kicker", "kill-receiver", "kill-defender", "kill-goalie", "kill-trainer", "kill-server",
-         "router-outage", "server-restart", "flood")
+         "router-outage", "server-restart", "flood", "flood-observer")
 SETUP_CYCLES = 2
 MAX_CYCLES = 50
 FLOOD_EPISODES = 1500   # the flood case's episodes at least (8 floods and their windows take about 40 s)
@@ -167,8 +170,10 @@ def add_summary(res: Result, out: Path, since: float) -> None:
 class Run:
     """One case's processes: ``freekick train`` or the hand-spawned topology."""
 
-    def __init__(self, out: Path, run_id: str, episodes: int):
+    def __init__(self, out: Path, run_id: str, episodes: int, secured: bool = False):
         self.out, self.run_id, self.episodes = out, run_id, episodes
+        #: per-run credentials and the router's ACL (common.auth), or an open bus
+        self.auth = CredentialStore.create(out / "auth", {run_id: (*RUN_ROLES, OBSERVER)}) if secured else None
         self.procs: dict[str, subprocess.Popen] = {}
         (out / "logs").mkdir(parents=True, exist_ok=True)
 
@@ -190,7 +195,8 @@ class Run:
         return p
 
     def router(self, endpoint: str) -> None:
-        p = self.spawn("router", ["-m", "common.router", "--listen", endpoint], stdout=subprocess.PIPE)
+        serve = [] if self.auth is None else self.auth.flags(self.run_id, None, serve=True)
+        p = self.spawn("router", ["-m", "common.router", "--listen", endpoint, *serve], stdout=subprocess.PIPE)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             line = p.stdout.readline()
@@ -203,7 +209,7 @@ class Run:
     def by_hand(self, endpoint: str) -> dict[str, list[str]]:
         cfg = TrainingConfig(RunConfig(experiment=1, episodes=self.episodes, seed=3), out=self.out,
                              connect=endpoint, run_id=self.run_id, progress=0)
-        cmds = commands(cfg, endpoint)
+        cmds = commands(cfg, endpoint, auth=self.auth)
         for name, args in cmds.items():
             self.spawn(name, args)
         return cmds
@@ -220,17 +226,19 @@ class Run:
                 p.wait(timeout=5)
 
 
-def flood_child(endpoint: str, run_id: str, payloads: int) -> int:
-    """``faults.py --flood-child ENDPOINT RUN N``: put N malformed payloads on every cmd key the server
-    reads (every player's and the trainer's), in turn and as fast as one client can, with no join
-    token (a client the bus admits, as on an open bus, that did not join); prints the seconds taken."""
+def flood_child(endpoint: str, run_id: str, payloads: int, auth_file: str | None = None) -> int:
+    """``faults.py --flood-child ENDPOINT RUN N [AUTH_FILE]``: put N malformed payloads on every cmd key
+    the server reads (every player's and the trainer's), in turn and as fast as one client can, with no
+    join token (a client the bus admits that did not join: any client of an open bus, or the run's
+    observer with AUTH_FILE); prints the seconds taken."""
     import zenoh
 
+    from common.auth import load_bus_auth
     from common.bus import BusConfig, close_quietly, open_session
     from common.keys import Keys
 
     keys = Keys(run_id)
-    session = open_session(BusConfig(mode="client", connect=[endpoint]))
+    session = open_session(BusConfig(mode="client", connect=[endpoint], auth=load_bus_auth(auth_file, None)))
     targets = [keys.trainer_cmd, *(keys.cmd(p) for p in ("l1", "l2", "r1", "r2"))]
     pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.DROP) for k in targets]
     junk = [b"", b"\xc1", b"\x92\x01", b"\x81\xa5cycle\xcb\x7f\xf0\x00\x00\x00\x00\x00\x00", b"\xff" * 64]
@@ -261,21 +269,25 @@ class StatusWatch(threading.Thread):
     """Samples the server's status every ``period`` s: (time, cycle, payloads it dropped or refused:
     forged + unjoined + malformed)."""
 
-    def __init__(self, endpoint: str, run_id: str, period: float = 0.05):
+    def __init__(self, endpoint: str, run_id: str, auth: CredentialStore | None = None, period: float = 0.05):
         super().__init__(daemon=True)
+        from common.auth import load_bus_auth
         from common.bus import BusConfig, open_session
         from common.keys import Keys
 
         self.keys, self.period = Keys(run_id), period
-        self.session = open_session(BusConfig(mode="client", connect=[endpoint]))
+        # on a secured bus as the observer: may query the status, may not put a cmd
+        bus_auth = None if auth is None else load_bus_auth(str(auth.auth_file(run_id, OBSERVER)), None)
+        self.session = open_session(BusConfig(mode="client", connect=[endpoint], auth=bus_auth))
         self.samples: list[tuple[float, int, int]] = []
         self._halt = threading.Event()
 
     def run(self) -> None:
+        from common.cmd_token import CMD_PRIORITY
         from common.protocol import StatusReply, decode
 
-        while not self._halt.is_set():
-            for reply in self.session.get(self.keys.status, timeout=1.0):
+        while not self._halt.is_set():   # at the cmds' priority: not queued behind a flood
+            for reply in self.session.get(self.keys.status, timeout=1.0, priority=CMD_PRIORITY):
                 st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
                 if st:
                     c = st.counters
@@ -311,6 +323,7 @@ class Flood:
     """One flood of a ``flood`` case: the cycle rate (server status) in the window before it and while
     the server handled it (the first put to its last payload counted), and the server's RSS."""
 
+    t0: float
     payloads: int
     seconds: float
     busy: float
@@ -326,9 +339,11 @@ class Flood:
 
 
 def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) -> list[Flood]:
-    """``count`` floods of ``payloads`` each, ``window`` s apart, against a running hand-spawned run."""
+    """``count`` floods of ``payloads`` each, ``window`` s apart, against a running hand-spawned run
+    (on a secured bus, from its observer: the router's ACL drops them)."""
     server = run.procs["server"].pid
-    status = StatusWatch(endpoint, run.run_id)
+    observer = [] if run.auth is None else [str(run.auth.auth_file(run.run_id, OBSERVER))]
+    status = StatusWatch(endpoint, run.run_id, run.auth)
     status.start()
     done: list[Flood] = []
     try:
@@ -338,14 +353,14 @@ def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) ->
             t0 = time.monotonic()
             d0 = status.samples[-1][2] if status.samples else 0
             child = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--flood-child", endpoint,
-                                    run.run_id, str(payloads)], cwd=REPO, env=child_env(), capture_output=True,
+                                    run.run_id, str(payloads), *observer], cwd=REPO, env=child_env(), capture_output=True,
                                    text=True, timeout=120)
             if child.returncode != 0:
                 raise RuntimeError(f"the flooder failed: {child.stderr.strip()[-300:]}")
             time.sleep(0.5)   # the server's queue drains
             t_end = max(status.drained(t0), t0 + float(child.stdout.split()[-1]))
             d1 = status.samples[-1][2] if status.samples else 0
-            done.append(Flood(payloads, float(child.stdout.split()[-1]), t_end - t0, d1 - d0,
+            done.append(Flood(t0, payloads, float(child.stdout.split()[-1]), t_end - t0, d1 - d0,
                               status.rate(t0 - window, t0), status.rate(t0, t_end), rss0, rss_mb(server)))
     finally:
         status.stop()
@@ -367,10 +382,11 @@ def run_case(case: str, episodes: int, base: Path, outage: float, window: float,
              payloads: int) -> Result:
     out = base / case
     at = max(1, episodes // 3)
-    if case == "flood":   # the run must outlast every flood and its window before: it is stopped after them
+    flooded = case.startswith("flood")
+    if flooded:   # the run must outlast every flood and its window before: it is stopped after them
         episodes = max(episodes, FLOOD_EPISODES)
     shutil.rmtree(out, ignore_errors=True)
-    run = Run(out, f"bench-{case}", episodes)
+    run = Run(out, f"bench-{case}", episodes, secured=case == "flood-observer")
     res = Result(case, episodes)
     watch = LogWatch(out)
     watch.start()
@@ -415,8 +431,9 @@ def run_case(case: str, episodes: int, base: Path, outage: float, window: float,
                 run.procs["server"].kill()
                 run.procs["server"].wait(timeout=10)
                 run.spawn("server", cmds["server"])
-            elif case == "flood":
+            elif flooded:
                 res.floods = floods(run, endpoint, n_floods, payloads, window)
+                t_fault = res.floods[0].t0 if res.floods else t_fault
                 res.note = f"{n_floods} floods of {payloads} malformed payloads (table below); stopped after them"
                 trainer.terminate()   # SIGTERM: the rows whose reports are in are logged, a resume plays the rest
             trainer.wait(timeout=600)
@@ -431,7 +448,7 @@ def run_case(case: str, episodes: int, base: Path, outage: float, window: float,
         run.close()
         watch.stop()
     res.rows = read_rows(out)
-    if case == "flood":   # stopped after the floods: the episodes up to the last one logged must all be there
+    if flooded:   # stopped after the floods: the episodes up to the last one logged must all be there
         res.episodes = 1 + max((int(r["episode"]) for r in res.rows if r.get("episode", "").isdigit()), default=-1)
     return res
 
@@ -452,7 +469,7 @@ def print_table(results: list[Result]) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--flood-child"]:   # the flooder's own process (flood_child)
-        return flood_child(argv[1], argv[2], int(argv[3]))
+        return flood_child(argv[1], argv[2], int(argv[3]), argv[4] if len(argv) > 4 else None)
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=120, help="episodes per case (default 120)")
     p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")

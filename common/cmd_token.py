@@ -24,6 +24,14 @@ from common.protocol import JOIN_TOKEN_BYTES, InitReply
 TOKEN_WAIT_S = 0.5
 
 
+#: the cmds' zenoh priority, above the default (data) of everything else: where QoS is on (not with
+#: ``--lowlatency``), a router queues them apart from a flood at the default priority towards the server.
+#: In one queue a player's cmd (congestion control BLOCK) waited behind the flood, the router's thread
+#: blocked on it stopped reading the server's link, the server blocked on its next sense put, and zenoh
+#: closed the link after 5 s (benchmarks/faults.py, case flood)
+CMD_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
+
+
 def new_token() -> bytes:
     """A fresh join token (server side): JOIN_TOKEN_BYTES random bytes."""
     return secrets.token_bytes(JOIN_TOKEN_BYTES)
@@ -34,7 +42,8 @@ class CmdPublisher:
     puts carry the token of the last join (:meth:`arm`)."""
 
     def __init__(self, session: zenoh.Session, key: str) -> None:
-        self._pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+        self._pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
+                                              priority=CMD_PRIORITY)
         self._token: bytes | None = None
         self._armed = threading.Event()
 
