@@ -6,8 +6,9 @@ the token of the participant whose key the cmd is on before it decodes anything:
 from a client that did not join under that id costs the server one comparison each.
 
 The token is known only once the join reply is in, while the first sense of the joined cycle may be
-handled on zenoh's thread just before the joining thread has read that reply: :meth:`CmdPublisher.put`
-waits for it, bounded by :data:`TOKEN_WAIT_S`.  A server that issued no token (a PROTOCOL.md-only
+handled on zenoh's thread just before the joining thread has read that reply: from the join's request
+(:meth:`CmdPublisher.joining`) to its reply (:meth:`CmdPublisher.arm`), and after the server was lost,
+:meth:`CmdPublisher.put` waits for the token, bounded by :data:`TOKEN_WAIT_S`.  A server that issued no token (a PROTOCOL.md-only
 server) gets the cmds without an attachment.
 """
 
@@ -45,7 +46,12 @@ class CmdPublisher:
         self._pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
                                               priority=CMD_PRIORITY)
         self._token: bytes | None = None
-        self._armed = threading.Event()
+        self._armed = threading.Event()   # clear from a join's request (or a lost server) to its reply
+        self._armed.set()
+
+    def joining(self) -> None:
+        """A join is asked for: the cmds wait (bounded) for its reply's token."""
+        self._armed.clear()
 
     def arm(self, reply: InitReply) -> None:
         """The join succeeded: attach ``reply.token`` from now on (none when the server gave none)."""

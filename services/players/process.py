@@ -113,6 +113,8 @@ def join(session: zenoh.Session, keys: Keys, request: InitRequest, wait_s: float
     deadline = time.monotonic() + max(0.1, wait_s)
     payload = encode(request)
     refusal = None
+    if cmd is not None:
+        cmd.joining()
     while True:
         left = deadline - time.monotonic()
         # a get with no server there returns at once; a long wait per attempt is for a slow server,
