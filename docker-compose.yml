@@ -88,6 +88,8 @@ services:
       # a run replays from its seed only when no cycle times out (as freekick train)
       - --param
       - synch_timeout_ms=10000
+      # admit only clients that attach their join token to every cmd (docs/protocol-extensions.md)
+      - --require-token
 
   trainer:
     <<: *freekick

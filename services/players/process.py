@@ -7,9 +7,10 @@ A player process is ``run_player(AgentClass, argv, prog)``.  It
    (``AgentClass.add_arguments``), printing one line and exiting 2 on bad input (the one CLI error
    path of common.runtime; the agent's run parameters are parsed by services.run_config);
 2. opens the zenoh session, declares its liveliness token ``fk/{run}/alive/{id}``, a publisher on
-   ``fk/{run}/player/{id}/cmd`` (congestion control BLOCK: the lockstep must not lose it) and a
-   callback subscriber on ``.../sense`` and ``.../error``;
-3. joins by querying ``fk/{run}/server/init`` (retried, bounded by ``--join-wait``);
+   ``fk/{run}/player/{id}/cmd`` (common.cmd_token: congestion control BLOCK, the join token as the
+   attachment of every cmd) and a callback subscriber on ``.../sense`` and ``.../error``;
+3. joins by querying ``fk/{run}/server/init`` with a request for a join token (retried, bounded by
+   ``--join-wait``; also while the server has not seen our liveliness token yet);
 4. answers every sense straight from the subscriber callback: ``agent.act(sense) -> PlayerCmd`` is
    published at once, so per-cycle latency is one decode, a little arithmetic and one encode;
 5. follows the server's liveliness token ``fk/{run}/alive/server`` (:class:`ServerWatch`): when it
