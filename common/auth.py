@@ -156,15 +156,17 @@ def _rule(rid: str, messages: Iterable[str], flows: Iterable[str], keys: Iterabl
 def _sends(keys: Keys, role: str) -> dict[str, list[str]]:
     """What ``role`` may send, message type -> key expressions (ingress at the node that enforces)."""
     if role == SERVER:
-        return {"put": [keys.sense("*"), keys.error("*"), keys.look, keys.monitor],
+        return {"put": [keys.sense("*"), keys.error("*"), keys.look, keys.monitor,
+                        keys.batch_sense("*"), keys.batch_error("*"), keys.batch_look],
                 "declare_queryable": [keys.init, keys.status], "reply": [keys.init, keys.status]}
     if role == TRAINER:
-        return {"put": [keys.trainer_cmd], "liveliness_token": [keys.alive_trainer]}
+        return {"put": [keys.trainer_cmd, keys.batch_trainer_cmd], "liveliness_token": [keys.alive_trainer]}
     if role == UPLINK:
         return {m: [f"{keys.root}/**"] for m in MESSAGES}
     if role == OBSERVER:
         return {}
-    return {"put": [keys.cmd(role), keys.report(role)], "liveliness_token": [keys.alive(role)]}
+    return {"put": [keys.cmd(role), keys.report(role), keys.batch_cmd(role), keys.batch_report(role)],
+            "liveliness_token": [keys.alive(role)]}
 
 
 def acl_for(users: Iterable[str]) -> dict:
@@ -222,7 +224,9 @@ def peer_acl_for(users: Iterable[str]) -> dict:
         keys = Keys(run)
         others = [p for p in ALL_PLAYERS if p != role]
         foreign = [keys.look, keys.trainer_cmd, keys.monitor, keys.sense("*"), keys.error("*"),
-                   *(keys.cmd(p) for p in others), *(keys.report(p) for p in others)]
+                   keys.batch_look, keys.batch_trainer_cmd, keys.batch_sense("*"), keys.batch_error("*"),
+                   *(keys.cmd(p) for p in others), *(keys.report(p) for p in others),
+                   *(keys.batch_cmd(p) for p in others), *(keys.batch_report(p) for p in others)]
         tokens = [keys.alive_trainer, keys.alive(SERVER), *(keys.alive(p) for p in others)]
         rules.append(_rule(f"{user}:no-put", ["put", "delete"], ["ingress"], foreign, "deny"))
         rules.append(_rule(f"{user}:no-token", ["liveliness_token"], ["ingress"], tokens, "deny"))

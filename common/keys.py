@@ -40,7 +40,8 @@ class Keys:
     """
 
     __slots__ = ("run", "root", "init", "status", "look", "trainer_cmd", "monitor", "alive_trainer",
-                 "alive_server", "alive_all", "cmd_every", "report_all")
+                 "alive_server", "alive_all", "cmd_every", "report_all", "batch_look", "batch_trainer_cmd",
+                 "batch_report_all")
 
     def __init__(self, run: str) -> None:
         self.run = check_run_id(run)
@@ -59,6 +60,11 @@ class Keys:
         self.cmd_every = f"{self.root}/**/cmd"
         #: extension: learners' logging-only reports to the trainer (docs/protocol-extensions.md)
         self.report_all = f"{self.root}/player/*/report"
+        #: extension: the batch transport of a server running N games at once (``--games``,
+        #: docs/protocol-extensions.md): one message per role and cycle carries every game's
+        self.batch_look = f"{self.root}/batch/trainer/look"
+        self.batch_trainer_cmd = f"{self.root}/batch/trainer/cmd"
+        self.batch_report_all = f"{self.root}/batch/player/*/report"
 
     def alive(self, pid: str) -> str:
         return f"{self.root}/alive/{pid}"
@@ -75,6 +81,18 @@ class Keys:
     def report(self, pid: str) -> str:
         return f"{self.root}/player/{pid}/report"
 
+    def batch_sense(self, pid: str) -> str:
+        return f"{self.root}/batch/player/{pid}/sense"
+
+    def batch_cmd(self, pid: str) -> str:
+        return f"{self.root}/batch/player/{pid}/cmd"
+
+    def batch_error(self, pid: str) -> str:
+        return f"{self.root}/batch/player/{pid}/error"
+
+    def batch_report(self, pid: str) -> str:
+        return f"{self.root}/batch/player/{pid}/report"
+
 
 def id_from_key(key: str) -> str | None:
     """The player id or ``"trainer"`` in a key such as ``fk/R/player/l1/cmd`` or ``fk/R/alive/l1``."""
@@ -84,4 +102,12 @@ def id_from_key(key: str) -> str | None:
             return parts[3] if PLAYER_ID.match(parts[3]) else None
         if parts[2] == "alive":
             return parts[3] if parts[3] == "trainer" or PLAYER_ID.match(parts[3]) else None
+    return None
+
+
+def id_from_batch_key(key: str) -> str | None:
+    """The player id in a batch key such as ``fk/R/batch/player/l1/cmd``; None otherwise."""
+    parts = str(key).split("/")
+    if len(parts) >= 6 and parts[0] == "fk" and parts[2] == "batch" and parts[3] == "player":
+        return parts[4] if PLAYER_ID.match(parts[4]) else None
     return None

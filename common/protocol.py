@@ -210,22 +210,32 @@ class InitRequest:
     unum: int = 0
     role: str = ""
     goalie: bool = False
+    #: extension: the client hosts its role in this many games over the batch keys (``--games``,
+    #: docs/protocol-extensions.md); None (absent on the wire): the one game of PROTOCOL.md
+    games: int | None = None
 
     def to_wire(self) -> dict:
-        return {"protocol": self.protocol, "client": self.client, "side": self.side,
+        wire = {"protocol": self.protocol, "client": self.client, "side": self.side,
                 "unum": self.unum, "role": self.role, "goalie": self.goalie}
+        if self.games is not None:
+            wire["games"] = self.games
+        return wire
 
     @classmethod
     def from_wire(cls, d: dict) -> InitRequest:
         w = "init"
         client = _str(d, "client", w, CLIENT_KINDS)
+        games = _opt_int(d, "games", w)
+        if games is not None and games < 1:
+            raise _Invalid(f"{w}.games must be at least 1, got {games}")
         if client == "trainer":
             return cls(protocol=_int(d, "protocol", w), client=client,
                        side=d.get("side") if d.get("side") in SIDES else "l",
                        unum=0, role=d.get("role") if isinstance(d.get("role"), str) else "trainer",
-                       goalie=False)
+                       goalie=False, games=games)
         return cls(protocol=_int(d, "protocol", w), client=client, side=_str(d, "side", w, SIDES),
-                   unum=_int(d, "unum", w), role=_str(d, "role", w), goalie=_bool(d, "goalie", w, False))
+                   unum=_int(d, "unum", w), role=_str(d, "role", w), goalie=_bool(d, "goalie", w, False),
+                   games=games)
 
 
 @dataclass(slots=True)

@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from common import batch
 from common.runtime import UsageError
 from services.learning.experiments import EXPERIMENTS
 
@@ -65,6 +66,21 @@ def check_at_least(value: Any, flag: str, lo: int) -> int:
     if value < lo:
         raise ConfigError(f"{flag} must be at least {lo}, got {value}")
     return int(value)
+
+
+def check_games(value: Any, flag: str = "--games") -> int:
+    """A number of games of one batched run (``--games``): an integer in 1..common.batch.MAX_GAMES."""
+    try:
+        return batch.check_games(value, flag)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def game_run(run: RunConfig, k: int) -> RunConfig:
+    """Game k of a batched run (``--games``): trial ``run.trial + k`` with seed ``run.seed + k``, the
+    very run ``freekick train --trial T+k --seed S+k`` plays alone (and a study's consecutive trials
+    of one experiment: their seeds are base + 1000 x experiment + trial)."""
+    return replace(run, trial=run.trial + k, seed=run.seed + k)
 
 
 def flag_type(flag: str, kind: type, check: Callable[[Any, str], Any] | None = None) -> Callable[[str], Any]:

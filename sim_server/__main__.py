@@ -2,14 +2,17 @@
 
     python -m sim_server --run R --connect tcp/127.0.0.1:7447 [--synch | --realtime] [--seed N]
         [--deterministic] [--fullstate] [--record FILE] [--config FILE] [--param name=value ...]
-        [--mode client|peer|router] [--listen ENDPOINT]
+        [--mode client|peer|router] [--listen ENDPOINT] [--games N [--game-seeds S0,S1,...]]
 
 Parameters: the table's defaults, then ``--config`` (JSON or TOML), then every ``--param``, then
 the flags (``--synch``/``--realtime`` set synch_mode, ``--fullstate``, ``--deterministic``,
 ``--seed``).  With ``--mode router --listen E`` the server's own session hosts the router; with
 ``--mode peer --listen E`` the clients connect to it directly (a peer star).  Once it serves it declares
 the liveliness token ``fk/{run}/alive/server`` (the clients notice a lost server by it; it is no
-participant: the server's ``alive/*`` subscriber ignores it).  Prints ``READY <run>``
+participant: the server's ``alive/*`` subscriber ignores it).  ``--games N`` runs N independent games
+in lockstep over the batch keys (sim_server.batch, docs/protocol-extensions.md): game k is seeded with
+``--game-seeds``' k-th value, or with the seed + k (``--seed`` or the ``seed`` parameter; without
+one every game draws its own random seed).  Prints ``READY <run>``
 on stdout once it serves; exits 0 on SIGINT/SIGTERM, 2 with one line on bad input.
 """
 
@@ -19,6 +22,7 @@ import argparse
 import os
 import sys
 
+from common.batch import check_games
 from common.bus import (
     add_bus_arguments,
     bus_config_from_args,
@@ -52,9 +56,37 @@ def build_parser() -> ArgumentParser:
                    help="comma-separated participants (trainer, l1, ..., r11) the run starts with: hold at "
                         "cycle 0, drawing nothing, until every one of them has joined (a reproducible start)")
     p.add_argument("--max-cycles", type=int, default=None, help="stop after this many steps (benchmarks, tests)")
+    p.add_argument("--games", default=None, metavar="N",
+                   help="run N independent games in lockstep over the batch keys (docs/protocol-extensions.md)")
+    p.add_argument("--game-seeds", default=None, metavar="S0,S1,...",
+                   help="with --games: each game's seed (default: the seed + k for game k)")
     p.add_argument("--log-level", default=None)
     add_bus_arguments(p)
     return p
+
+
+def parse_games(games: str | None, seeds: str | None, params: ServerParams) -> list[int | None] | None:
+    """The seed of every game of ``--games`` (None: the one game of PROTOCOL.md); ValueError naming
+    the flag."""
+    if games is None:
+        if seeds is not None:
+            raise ValueError("--game-seeds needs --games")
+        return None
+    try:
+        n = int(games)
+    except ValueError:
+        raise ValueError(f"--games must be an integer, got {games!r}") from None
+    n = check_games(n)
+    if seeds is None:
+        base = params.seed if params.seed >= 0 else None
+        return [None if base is None else base + k for k in range(n)]
+    try:
+        values = [int(t) for t in seeds.split(",")]
+    except ValueError:
+        raise ValueError(f"--game-seeds must be comma-separated integers, got {seeds!r}") from None
+    if len(values) != n or any(v < 0 for v in values):
+        raise ValueError(f"--game-seeds needs {n} seeds >= 0 (one per game of --games), got {seeds!r}")
+    return values
 
 
 def params_from_args(ns: argparse.Namespace) -> ServerParams:
@@ -99,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             check_run_id(ns.run)
             params = params_from_args(ns)
             wait_for = parse_wait_for(ns.wait_for)
+            game_seeds = parse_games(ns.games, ns.game_seeds, params)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         if ns.max_cycles is not None and ns.max_cycles < 0:
@@ -112,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
             from sim_server.server import SimServer
 
             try:
-                server = SimServer(session, ns.run, params, record=ns.record, wait_for=wait_for)
+                server = SimServer(session, ns.run, params, record=ns.record, wait_for=wait_for,
+                                   game_seeds=game_seeds)
             except ValueError as exc:
                 raise UsageError(str(exc)) from None
             # the server's presence, once it serves: the clients follow this token and rejoin when

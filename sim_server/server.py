@@ -31,10 +31,11 @@ import zenoh
 
 from common.keys import Keys, id_from_key, player_id
 from common.protocol import PROTOCOL_VERSION, DecodeError, InitReply, InitRequest, StatusReply, decode, encode
+from sim_server.batch import BatchSim, batch_transport, single_transport
 from sim_server.params import ServerParams
 from sim_server.record import GameRecorder
 from sim_server.simulation import JoinRefused, Simulation
-from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode_trainer_cmd, packer
+from sim_server.wire import packer
 
 log = logging.getLogger("sim_server")
 
@@ -55,12 +56,16 @@ class SimServer:
 
     def __init__(self, session: zenoh.Session, run: str, params: ServerParams,
                  record: str | None = None, seed: int | None = None,
-                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = ()) -> None:
+                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = (),
+                 game_seeds: list[int | None] | None = None) -> None:
         self.session = session
         self.keys = Keys(run)
         self.params = params
         self.synch = bool(params.synch_mode)
-        self.sim = Simulation(params, seed)
+        #: None: PROTOCOL.md's one game; a list: one game per seed over the batch keys
+        #: (sim_server.batch, ``--games``)
+        self.games = None if game_seeds is None else len(game_seeds)
+        self.sim = Simulation(params, seed) if game_seeds is None else BatchSim(params, game_seeds)
         self.lock = threading.Lock()  # pending, expect, cycle, joined, alive, counters (short sections)
         self.sim_lock = threading.Lock()  # the Simulation (taken before self.lock, never after)
         self.cycle = 0
@@ -77,8 +82,11 @@ class SimServer:
         self._begun = False  # sim.begin_step() of the next step already made (after the last puts)
         self._packer = packer()  # used under sim_lock only
         self._pack = self._packer.pack
-        self._encode_look = LookEncoder(self._packer).encode  # pack(sim.look()), faster
-        self._encode_senses = SenseEncoder(self._packer).encode  # [pack(m) for m in sim.senses(...)]
+        # the keys and codecs: pack(sim.look()) and [pack(m) for m in sim.senses(...)], faster (wire),
+        # for one game, or for every game of a batch
+        self.transport = t = (single_transport(self.keys, self._packer) if self.games is None
+                              else batch_transport(self.keys, self._packer, self.games))
+        self._encode_look, self._encode_senses = t.encode_look, t.encode_senses
         #: who joined / is alive changed (bumped under the lock): the cached roster of _publish is stale
         self._roster_version = 0
         self._roster: tuple[int, list[str], list[Any], bool, frozenset[str]] | None = None
@@ -108,7 +116,7 @@ class SimServer:
     def _declare(self) -> None:
         s, k = self.session, self.keys
         block = zenoh.CongestionControl.BLOCK
-        self._look_pub = s.declare_publisher(k.look, congestion_control=block)
+        self._look_pub = s.declare_publisher(self.transport.look_key, congestion_control=block)
         self._monitor_pub = s.declare_publisher(k.monitor, congestion_control=zenoh.CongestionControl.DROP)
         self._entities += [
             self._monitor_pub.declare_matching_listener(self._on_monitor_matching),
@@ -172,22 +180,24 @@ class SimServer:
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        if key == self.keys.trainer_cmd:
-            self._store(TRAINER, decode_trainer_cmd(sample.payload.to_bytes()))
+        if key == self.transport.trainer_cmd_key:
+            self._store(TRAINER, self.transport.decode_trainer(sample.payload.to_bytes()))
         else:
             self._on_player_cmd(sample, key)
 
     def _on_player_cmd(self, sample: zenoh.Sample, key: str) -> None:
         pid = self._key_ids.get(key)
         if pid is None:
-            pid = id_from_key(key)
-            # the one cmd subscriber hears fk/{run}/**/cmd: only a player's own cmd key counts
-            # (fk/{run}/player/l1/x/cmd is nobody's); only the (at most 22) valid keys are cached
-            if pid is not None and key != self.keys.cmd(pid):
+            t = self.transport
+            pid = t.id_of_cmd_key(key)
+            # the one cmd subscriber hears fk/{run}/**/cmd: only a player's own cmd key (of this
+            # server's transport) counts (fk/{run}/player/l1/x/cmd is nobody's); only the (at most
+            # 22) valid keys are cached
+            if pid is not None and key != t.cmd_key(pid):
                 pid = None
             elif pid is not None:
                 self._key_ids[key] = pid
-        self._store(pid, decode_player_cmd(sample.payload.to_bytes()))
+        self._store(pid, self.transport.decode_player(sample.payload.to_bytes()))
 
     def _store(self, pid: str | None, msg: Any) -> None:
         claim = False
@@ -232,6 +242,11 @@ class SimServer:
             self._count("init_refused", f"protocol {req.protocol}")
             return InitReply(ok=False, error=f"protocol {req.protocol} is not supported (this server speaks "
                                              f"{PROTOCOL_VERSION})")
+        if req.games != self.games:
+            self._count("init_refused", f"games {req.games}")
+            return InitReply(ok=False, error=f"this server runs {self.games} games in a batch: join with --games "
+                                             f"{self.games}" if self.games is not None else
+                                             "this server runs one game: join without --games")
         if req.client == TRAINER:
             pid = TRAINER
         else:
@@ -255,8 +270,9 @@ class SimServer:
                 return InitReply(ok=False, error=str(exc))
             if pid not in self._sense_pubs:
                 block = zenoh.CongestionControl.BLOCK
-                self._sense_pubs[pid] = self.session.declare_publisher(self.keys.sense(pid), congestion_control=block)
-                self._error_pubs[pid] = self.session.declare_publisher(self.keys.error(pid))
+                t = self.transport
+                self._sense_pubs[pid] = self.session.declare_publisher(t.sense_key(pid), congestion_control=block)
+                self._error_pubs[pid] = self.session.declare_publisher(t.error_key(pid))
         if pid != TRAINER and self._running:   # a join once the run is under way is news for the trainer
             self._notes.append(("joined", pid))
         if pid not in self.joined:
@@ -422,7 +438,8 @@ class SimServer:
             self._look_pub.put(look)
         self._put_done = t = time.perf_counter()
         self.timing["us_put"] += int((t - t_put) * 1e6)
-        if look is not None:
+        if look is not None and (self._monitor_on or self._recorder is not None):
+            look = self.transport.monitor_look(look)   # game 0's of a batch
             if self._monitor_on:
                 self._monitor_pub.put(look)
                 self.counters["monitor_sent"] += 1
@@ -461,7 +478,7 @@ class SimServer:
             sim.note(kind, pid)
         sim.end_step()
         for pid, err in errors:
-            self._error_pubs[pid].put(self._pack(err))
+            self._error_pubs[pid].put(self.transport.error_payload(err))
 
     def run(self, stop: threading.Event, max_cycles: int | None = None) -> None:
         """Run until ``stop`` is set (or ``max_cycles`` steps were made).

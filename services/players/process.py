@@ -20,6 +20,11 @@ A player process is ``run_player(AgentClass, argv, prog)``.  It
 6. exits 0 on SIGTERM/SIGINT or when the agent says it is done (the trainer's ``{"ev": "stop"}``),
    closing the session so zenoh's callback threads end.
 
+With ``--games N`` the process hosts its role in N games of one batched server (sim_server.batch,
+docs/protocol-extensions.md): N agents, agent k built from the flags with ``--seed`` + k and
+``--trial`` + k (its learner state file the k-th ``--game-state``), all answered from one batch sense
+per cycle with one batch cmd (:class:`BatchPlayerLink`); it exits when every game's agent is done.
+
 An agent is any object with ``act(sense) -> PlayerCmd``, ``done: bool``, optionally
 ``on_joined(InitReply)``, ``on_error(ErrorMsg)`` and ``close()``; it may publish logging-only
 reports by calling ``self.report_fn(dict)`` when the base gives it one (learners do).
@@ -38,6 +43,7 @@ from typing import Any
 
 import zenoh
 
+from common.batch import pack_batch, pack_one, unpack_batch, unpack_one
 from common.bus import (
     BusError,
     add_bus_arguments,
@@ -59,6 +65,7 @@ from common.protocol import (
     encode,
 )
 from common.runtime import ArgumentParser, UsageError, print_error, run_cli, setup_logging, stop_event
+from services.run_config import check_games, flag_type
 
 log = logging.getLogger("services.player")
 
@@ -269,12 +276,144 @@ class PlayerLink:
         undeclare_all([*self._subs, self._token])
 
 
+class BatchPlayerLink:
+    """The bus side of one player in the N games of a batched server (``--games``): token, one
+    batch cmd publisher, batch sense/error subscribers, the batch report publisher.  Each game's
+    sense is decoded and answered by that game's agent exactly as :class:`PlayerLink` does it."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, pid: str, agents: list[Any], stop: threading.Event):
+        self.session, self.keys, self.pid, self.agents, self.stop = session, keys, pid, agents, stop
+        self.games = len(agents)
+        self.malformed = self.errors = self.failures = self.senses = 0
+        block = zenoh.CongestionControl.BLOCK
+        self._cmd = session.declare_publisher(keys.batch_cmd(pid), congestion_control=block)
+        self._report = session.declare_publisher(keys.batch_report(pid), congestion_control=block)
+        for k, agent in enumerate(agents):
+            agent.report_fn = (lambda game: lambda msg: self.report(game, msg))(k)
+        self._subs = [session.declare_subscriber(keys.batch_sense(pid), self._on_sense),
+                      session.declare_subscriber(keys.batch_error(pid), self._on_error)]
+        self._token = declare_token(session, keys.alive(pid))   # last, as PlayerLink's
+
+    def report(self, game: int, msg: dict) -> None:
+        try:
+            self._report.put(pack_one(game, encode(msg)))
+        except zenoh.ZError:
+            pass
+
+    def _drop(self, reason: str) -> None:
+        self.malformed += 1
+        if self.malformed in (1, 10, 100) or self.malformed % 1000 == 0:
+            log.warning("%s: dropped %d malformed batch senses (%s)", self.pid, self.malformed, reason)
+
+    def _on_sense(self, sample: zenoh.Sample) -> None:
+        parts = unpack_batch(sample.payload.to_bytes(), self.games)
+        if not isinstance(parts, list):
+            return self._drop(parts.reason)
+        senses = [decode(part, Sense) for part in parts]
+        for k, sense in enumerate(senses):
+            if not sense:
+                return self._drop(f"game {k}: {sense.reason}")
+        self.senses += 1
+        cmds = []
+        for k, (agent, sense) in enumerate(zip(self.agents, senses, strict=True)):
+            try:
+                cmd = agent.act(sense)
+            except Exception:  # an agent bug must not stall the lockstep: answer "nothing" this cycle
+                self.failures += 1
+                if self.failures in (1, 10, 100) or self.failures % 1000 == 0:
+                    log.exception("%s: game %d's agent failed on cycle %d (%d failures)", self.pid, k, sense.cycle,
+                                  self.failures)
+                cmd = PlayerCmd(sense.cycle)
+            cmds.append(encode(cmd))
+        try:
+            self._cmd.put(pack_batch(cmds))
+        except zenoh.ZError:   # the session is closing under an in-flight callback
+            return
+        if all(getattr(a, "done", False) for a in self.agents):
+            self.stop.set()
+
+    def _on_error(self, sample: zenoh.Sample) -> None:
+        one = unpack_one(sample.payload.to_bytes(), self.games)
+        if not isinstance(one, tuple):
+            return
+        game, payload = one
+        err = decode(payload, ErrorMsg)
+        if not err:
+            return
+        self.errors += 1
+        if self.errors in (1, 10, 100) or self.errors % 1000 == 0:
+            log.warning("%s: server refused game %d's %s at cycle %d: %s (%d so far)", self.pid, game, err.command,
+                        err.cycle, err.reason, self.errors)
+        handler = getattr(self.agents[game], "on_error", None)
+        if handler is not None:
+            handler(err)
+
+    def close(self) -> None:
+        undeclare_all([*self._subs, self._token])
+
+
+def game_namespace(ns: argparse.Namespace, k: int, state: str | None) -> argparse.Namespace:
+    """The parsed flags of game k of ``--games``: ``--seed`` + k, ``--trial`` + k (ints, or the
+    text of one, as the agent's parser keeps them), the learner's state file ``state``."""
+    game = argparse.Namespace(**vars(ns))
+    for name in ("seed", "trial"):
+        value = getattr(ns, name, None)
+        if isinstance(value, int) and not isinstance(value, bool):
+            setattr(game, name, value + k)
+        elif isinstance(value, str):
+            try:
+                setattr(game, name, str(int(value) + k))
+            except ValueError:
+                pass   # the agent's own check names the bad value
+    if hasattr(ns, "state"):
+        game.state = state
+    return game
+
+
+def add_games_arguments(parser: argparse.ArgumentParser, state: bool) -> None:
+    """``--games N`` (and, for a learner, ``--game-state FILE`` once per game)."""
+    parser.add_argument("--games", type=flag_type("--games", int, check_games), default=None, metavar="N",
+                        help="host this role in N games of a batched server (game k: --seed + k, --trial + k)")
+    if state:
+        parser.add_argument("--game-state", action="append", default=[], metavar="FILE",
+                            help="with --games: game k's state file (give it once per game, or never)")
+
+
+def game_states(ns: argparse.Namespace) -> list[str | None]:
+    """Each game's state file of ``--games`` (UsageError when they do not match the games)."""
+    given = getattr(ns, "game_state", [])
+    if getattr(ns, "state", None) is not None:
+        raise UsageError("--state names one game's file: with --games give --game-state FILE once per game")
+    if given and len(given) != ns.games:
+        raise UsageError(f"--game-state must be given once per game ({ns.games}), got {len(given)}")
+    return given or [None] * ns.games
+
+
+class AgentSet:
+    """The agents of one role process's games, as the process's join loop sees one agent."""
+
+    def __init__(self, agents: list[Any]) -> None:
+        self.agents = agents
+        self.role, self.goalie = agents[0].role, agents[0].goalie
+
+    def on_joined(self, reply: InitReply) -> None:
+        for a in self.agents:
+            if hasattr(a, "on_joined"):
+                a.on_joined(reply)
+
+    def close(self) -> None:
+        for a in self.agents:
+            if hasattr(a, "close"):
+                a.close()
+
+
 def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: str) -> int:
     """Entry point of every player process (see the module docstring)."""
     parser = base_parser(prog, description)
     parser.add_argument("--side", choices=("l", "r"), default=getattr(agent_cls, "default_side", "l"))
     parser.add_argument("--unum", type=int, default=getattr(agent_cls, "default_unum", 1))
     agent_cls.add_arguments(parser)
+    add_games_arguments(parser, state=any(a.dest == "state" for a in parser._actions))
 
     def run() -> int:
         ns = parser.parse_args(argv)
@@ -284,7 +423,11 @@ def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: s
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         try:
-            agent = agent_cls.from_args(ns)   # validates the agent's own flags
+            if ns.games is None:
+                agent = agent_cls.from_args(ns)   # validates the agent's own flags
+            else:
+                agent = AgentSet([agent_cls.from_args(game_namespace(ns, k, state))
+                                  for k, state in enumerate(game_states(ns))])
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         setup_logging(prog, ns.log_level)
@@ -294,9 +437,13 @@ def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: s
         link = watch = None
         rc = 0
         try:
-            link = PlayerLink(session, keys, pid, agent, stop)
+            if ns.games is None:
+                link = PlayerLink(session, keys, pid, agent, stop)
+            else:
+                link = BatchPlayerLink(session, keys, pid, agent.agents, stop)
             watch = ServerWatch(session, keys, pid, ns.server_wait)
-            request = InitRequest(PROTOCOL_VERSION, "player", ns.side, ns.unum, agent.role, agent.goalie)
+            request = InitRequest(PROTOCOL_VERSION, "player", ns.side, ns.unum, agent.role, agent.goalie,
+                                  games=ns.games)
             reply = join(session, keys, request, ns.join_wait, stop)
             while reply is not None or not stop.wait(0.2):
                 if reply is not None:

@@ -48,6 +48,13 @@ episode in flight.  The server, the router or the trainer dying stops the run wi
 the signal and showing that process's last log lines; the same command resumes it.  summary.json
 gets ``restarts`` ({role: n}); DIR/logs/pids.json lists the running processes.
 
+Batched games (``--games N``, docs/protocol-extensions.md): one server process simulates N
+independent games in lockstep and each role process hosts its agent in all N, one message per role
+and cycle for all of them.  Game k plays trial ``--trial`` + k with seed ``--seed`` + k: the very game
+``freekick train --trial T+k --seed S+k`` plays alone, row for row.  Its output goes to DIR/game-k (or
+the k-th ``--game-out``), its run column is what that run alone would log (``--run-id``, else
+e<exp>t<T+k>s<S+k>; or the k-th ``--game-run-id``).  DIR/logs holds the processes' logs.
+
 Resume: the learners' state files (DIR/state_kicker.jsonl, DIR/state_receiver.jsonl) and the episode
 log make a second ``freekick train`` with the same DIR, experiment and trial continue after the last
 logged episode (``--start-episode`` forces a start; ``--fresh`` deletes the old log and states first).
@@ -77,6 +84,9 @@ from services.run_config import (
     RunConfig,
     add_run_arguments,
     check_at_least,
+    check_games,
+    flag_type,
+    game_run,
     run_config_from_args,
 )
 
@@ -139,6 +149,9 @@ class TrainingConfig:
     server_args: tuple[str, ...] = ()
     python: str = sys.executable
     view: bool = False                    # start freekick view beside the run and print its URL
+    games: int | None = None              # N games batched in one set of processes (None: one game)
+    game_outs: tuple[str, ...] = ()       # each game's output directory (default out/game-k)
+    game_run_ids: tuple[str, ...] = ()    # the run id each game logs (default: its own run's)
 
     def __post_init__(self) -> None:
         try:
@@ -162,10 +175,43 @@ class TrainingConfig:
         check_at_least(self.setup_cycles, "--setup-cycles", 1)
         check_at_least(self.progress, "--progress", 0)
         check_at_least(self.max_restarts, "--max-restarts", 0)
+        object.__setattr__(self, "game_outs", tuple(str(d) for d in self.game_outs))
+        object.__setattr__(self, "game_run_ids", tuple(self.game_run_ids))
+        if self.games is None:
+            if self.game_outs or self.game_run_ids:
+                raise ConfigError("--game-out and --game-run-id need --games")
+            return
+        check_games(self.games)
+        for flag, given in (("--game-out", self.game_outs), ("--game-run-id", self.game_run_ids)):
+            if given and len(given) != self.games:
+                raise ConfigError(f"{flag} must be given once per game ({self.games}), got {len(given)}")
+        for label in self.game_run_ids:
+            try:
+                check_run_id(label)
+            except ValueError as exc:
+                raise ConfigError(f"--game-run-id: {exc}") from None
+        if len({str(Path(d).resolve()) for d in self.game_dirs()}) != self.games:
+            raise ConfigError("--game-out: every game needs its own directory")
 
     def resolved_run_id(self) -> str:
         r = self.run
         return self.run_id or f"e{r.experiment}t{r.trial}s{r.seed}"
+
+    def game_runs(self) -> list[RunConfig]:
+        """What each game plays: the run itself, or game k of ``--games`` (services.run_config.game_run)."""
+        return [self.run] if self.games is None else [game_run(self.run, k) for k in range(self.games)]
+
+    def game_dirs(self) -> list[Path]:
+        """Each game's output directory (episodes.csv, summary.json, the learners' states)."""
+        if self.games is None:
+            return [Path(self.out)]
+        return [Path(d) for d in self.game_outs] or [Path(self.out) / f"game-{k}" for k in range(self.games)]
+
+    def game_labels(self) -> list[str]:
+        """The run id each game logs: what it would log run alone."""
+        if self.game_run_ids:
+            return list(self.game_run_ids)
+        return [self.run_id or f"e{r.experiment}t{r.trial}s{r.seed}" for r in self.game_runs()]
 
     def use_lowlatency(self) -> bool:
         return self.connect is None if self.lowlatency is None else bool(self.lowlatency)
@@ -415,7 +461,9 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                                  serve=hosts)
         trainer_bus += auth.flags(run, "trainer", serve=cfg.topology == "peer" and cfg.connect is None)
     pauth = {pid: auth.flags(run, pid) if auth is not None else [] for pid in ("l1", "l2", "r1", "r2")}
+    games = play_games(cfg)
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(play.seed * 1000 + play.trial),
+              *games["server"],
               "--param", "half_time=-1", "--wait-for", "trainer,l1,l2,r1,r2",
               # a run replays from its seed only when no cycle times out: wait long for a starved
               # process (one that stays silent is dropped after SILENT_AFTER cycles, and a dead
@@ -435,18 +483,36 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         "trainer": ["-m", "services.trainer", "--run", run, *trainer_bus,
                     *play.flags("experiment", "episodes", "trial", "seed"),
                     "--out", str(out), "--setup-cycles", str(cfg.setup_cycles), "--progress", str(cfg.progress),
-                    *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else [])],
+                    *(["--start-episode", str(cfg.start_episode)] if cfg.start_episode is not None else []),
+                    *games["trainer"]],
         "kicker": ["-m", "services.players.kicker", "--run", run, *learner_bus, *pauth["l1"],
-                   "--side", "l", "--unum", "1", *learn,
-                   "--state", str(out / "state_kicker.jsonl")],
+                   "--side", "l", "--unum", "1", *learn, *games["kicker"]],
         "receiver": ["-m", "services.players.receiver", "--run", run, *learner_bus, *pauth["l2"],
-                     "--side", "l", "--unum", "2", *learn, "--state", str(out / "state_receiver.jsonl"), *receiver_own],
+                     "--side", "l", "--unum", "2", *learn, *games["receiver"], *receiver_own],
         "defender": ["-m", modules["defender"], "--run", run, *bus, *pauth["r2"], "--side", "r", "--unum", "2",
-                     *defender_own],
+                     *defender_own, *games["defender"]],
         "goalie": ["-m", modules["goalie"], "--run", run, *bus, *pauth["r1"], "--side", "r", "--unum", "1",
-                   *goalie_own],
+                   *goalie_own, *games["goalie"]],
     }
     return cmds
+
+
+def play_games(cfg: TrainingConfig) -> dict[str, list[str]]:
+    """Each process's flags of what it plays besides the run's: the learners' state files, and with
+    ``--games`` the game count and each game's server seed, output directory, run id and state files."""
+    dirs = cfg.game_dirs()
+    if cfg.games is None:
+        return {"server": [], "trainer": [], "defender": [], "goalie": [],
+                "kicker": ["--state", str(dirs[0] / "state_kicker.jsonl")],
+                "receiver": ["--state", str(dirs[0] / "state_receiver.jsonl")]}
+    n = ["--games", str(cfg.games)]
+    seeds = ",".join(str(r.seed * 1000 + r.trial) for r in cfg.game_runs())   # the launcher's one-game rule
+    return {"server": [*n, "--game-seeds", seeds],
+            "trainer": [*n, *(a for d in dirs for a in ("--game-out", str(d))),
+                        *(a for label in cfg.game_labels() for a in ("--game-run-id", label))],
+            "kicker": [*n, *(a for d in dirs for a in ("--game-state", str(d / "state_kicker.jsonl")))],
+            "receiver": [*n, *(a for d in dirs for a in ("--game-state", str(d / "state_receiver.jsonl")))],
+            "defender": n, "goalie": n}
 
 
 def run_credentials(cfg: TrainingConfig) -> CredentialStore | None:
@@ -502,8 +568,10 @@ def _run_training(cfg: TrainingConfig) -> Path:
 def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
     try:
         out.mkdir(parents=True, exist_ok=True)
-        if cfg.fresh:
-            _fresh(out)
+        for d in cfg.game_dirs():
+            d.mkdir(parents=True, exist_ok=True)
+            if cfg.fresh:
+                _fresh(d)
         logs = out / "logs"
         logs.mkdir(exist_ok=True)
     except OSError as exc:
@@ -570,7 +638,8 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
         if viewer is not None:
             stop_processes([viewer])
         sup.close()
-        _record_restarts(out / "summary.json", restarts.counts, t_launch)
+        for d in cfg.game_dirs():
+            _record_restarts(d / "summary.json", restarts.counts, t_launch)
         for s, h in old.items():
             signal.signal(s, h)
 
@@ -618,6 +687,13 @@ def parser() -> ArgumentParser:
                    help=f"restarts per player that dies or exits early (default {MAX_RESTARTS}; 0: none)")
     p.add_argument("--server-arg", action="append", default=[], help="extra argument for the sim server")
     p.add_argument("--view", action="store_true", help="start the browser viewer beside the run, print its URL")
+    p.add_argument("--games", type=flag_type("--games", int, check_games), default=None, metavar="N",
+                   help="play N games at once in one set of processes (game k: --trial + k, --seed + k; "
+                        "output in DIR/game-k)")
+    p.add_argument("--game-out", action="append", default=[], metavar="DIR",
+                   help="with --games: game k's output directory, once per game (default DIR/game-k)")
+    p.add_argument("--game-run-id", action="append", default=[], metavar="R",
+                   help="with --games: the run id game k logs, once per game (default: its own run's)")
     p.add_argument("--auth-dir", default=None, metavar="DIR",
                    help="credential store of the bus (common.auth; default: fresh per-run credentials in "
                         "DIR/auth, none with --connect)")
@@ -635,18 +711,20 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
                           start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, progress=ns.progress,
                           fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg), view=ns.view,
                           auth_dir=Path(ns.auth_dir) if ns.auth_dir else None, insecure_bus=ns.insecure_bus,
-                          bus_config=ns.bus_config, max_restarts=ns.max_restarts)
+                          bus_config=ns.bus_config, max_restarts=ns.max_restarts, games=ns.games,
+                          game_outs=tuple(ns.game_out), game_run_ids=tuple(ns.game_run_id))
 
 
 def train_main(argv: list[str] | None = None) -> int:
     def run() -> int:
         cfg = config_from_args(parser().parse_args(argv))
         try:
-            out = run_training(cfg)
+            run_training(cfg)
         except Interrupted as exc:
             print(f"freekick train: {exc}", file=sys.stderr)
             return 130
-        _print_summary(out)
+        for d in cfg.game_dirs():
+            _print_summary(d)
         return 0
 
     return run_cli("freekick train", run, errors=(LaunchError,))

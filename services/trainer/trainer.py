@@ -33,6 +33,12 @@ flight (reason ``server lost``) and sets it up again: a new server starts at cyc
 Stopped before the end, the trainer logs no row that still waits for a report (the resumed run plays
 that episode again).
 
+Batched (``--games N``, docs/protocol-extensions.md): the process is the trainer of the N games of
+a batched server, one :class:`Trainer` per game (its own judge, placements, episode log and summary):
+game k plays trial ``--trial`` + k with seed ``--seed`` + k, writes to the k-th ``--game-out`` (default
+DIR/game-k) and logs the k-th ``--game-run-id`` (default ``--run``) as its run.  One batch look per
+cycle is answered with one batch cmd (:class:`BatchTrainerLink`); it exits once every game is done.
+
 Resume: with ``--start-episode K0`` the run starts at episode K0 and rows >= K0 already in
 DIR/episodes.csv are dropped; without it an existing episodes.csv of the same experiment and trial
 makes the run continue after its last row.
@@ -49,7 +55,7 @@ import sys
 import threading
 import time
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -57,14 +63,23 @@ import numpy as np
 import zenoh
 
 from common import outlock
+from common.batch import pack_batch, unpack_batch, unpack_one
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
-from common.keys import id_from_key
+from common.keys import id_from_batch_key, id_from_key
 from common.protocol import PROTOCOL_VERSION, InitRequest, Look, TrainerCmd, decode, encode, unpack_map
 from common.runtime import UsageError, print_error, run_cli, setup_logging, stop_event
 from common.seeding import rng_from
 from services.learning import get_experiment
 from services.players.process import ServerGone, ServerWatch, base_parser, check_run, join
-from services.run_config import RunConfig, add_run_arguments, check_at_least, flag_type, run_config_from_args
+from services.run_config import (
+    RunConfig,
+    add_run_arguments,
+    check_at_least,
+    check_games,
+    flag_type,
+    game_run,
+    run_config_from_args,
+)
 from services.trainer.episode import EpisodeJudge, sample_placement
 
 log = logging.getLogger("services.trainer")
@@ -647,6 +662,64 @@ class TrainerLink:
         undeclare_all([*self._subs, self._token])
 
 
+class BatchTrainerLink:
+    """The trainer's bus side in a batched run (``--games``): one batch look subscriber answering every
+    game's look with that game's :class:`Trainer` at once, one batch cmd publisher, the games' reports."""
+
+    def __init__(self, session: zenoh.Session, keys, trainers: list[Trainer], stop: threading.Event):
+        self.trainers, self.stop = trainers, stop
+        self.games = len(trainers)
+        self.malformed = 0
+        self.failures = 0
+        self._cmd = session.declare_publisher(keys.batch_trainer_cmd, congestion_control=zenoh.CongestionControl.BLOCK)
+        self._subs = [session.declare_subscriber(keys.batch_report_all, self._on_report),
+                      session.declare_subscriber(keys.batch_look, self._on_look)]
+        self._token = declare_token(session, keys.alive_trainer)
+
+    def _on_report(self, sample: zenoh.Sample) -> None:
+        one = unpack_one(sample.payload.to_bytes(), self.games)
+        pid = id_from_batch_key(str(sample.key_expr))
+        if not isinstance(one, tuple) or pid is None:
+            return
+        msg = unpack_map(one[1])
+        if isinstance(msg, dict):
+            self.trainers[one[0]].on_report(pid, msg)
+
+    def _drop(self, reason: str) -> None:
+        self.malformed += 1
+        if self.malformed in (1, 10, 100):
+            log.warning("dropped %d malformed batch looks (%s)", self.malformed, reason)
+
+    def _on_look(self, sample: zenoh.Sample) -> None:
+        parts = unpack_batch(sample.payload.to_bytes(), self.games)
+        if not isinstance(parts, list):
+            return self._drop(parts.reason)
+        looks = [decode(part, Look) for part in parts]
+        for k, look in enumerate(looks):
+            if not look:
+                return self._drop(f"game {k}: {look.reason}")
+        if self.stop.is_set():
+            return
+        out = []
+        for k, (trainer, look) in enumerate(zip(self.trainers, looks, strict=True)):
+            try:
+                cmds = trainer.on_look(look)
+            except Exception:
+                self.failures += 1
+                log.exception("game %d's trainer failed on cycle %d", k, look.cycle)
+                cmds = []
+            out.append(encode(TrainerCmd(look.cycle, cmds)))
+        try:
+            self._cmd.put(pack_batch(out))
+        except zenoh.ZError:
+            return
+        if all(t.state == Trainer.DONE for t in self.trainers):
+            self.stop.set()
+
+    def close(self) -> None:
+        undeclare_all([*self._subs, self._token])
+
+
 def parser():
     p = base_parser("services.trainer", "The trainer (offline coach) of the free-kick study.")
     add_run_arguments(p, "experiment", "episodes", "trial", "seed")
@@ -662,7 +735,32 @@ def parser():
                    help="write each row at once, without waiting for the learners' reports (services.rl's env)")
     p.add_argument("--end-reason", action="store_true",
                    help="the end say also carries the HFO-style reason \"end\" (services.rl's env)")
+    p.add_argument("--games", type=flag_type("--games", int, check_games), default=None, metavar="N",
+                   help="be the trainer of N games of a batched server (game k: --trial + k, --seed + k)")
+    p.add_argument("--game-out", action="append", default=[], metavar="DIR",
+                   help="with --games: game k's output directory, once per game (default DIR/game-k)")
+    p.add_argument("--game-run-id", action="append", default=[], metavar="R",
+                   help="with --games: the run id game k logs, once per game (default --run)")
     return p
+
+
+def game_configs(ns) -> list[TrainerConfig]:
+    """The TrainerConfig of every game of ``--games`` (UsageError when the per-game lists do not match)."""
+    n = ns.games
+    for flag, given in (("--game-out", ns.game_out), ("--game-run-id", ns.game_run_id)):
+        if given and len(given) != n:
+            raise UsageError(f"{flag} must be given once per game ({n}), got {len(given)}")
+    outs = [Path(d) for d in ns.game_out] or [Path(ns.out) / f"game-{k}" for k in range(n)]
+    labels = ns.game_run_id or [ns.run] * n
+    for label in labels:
+        try:
+            check_run(label)
+        except UsageError as exc:
+            raise UsageError(f"--game-run-id: {exc}") from None
+    if len(set(map(str, outs))) != n:
+        raise UsageError("--game-out: every game needs its own directory")
+    base = config_from_args(ns)
+    return [replace(base, run=game_run(base.run, k), out=outs[k], run_id=labels[k]) for k in range(n)]
 
 
 def config_from_args(ns) -> TrainerConfig:
@@ -673,17 +771,26 @@ def config_from_args(ns) -> TrainerConfig:
                          placements=None if ns.placements is None else load_placements(ns.placements))
 
 
-def _supervise(trainer: Trainer, watch: ServerWatch, session, request: InitRequest, stop: threading.Event,
+def _supervise(trainers: list[Trainer], watch: ServerWatch, session, request: InitRequest, stop: threading.Event,
                join_wait: float) -> str | None:
     """One check of the trainer's main loop: rejoin a server that is back; a one-line reason to give
     up (the server gone for --server-wait, the players not back, no look for --join-wait) or None."""
     try:
         if watch.tend(session, request, stop) is not None:   # back: every bound counts from now
-            trainer.wait_since = trainer.last_look_at = time.monotonic()
+            for trainer in trainers:
+                trainer.wait_since = trainer.last_look_at = time.monotonic()
     except ServerGone as exc:
-        return f"{exc} (episode {trainer.episode} not played)"
+        return f"{exc} (episode {trainers[0].episode} not played)"
     if watch.lost:
         return None
+    for k, trainer in enumerate(trainers):
+        problem = _bounds(trainer, join_wait)
+        if problem is not None:
+            return problem if len(trainers) == 1 else f"game {k}: {problem}"
+    return None
+
+
+def _bounds(trainer: Trainer, join_wait: float) -> str | None:
     now = time.monotonic()
     if trainer.state == Trainer.WAIT and now - trainer.wait_since > join_wait:
         what = "come back" if trainer.aborted else "join"
@@ -700,29 +807,48 @@ def main(argv: list[str] | None = None) -> int:
     def run() -> int:
         ns = p.parse_args(argv)
         keys = check_run(ns.run)
-        cfg = config_from_args(ns)
+        if ns.games is None:
+            if ns.game_out or ns.game_run_id:
+                raise UsageError("--game-out and --game-run-id need --games")
+            configs = [config_from_args(ns)]
+        else:
+            configs = game_configs(ns)
         setup_logging("services.trainer", ns.log_level)
+        trainers: list[Trainer] = []
         try:
-            trainer = Trainer(cfg)
+            for cfg in configs:
+                trainers.append(Trainer(cfg))
         except OSError as exc:
+            for t in trainers:
+                t.log.close()
             raise UsageError(f"cannot write the episode log in {cfg.out}: {exc}") from None
+        join_wait = configs[0].join_wait
         stop = stop_event()
         session = open_session(bus_config_from_args(ns), wait_s=ns.connect_wait)
         link = watch = None
         rc = 0
         try:
-            link = TrainerLink(session, keys, trainer, stop)
-            watch = ServerWatch(session, keys, "trainer", ns.server_wait, on_lost=trainer.server_lost)
-            request = InitRequest(PROTOCOL_VERSION, "trainer", role="trainer")
-            join(session, keys, request, cfg.join_wait, stop)
-            trainer.wait_since = trainer.last_look_at = time.monotonic()
+            if ns.games is None:
+                link = TrainerLink(session, keys, trainers[0], stop)
+            else:
+                link = BatchTrainerLink(session, keys, trainers, stop)
+
+            def lost() -> None:
+                for t in trainers:
+                    t.server_lost()
+
+            watch = ServerWatch(session, keys, "trainer", ns.server_wait, on_lost=lost)
+            request = InitRequest(PROTOCOL_VERSION, "trainer", role="trainer", games=ns.games)
+            join(session, keys, request, join_wait, stop)
+            for t in trainers:
+                t.wait_since = t.last_look_at = time.monotonic()
             while not stop.wait(0.05):
-                problem = _supervise(trainer, watch, session, request, stop, cfg.join_wait)
+                problem = _supervise(trainers, watch, session, request, stop, join_wait)
                 if problem is not None:
                     print_error("services.trainer", problem)
                     rc = 1
                     break
-            if trainer.state == Trainer.DONE:
+            if all(t.state == Trainer.DONE for t in trainers):
                 time.sleep(0.2)   # let the stop say reach the server before the session goes
         finally:
             if watch is not None:
@@ -730,7 +856,8 @@ def main(argv: list[str] | None = None) -> int:
             if link is not None:
                 link.close()
             close_quietly(session)
-            trainer.close()
+            for t in trainers:
+                t.close()
         return rc
 
     return run_cli("services.trainer", run)

@@ -112,9 +112,11 @@ def test_acl_is_default_deny_and_grants_each_role_its_own_keys():
     def puts(role):
         return rules[f"{RUN}.{role}:put"]["key_exprs"]
 
-    assert puts("l1") == [KEYS.cmd("l1"), KEYS.report("l1")]
-    assert puts("trainer") == [KEYS.trainer_cmd]
-    assert set(puts("server")) == {KEYS.sense("*"), KEYS.error("*"), KEYS.look, KEYS.monitor}
+    # each role puts on its own keys of both transports, one game's and the batch of --games
+    assert puts("l1") == [KEYS.cmd("l1"), KEYS.report("l1"), KEYS.batch_cmd("l1"), KEYS.batch_report("l1")]
+    assert puts("trainer") == [KEYS.trainer_cmd, KEYS.batch_trainer_cmd]
+    assert set(puts("server")) == {KEYS.sense("*"), KEYS.error("*"), KEYS.look, KEYS.monitor,
+                                   KEYS.batch_sense("*"), KEYS.batch_error("*"), KEYS.batch_look}
     assert rules[f"{RUN}.l2:liveliness_token"]["key_exprs"] == [KEYS.alive("l2")]
     assert rules[f"{RUN}.server:reply"]["key_exprs"] == [KEYS.init, KEYS.status]
     # everyone of the run may receive within the run, send nothing outside it; outside the run it may only
@@ -166,7 +168,8 @@ def test_a_role_cannot_put_on_another_roles_keys_nor_forge_its_token(secured_rou
     try:
         time.sleep(0.5)   # declarations propagate
         forged = [KEYS.cmd("l1"), KEYS.report("l1"), KEYS.trainer_cmd, KEYS.sense("l1"), KEYS.look,
-                  KEYS.error("l1"), KEYS.monitor, KEYS.status]
+                  KEYS.error("l1"), KEYS.monitor, KEYS.status, KEYS.batch_cmd("l1"), KEYS.batch_report("l1"),
+                  KEYS.batch_trainer_cmd, KEYS.batch_sense("l1"), KEYS.batch_look, KEYS.batch_error("l1")]
         for key in forged:
             l2.put(key, b"forged")
             stranger.put(key, b"forged")
@@ -174,9 +177,10 @@ def test_a_role_cannot_put_on_another_roles_keys_nor_forge_its_token(secured_rou
         token = l2.liveliness().declare_token(KEYS.alive("l1"))
         own_token = l2.liveliness().declare_token(KEYS.alive("l2"))
         l2.put(KEYS.cmd("l2"), b"control")
-        assert inbox.wait(lambda b: KEYS.cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
+        l2.put(KEYS.batch_cmd("l2"), b"control")
+        assert inbox.wait(lambda b: KEYS.batch_cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
         time.sleep(0.3)
-        assert inbox.keys == [KEYS.cmd("l2")]
+        assert inbox.keys == [KEYS.cmd("l2"), KEYS.batch_cmd("l2")]
         assert inbox.tokens == {KEYS.alive("l2")}
         token.undeclare()
         own_token.undeclare()
@@ -198,9 +202,16 @@ def test_each_role_is_delivered_its_own_keys(secured_router, store):
         senders["l1"].put(KEYS.cmd("l1"), b"c")
         senders["l1"].put(KEYS.report("l1"), b"r")
         senders["r2"].put(KEYS.cmd("r2"), b"c")
+        senders["server"].put(KEYS.batch_sense("l1"), b"s")
+        senders["server"].put(KEYS.batch_look, b"s")
+        senders["trainer"].put(KEYS.batch_trainer_cmd, b"t")
+        senders["l1"].put(KEYS.batch_cmd("l1"), b"c")
+        senders["l1"].put(KEYS.batch_report("l1"), b"r")
         tokens = [senders["trainer"].liveliness().declare_token(KEYS.alive_trainer),
                   senders["r2"].liveliness().declare_token(KEYS.alive("r2"))]
-        want = {KEYS.sense("l1"), KEYS.look, KEYS.trainer_cmd, KEYS.cmd("l1"), KEYS.report("l1"), KEYS.cmd("r2")}
+        want = {KEYS.sense("l1"), KEYS.look, KEYS.trainer_cmd, KEYS.cmd("l1"), KEYS.report("l1"), KEYS.cmd("r2"),
+                KEYS.batch_sense("l1"), KEYS.batch_look, KEYS.batch_trainer_cmd, KEYS.batch_cmd("l1"),
+                KEYS.batch_report("l1")}
         assert inbox.wait(lambda b: set(b.keys) == want and b.tokens == {KEYS.alive_trainer, KEYS.alive("r2")}), \
             (inbox.keys, inbox.tokens)
         # an observer may send nothing (another session: a session's own puts reach its own subscribers)
@@ -234,9 +245,10 @@ def test_a_listening_peer_enforces_the_acl_on_its_ingress(store):
         token = l2.liveliness().declare_token(KEYS.alive("l1"))
         own = l2.liveliness().declare_token(KEYS.alive("l2"))
         l2.put(KEYS.cmd("l2"), b"control")
-        assert inbox.wait(lambda b: KEYS.cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
+        l2.put(KEYS.batch_cmd("l2"), b"control")
+        assert inbox.wait(lambda b: KEYS.batch_cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
         time.sleep(0.3)
-        assert inbox.keys == [KEYS.cmd("l2")] and inbox.tokens == {KEYS.alive("l2")}
+        assert inbox.keys == [KEYS.cmd("l2"), KEYS.batch_cmd("l2")] and inbox.tokens == {KEYS.alive("l2")}
         for t in (token, own, anon_token):
             t.undeclare()
     finally:

@@ -1,0 +1,63 @@
+"""The batch payloads of ``--games N`` (docs/protocol-extensions.md), for the server and the clients.
+
+* per cycle (sense, cmd, look, trainer cmd): a msgpack array of N binaries, binary k being exactly
+  game k's single-game payload (:func:`pack_batch`, :func:`unpack_batch`), so each game's payload
+  goes through the single-game codec of common.protocol and its validation unchanged;
+* one game's occasional message (an error, a learner's report): ``[k, payload]``
+  (:func:`pack_one`, :func:`unpack_one`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgpack
+
+from common.protocol import DecodeError
+
+#: the most games one server runs (a batch payload of 40 games' senses is about 20 kB)
+MAX_GAMES = 256
+
+
+def check_games(n: Any, flag: str = "--games") -> int:
+    """A game count 1..MAX_GAMES; ValueError naming ``flag`` otherwise."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_GAMES:
+        raise ValueError(f"{flag} must be an integer in 1..{MAX_GAMES}, got {n!r}")
+    return n
+
+
+def pack_batch(parts: list[bytes]) -> bytes:
+    """The batch payload of N single-game payloads: a msgpack array of N binaries."""
+    return msgpack.packb(parts, use_bin_type=True)
+
+
+def unpack_batch(data: bytes, games: int) -> list[bytes] | DecodeError:
+    """The N single-game payloads of a batch payload, or why it is none (never raises)."""
+    try:
+        obj = msgpack.unpackb(data, raw=False)
+    except Exception as exc:
+        return DecodeError(f"batch: not msgpack: {type(exc).__name__}")
+    if type(obj) is not list or len(obj) != games:
+        n = len(obj) if type(obj) is list else type(obj).__name__
+        return DecodeError(f"batch: expected an array of {games} game payloads, got {n}")
+    for k, part in enumerate(obj):
+        if type(part) is not bytes:
+            return DecodeError(f"batch: game {k}'s payload must be binary, got {type(part).__name__}")
+    return obj
+
+
+def pack_one(game: int, payload: bytes) -> bytes:
+    """One game's message on a batch key (an error, a report): ``[game, payload]``."""
+    return msgpack.packb([game, payload], use_bin_type=True)
+
+
+def unpack_one(data: bytes, games: int) -> tuple[int, bytes] | DecodeError:
+    """``(game, payload)`` of :func:`pack_one`'s bytes, or why not (never raises)."""
+    try:
+        obj = msgpack.unpackb(data, raw=False)
+    except Exception as exc:
+        return DecodeError(f"batch: not msgpack: {type(exc).__name__}")
+    if (type(obj) is not list or len(obj) != 2 or type(obj[0]) is not int or not 0 <= obj[0] < games
+            or type(obj[1]) is not bytes):
+        return DecodeError(f"batch: expected [game 0..{games - 1}, payload]")
+    return obj[0], obj[1]
