@@ -1,0 +1,103 @@
+"""Batched games (``--games N``): a game's result is the same alone or batched, byte for byte.
+
+Real processes on a real router on loopback (``freekick train`` hosts it): game k of
+``freekick train --games N --seed S --trial T`` writes the episodes.csv of
+``freekick train --seed S+k --trial T+k``, for N = 1 and N = 4.  Below, the batch transport's codec
+and the server's refusal of a client of the other transport, without the bus.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import msgpack
+import pytest
+
+from common.batch import pack_batch, pack_one, unpack_batch, unpack_one
+from common.keys import Keys, id_from_batch_key
+from common.protocol import DecodeError, InitRequest, decode, encode
+from services.run_config import ConfigError, RunConfig
+from services.study.launcher import TrainingConfig, commands
+from sim_server.batch import decode_batch
+from sim_server.params import ServerParams
+from sim_server.server import SimServer
+from sim_server.wire import decode_player_cmd
+from tests.conftest import REPO, child_env
+from tests.sim.test_server_loop import _Sample, _Session
+
+EPISODES = 30
+SEED = 5
+
+
+def _train(out: Path, *extra: str, seed: int = SEED, trial: int = 0, timeout: float = 300) -> None:
+    r = subprocess.run([sys.executable, "-m", "services.cli", "train", "--experiment", "1", "--episodes",
+                        str(EPISODES), "--seed", str(seed), "--trial", str(trial), "--out", str(out),
+                        "--progress", "0", *extra],
+                       cwd=REPO, env=child_env(), capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr[-3000:]
+
+
+@pytest.mark.parametrize("games", [1, 4])
+def test_every_game_of_a_batch_logs_what_it_logs_alone(tmp_path, games):
+    _train(tmp_path / "batch", "--games", str(games))
+    for k in range(games):
+        _train(tmp_path / f"alone{k}", seed=SEED + k, trial=k)
+        alone = (tmp_path / f"alone{k}" / "episodes.csv").read_bytes()
+        assert alone.count(b"\n") == EPISODES + 1
+        assert (tmp_path / "batch" / f"game-{k}" / "episodes.csv").read_bytes() == alone, f"game {k}"
+
+
+def test_the_launcher_gives_each_process_every_games_part():
+    cfg = TrainingConfig(RunConfig(seed=7, trial=2), out=Path("O"), games=3)
+    cmds = commands(cfg, "tcp/127.0.0.1:5555")
+    s = cmds["server"]
+    assert s[s.index("--games") + 1] == "3" and s[s.index("--game-seeds") + 1] == "7002,8003,9004"
+    t = cmds["trainer"]
+    assert [t[i + 1] for i, a in enumerate(t) if a == "--game-out"] == ["O/game-0", "O/game-1", "O/game-2"]
+    assert [t[i + 1] for i, a in enumerate(t) if a == "--game-run-id"] == ["e1t2s7", "e1t3s8", "e1t4s9"]
+    k = cmds["kicker"]
+    assert "--state" not in k and [k[i + 1] for i, a in enumerate(k) if a == "--game-state"] == \
+        ["O/game-0/state_kicker.jsonl", "O/game-1/state_kicker.jsonl", "O/game-2/state_kicker.jsonl"]
+    assert all(cmds[n][cmds[n].index("--games") + 1] == "3" for n in ("receiver", "defender", "goalie"))
+    assert "--games" not in commands(TrainingConfig(), "tcp/127.0.0.1:5555")["server"]
+
+
+@pytest.mark.parametrize("bad", [dict(games=0), dict(games=2, game_outs=("a",)), dict(game_outs=("a",)),
+                                 dict(games=2, game_outs=("a", "a")), dict(games=2, game_run_ids=("x", "bad id"))])
+def test_bad_game_options_are_config_errors(bad):
+    with pytest.raises(ConfigError):
+        TrainingConfig(**bad)
+
+
+def test_a_batch_payload_is_every_games_single_payload():
+    cmds = [encode({"cycle": 3, "body": ["dash", float(k)]}) for k in range(4)]
+    got = decode_batch(pack_batch(cmds), 4, decode_player_cmd)
+    assert got.cycle == 3 and [c.body for c in got.games] == [["dash", float(k)] for k in range(4)]
+    assert unpack_batch(pack_batch(cmds), 4) == cmds
+    for bad in (b"\xc1", msgpack.packb(cmds[:3]), msgpack.packb({"cycle": 3}), msgpack.packb(["x"] * 4),
+                pack_batch([*cmds[:3], b"junk"]), pack_batch([*cmds[:3], encode({"cycle": 4})])):
+        assert isinstance(decode_batch(bad, 4, decode_player_cmd), DecodeError)
+    assert unpack_one(pack_one(2, b"x"), 4) == (2, b"x")
+    assert isinstance(unpack_one(pack_one(4, b"x"), 4), DecodeError)
+    keys = Keys("r")
+    assert id_from_batch_key(keys.batch_cmd("l2")) == "l2" and id_from_batch_key(keys.cmd("l2")) is None
+
+
+def test_a_server_refuses_a_client_of_the_other_transport():
+    one = SimServer(_Session(), "g", ServerParams({"half_time": -1}), seed=1)
+    batch = SimServer(_Session(), "g", ServerParams({"half_time": -1}), game_seeds=[1, 2])
+    with one.sim_lock, one.lock, batch.sim_lock, batch.lock:
+        assert not one._join(InitRequest(1, "trainer", games=2)).ok
+        assert not batch._join(InitRequest(1, "trainer")).ok
+        assert "--games 2" in batch._join(InitRequest(1, "trainer", games=3)).error
+        assert batch._join(InitRequest(1, "player", "l", 1, "kicker", games=2)).ok
+        assert one._join(InitRequest(1, "player", "l", 1, "kicker")).ok
+    assert decode(encode(InitRequest(1, "trainer")), InitRequest).games is None
+    assert decode(encode(InitRequest(1, "trainer", games=4)), InitRequest).games == 4
+    assert isinstance(decode(msgpack.packb({"protocol": 1, "client": "trainer", "games": 0}), InitRequest),
+                      DecodeError)
+    # a single-game cmd on a batch server is dropped (counted): the batch keys are its transport
+    batch._on_cmd(_Sample("fk/g/player/l1/cmd", encode({"cycle": 0})))
+    assert batch.counters["malformed"] + batch.counters["unjoined"] == 1 and not batch.pending
