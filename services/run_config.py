@@ -209,7 +209,8 @@ def run_config_from_args(ns, **values: Any) -> RunConfig:
 # ------------------------------------------------------------------------------------ a study
 @dataclass(frozen=True)
 class StudyConfig:
-    """The paper's study: ``trials`` runs of each of ``experiments``, ``jobs`` at once.
+    """The paper's study: ``trials`` runs of each of ``experiments``, ``jobs`` at once, up to ``games``
+    consecutive trials of an experiment batched in one run (services.study.packing).
 
     ``run`` holds what every trial shares (episodes, the opponents, perception, frozen, and the
     base seed); each trial takes its experiment and trial number from the study and the seed
@@ -220,6 +221,7 @@ class StudyConfig:
     experiments: tuple[int, ...] = (1, 2, 3, 4)
     trials: int = 10
     jobs: int = 1
+    games: int = 1
     run: RunConfig = field(default_factory=RunConfig)
     bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
     pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
@@ -233,6 +235,7 @@ class StudyConfig:
             check_experiment(e, "--experiments")
         check_at_least(self.trials, "--trials", 1)
         check_at_least(self.jobs, "--jobs", 1)
+        check_games(self.games)
         if self.bus not in BUSES:
             raise ConfigError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
 
@@ -245,4 +248,5 @@ class StudyConfig:
         """The study's parameters as one flat dict (study.json, timing.json)."""
         shared = {k: v for k, v in asdict(self.run).items() if k not in ("experiment", "trial")}
         return {"experiments": list(self.experiments), "trials": self.trials, **shared, "jobs": self.jobs,
+                "games": self.games,
                 "bus": self.bus, "pin": self.pin, "trial_timeout_s": self.trial_timeout_s}

@@ -1,7 +1,9 @@
 """``freekick reproduce``: the paper's study (experiments x trials x episodes), figures, claims, report.
 
 One router (hosted in this process's own zenoh session) carries every run; each (experiment, trial)
-pair is a ``freekick train`` child under its own run id, ``--jobs`` of them at once.  The study is
+pair plays under its own run id, in a ``freekick train`` child of its own or, packed with up to
+``--games`` consecutive trials of its experiment, as one game of a batched child
+(services.study.packing); ``--jobs`` children at once.  The study is
 resumable: a finished trial (its ``summary.json`` says complete and its CSV has every episode) is
 never rerun; a half-done trial is restarted from scratch (its partial log is kept aside as
 ``episodes.partial.csv``), so the merged ``DIR/episodes.csv`` never loses or duplicates an episode.
@@ -31,9 +33,12 @@ from common.router import start_router
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
 from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
 from services.study.launcher import available_cpus
+from services.study.packing import Unit, pack_trials, unit_flags
 
 DEFAULT_SEED = 2011
-QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
+QUICK = {"trials": 2, "episodes": 100, "jobs": 2, "games": 2}
+#: trials per batched run of the full study: an experiment's ten in one run (docs/benchmarks.md)
+DEFAULT_GAMES = 10
 
 
 def _count_rows(path: Path) -> int:
@@ -104,10 +109,10 @@ class Study:
     def run_id(self, trial: RunConfig) -> str:
         return f"{self.study_id}-e{trial.experiment}t{trial.trial}"[:64]
 
-    def _command(self, trial: RunConfig, endpoint: str, cpu: int | None = None) -> list[str]:
+    def _command(self, unit: Unit, endpoint: str, cpu: int | None = None) -> list[str]:
         bus = ["--uplink", endpoint] if self.cfg.bus == "linked" else ["--connect", endpoint]
-        cmd = [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(self.trial_dir(trial)),
-               *bus, "--run-id", self.run_id(trial), "--progress", "0", "--fresh", "--lowlatency"]
+        cmd = [sys.executable, "-m", "services.cli", "train", *unit_flags(unit, self.runs_dir, self.run_id),
+               *bus, "--progress", "0", "--fresh", "--lowlatency"]
         if cpu is not None:
             cmd += ["--cpu", str(cpu)]
         cmd += ["--auth-dir", str(self.auth_dir)] if self.auth_dir is not None else ["--insecure-bus"]
@@ -125,45 +130,52 @@ class Study:
                 state.unlink()
         d.mkdir(parents=True, exist_ok=True)
 
-    def _run_one(self, trial: RunConfig, endpoint: str) -> None:
-        self._prepare(trial)
-        log_path = self.trial_dir(trial) / "train.log"
+    def _run_one(self, unit: Unit, endpoint: str) -> None:
+        for trial in unit.trials:
+            self._prepare(trial)
+        unit_dir = self.runs_dir / unit.name
+        unit_dir.mkdir(parents=True, exist_ok=True)
+        log_path = unit_dir / "train.log"
         with self.lock:
-            cpu = self._pick_cpu(trial.name) if self.cfg.pin else None
+            cpu = self._pick_cpu(unit.name) if self.cfg.pin else None
         with open(log_path, "w") as log_fh:
-            proc = subprocess.Popen(self._command(trial, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
+            proc = subprocess.Popen(self._command(unit, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
             with self.lock:
-                self.running[trial.name] = proc
+                for trial in unit.trials:
+                    self.running[trial.name] = proc
             try:
+                # a batched run plays its games at once: the bound of one trial holds for it
                 rc = proc.wait(timeout=self.cfg.trial_timeout_s)
             except subprocess.TimeoutExpired:
                 _stop(proc)
                 rc = -1
             finally:
                 with self.lock:
-                    self.running.pop(trial.name, None)
-                    self.cpu_of.pop(trial.name, None)
-        complete = trial_complete(self.trial_dir(trial), trial.episodes)
-        with self.lock:
-            if complete:
-                self.finished.add(trial.name)
-            elif not self.stopping.is_set():
-                self.failed.append(f"{trial.name} (exit {rc}; see {log_path})")
+                    for trial in unit.trials:
+                        self.running.pop(trial.name, None)
+                    self.cpu_of.pop(unit.name, None)
+        for trial in unit.trials:
+            complete = trial_complete(self.trial_dir(trial), trial.episodes)
+            with self.lock:
+                if complete:
+                    self.finished.add(trial.name)
+                elif not self.stopping.is_set():
+                    self.failed.append(f"{trial.name} (exit {rc}; see {log_path})")
 
     def run(self, endpoint: str, progress: bool = True) -> None:
         todo = self.pending()
         total_eps = sum(s.episodes for s in self.trials)
         done_before = sum(s.episodes for s in self.trials if s not in todo)
-        queue = list(todo)
+        queue = pack_trials(todo, self.cfg.games)
         threads: list[threading.Thread] = []
         t0 = time.monotonic()
         last_print = 0.0
         while (queue or any(t.is_alive() for t in threads)) and not self.stopping.is_set():
             threads = [t for t in threads if t.is_alive()]
             while queue and len(threads) < self.cfg.jobs and not self.stopping.is_set():
-                trial = queue.pop(0)
-                t = threading.Thread(target=self._run_one, args=(trial, endpoint), daemon=True)
+                unit = queue.pop(0)
+                t = threading.Thread(target=self._run_one, args=(unit, endpoint), daemon=True)
                 t.start()
                 threads.append(t)
             if progress and time.monotonic() - last_print >= 1.0:
@@ -186,7 +198,7 @@ class Study:
         rate = (now_done - before) / elapsed if elapsed > 0 else 0.0
         eta = (total - now_done) / rate if rate > 0 else float("nan")
         with self.lock:
-            running = ", ".join(sorted(self.running)) or "-"
+            running = ", ".join(sorted(self.running)) or "-"   # trials (a batched run's all)
         line = (f"[reproduce] trials {complete}/{len(self.trials)} | episodes {now_done}/{total} "
                 f"({100 * now_done / max(1, total):.0f}%) | {rate:.1f} ep/s | elapsed {elapsed:.0f}s"
                 f"{'' if eta != eta else f' | ETA {eta:.0f}s'} | running: {running}")
@@ -196,7 +208,7 @@ class Study:
     def stop(self) -> None:
         self.stopping.set()
         with self.lock:
-            procs = list(self.running.values())
+            procs = list({id(p): p for p in self.running.values()}.values())   # a batch runs several trials
         for p in procs:
             _stop(p)
 
@@ -251,6 +263,9 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--jobs", type=int, default=None,
                     help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
+    ap.add_argument("--games", type=int, default=None,
+                    help=f"trials per run: up to N consecutive trials of an experiment play as the games of one "
+                         f"batched run (default {DEFAULT_GAMES}, {QUICK['games']} with --quick; 1: a run per trial)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
     add_run_arguments(ap, "seed", "defender_strength", "goalie_strength", "fullstate", "opponents", "defender_args",
@@ -277,7 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     def run() -> int:
         ns = _parser().parse_args(argv)
         setup_logging("reproduce", ns.log_level)
-        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin)}
+        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin),
+                                         "games": DEFAULT_GAMES}
         if ns.report_only:  # describe the study that wrote DIR, not the defaults
             saved = _saved_study(ns.out)
             ns.trials = saved.get("trials") if ns.trials is None else ns.trials
@@ -290,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
             ns.goalie_args = saved.get("goalie_args", ns.goalie_args)
         cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
                           trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
+                          games=_given(ns.games, preset["games"]),
                           run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
                           bus=ns.bus, pin=ns.pin)
         if ns.report_only:
@@ -416,7 +433,7 @@ def _write_timing(cfg: StudyConfig, wall: float, episodes: int) -> None:
             history = json.loads(path.read_text()).get("sessions", [])
         except json.JSONDecodeError:
             history = []
-    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs,
+    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs, "games": cfg.games,
                     "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
     path.write_text(json.dumps({"sessions": history, "config": cfg.record()}, indent=2, default=str))
 
