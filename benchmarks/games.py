@@ -53,6 +53,7 @@ class Point:
     play_s: float        # the slowest run's wall time from the start of play
     total_s: float       # ... from the launch (start-up and the end included)
     rss_mb: float        # the six processes' peak summed RSS, one run
+    cpu_us: float        # CPU of the six processes (and the launcher) per game-cycle during play
 
     @property
     def rate(self) -> float:
@@ -71,20 +72,66 @@ def _rss_mb(pids: list[int]) -> float:
     return total / 1024.0
 
 
-def _sample_rss(out: Path, done: threading.Event, peak: list[float]) -> None:
+_TICK = os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_s(pids: list[int]) -> float:
+    total = 0
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])   # utime, stime
+        except (OSError, IndexError, ValueError):
+            pass
+    return total / _TICK
+
+
+def _rows(out: Path, games: int) -> int:
+    n = 0
+    for k in range(games):
+        try:
+            with open(out / f"game-{k}" / "episodes.csv", "rb") as fh:
+                n += max(0, fh.read().count(b"\n") - 1)
+        except OSError:
+            pass
+    return n
+
+
+@dataclass
+class Samples:
+    """What a run's sampler saw: peak RSS, and (episodes logged, CPU seconds) during play."""
+
+    peak_mb: float = 0.0
+    progress: list[tuple[int, float]] | None = None
+
+
+def _sample(out: Path, games: int, launcher: int, done: threading.Event, seen: Samples) -> None:
+    seen.progress = []
     while not done.wait(0.5):
         try:
-            pids = [int(p) for n, p in json.loads((out / "logs" / "pids.json").read_text()).items()]
+            pids = [int(p) for p in json.loads((out / "logs" / "pids.json").read_text()).values()]
         except (OSError, ValueError):
             continue
-        peak[0] = max(peak[0], _rss_mb(pids))
+        seen.peak_mb = max(seen.peak_mb, _rss_mb(pids))
+        rows = _rows(out, games)
+        if rows:
+            seen.progress.append((rows, _cpu_s([*pids, launcher])))
+
+
+def _cpu_per_episode(seen: Samples, episodes: int) -> float:
+    """CPU seconds per episode between the first and the last sample of play (the last one before the
+    final rows: the end of a run, its summaries and exits, is no play)."""
+    pts = [p for p in seen.progress or [] if p[0] < episodes] or seen.progress or []
+    if len(pts) < 2 or pts[-1][0] == pts[0][0]:
+        return float("nan")
+    return (pts[-1][1] - pts[0][1]) / (pts[-1][0] - pts[0][0])
 
 
 def run_point(games: int, game_cycles: int, jobs: int, root: Path, seed: int = 2011) -> Point:
     """``jobs`` runs of ``freekick train --games games`` at once, each pinned to its own CPU."""
     cpus = sorted(available_cpus())
     episodes = max(4, math.ceil(game_cycles / games / CYCLES_PER_EPISODE))
-    procs, outs, peaks, threads, done = [], [], [], [], threading.Event()
+    procs, outs, seen, threads, done = [], [], [], [], threading.Event()
     t0 = time.monotonic()
     for j in range(jobs):
         out = root / f"g{games}-j{jobs}-{j}"
@@ -95,8 +142,9 @@ def run_point(games: int, game_cycles: int, jobs: int, root: Path, seed: int = 2
         procs.append(subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                                       text=True))
         outs.append(out)
-        peaks.append([0.0])
-        threads.append(threading.Thread(target=_sample_rss, args=(out, done, peaks[-1]), daemon=True))
+        seen.append(Samples())
+        threads.append(threading.Thread(target=_sample, args=(out, games, procs[-1].pid, done, seen[-1]),
+                                        daemon=True))
         threads[-1].start()
     for p in procs:
         _, err = p.communicate(timeout=3600)
@@ -112,7 +160,20 @@ def run_point(games: int, game_cycles: int, jobs: int, root: Path, seed: int = 2
             cycles += int(s["cycles"])
             eps += int(s["episodes"])
             play_s = max(play_s, float(s["wall_s"]))
-    return Point(games, jobs, cycles, eps, play_s, total_s, max(p[0] for p in peaks))
+    per_episode = cycles / eps if eps else float("nan")
+    cpu = [_cpu_per_episode(s, episodes * games) / per_episode * 1e6 for s in seen]
+    return Point(games, jobs, cycles, eps, play_s, total_s, max(s.peak_mb for s in seen), sum(cpu) / len(cpu))
+
+
+def cost_model(points: list[Point]) -> tuple[float, float] | None:
+    """``(a, b)`` of CPU per game-cycle = a / N + b, least squares over the points (None with < 2)."""
+    pts = [(1.0 / p.games, p.cpu_us) for p in points if math.isfinite(p.cpu_us)]
+    if len({x for x, _ in pts}) < 2:
+        return None
+    mx = sum(x for x, _ in pts) / len(pts)
+    my = sum(y for _, y in pts) / len(pts)
+    a = sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+    return a, my - a * mx
 
 
 def _parse_list(text: str) -> list[int]:
@@ -145,17 +206,24 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, {len(available_cpus())} CPUs, "
           f"load average {load:.1f} at the start (an idle machine has about 0)")
     print(f"{'N':>4} {'jobs':>4} {'game-cycles':>11} {'play s':>7} {'game-cycles/s':>13} {'vs N=1':>7} "
-          f"{'RSS MB':>7} {'MB/game':>7} {'MB/added game':>13}")
+          f"{'CPU us/game-cycle':>17} {'RSS MB':>7} {'MB/game':>7} {'MB/added game':>13}")
+    points: list[Point] = []
     base: Point | None = None
     with tempfile.TemporaryDirectory(prefix="fk-games-") as tmp:
         root = Path(tmp)
         for n in counts:
             p = run_point(n, ns.game_cycles, ns.jobs, root)
+            points.append(p)
             base = base or (p if n == 1 else None)
             ratio = f"{p.rate / base.rate:6.2f}x" if base is not None else "      -"
             added = f"{(p.rss_mb - base.rss_mb) / (n - 1):13.1f}" if base is not None and n > 1 else f"{'-':>13}"
             print(f"{n:>4} {p.jobs:>4} {p.game_cycles:>11} {p.play_s:>7.1f} {p.rate:>13.0f} {ratio:>7} "
-                  f"{p.rss_mb / ns.jobs:>7.0f} {p.rss_mb / n / ns.jobs:>7.1f} {added}", flush=True)
+                  f"{p.cpu_us:>17.0f} {p.rss_mb:>7.0f} {p.rss_mb / n:>7.1f} {added}", flush=True)
+        fit = cost_model(points)
+        if fit is not None:
+            a, b = fit
+            print(f"cost model (least squares over the points): CPU per game-cycle = {a:.0f} us / N + {b:.0f} us; "
+                  f"one CPU's limit {1e6 / b:.0f} game-cycles/s as N grows")
         if not ns.no_study_check:
             n, jobs = DEFAULT_GAMES, ns.study_jobs
             p = run_point(n, ns.game_cycles * jobs, jobs, root)
