@@ -8,6 +8,7 @@ and the server's refusal of a client of the other transport, without the bus.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -46,7 +47,15 @@ def test_every_game_of_a_batch_logs_what_it_logs_alone(tmp_path, games):
         _train(tmp_path / f"alone{k}", seed=SEED + k, trial=k)
         alone = (tmp_path / f"alone{k}" / "episodes.csv").read_bytes()
         assert alone.count(b"\n") == EPISODES + 1
-        assert (tmp_path / "batch" / f"game-{k}" / "episodes.csv").read_bytes() == alone, f"game {k}"
+        assert (tmp_path / "batch" / f"game-{k}" / "episodes.csv").read_bytes() == alone, \
+            f"game {k}; {_replays(tmp_path / 'batch' / f'game-{k}')}; alone: {_replays(tmp_path / f'alone{k}')}"
+
+
+def _replays(out: Path) -> str:
+    """What makes a run not replay from its seed: a cycle that timed out on a starved machine (the
+    server or a player lost, an episode aborted and played again; docs/services.md, Supervision)."""
+    s = json.loads((out / "summary.json").read_text())
+    return f"aborted {s.get('aborted')}, server lost {s.get('server_lost')}"
 
 
 def test_the_launcher_gives_each_process_every_games_part():
