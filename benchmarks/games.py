@@ -54,6 +54,7 @@ class Point:
     total_s: float       # ... from the launch (start-up and the end included)
     rss_mb: float        # the six processes' peak summed RSS, one run
     cpu_us: float        # CPU of the six processes (and the launcher) per game-cycle during play
+    roles_us: dict[str, float]   # ... per process
 
     @property
     def rate(self) -> float:
@@ -102,29 +103,34 @@ class Samples:
     """What a run's sampler saw: peak RSS, and (episodes logged, CPU seconds) during play."""
 
     peak_mb: float = 0.0
-    progress: list[tuple[int, float]] | None = None
+    progress: list[tuple[int, float, dict[str, float]]] | None = None
 
 
 def _sample(out: Path, games: int, launcher: int, done: threading.Event, seen: Samples) -> None:
     seen.progress = []
     while not done.wait(0.5):
         try:
-            pids = [int(p) for p in json.loads((out / "logs" / "pids.json").read_text()).values()]
+            named = {n: int(p) for n, p in json.loads((out / "logs" / "pids.json").read_text()).items()}
         except (OSError, ValueError):
             continue
+        pids = list(named.values())
         seen.peak_mb = max(seen.peak_mb, _rss_mb(pids))
         rows = _rows(out, games)
         if rows:
-            seen.progress.append((rows, _cpu_s([*pids, launcher])))
+            roles = {n: _cpu_s([p]) for n, p in named.items()}
+            roles["launcher"] = _cpu_s([launcher])
+            seen.progress.append((rows, sum(roles.values()), roles))
 
 
-def _cpu_per_episode(seen: Samples, episodes: int) -> float:
+def _cpu_per_episode(seen: Samples, episodes: int) -> tuple[float, dict[str, float]]:
     """CPU seconds per episode between the first and the last sample of play (the last one before the
-    final rows: the end of a run, its summaries and exits, is no play)."""
+    final rows: the end of a run, its summaries and exits, is no play), in all and per process."""
     pts = [p for p in seen.progress or [] if p[0] < episodes] or seen.progress or []
     if len(pts) < 2 or pts[-1][0] == pts[0][0]:
-        return float("nan")
-    return (pts[-1][1] - pts[0][1]) / (pts[-1][0] - pts[0][0])
+        return float("nan"), {}
+    n = pts[-1][0] - pts[0][0]
+    roles = {r: (pts[-1][2].get(r, 0.0) - pts[0][2].get(r, 0.0)) / n for r in pts[-1][2]}
+    return (pts[-1][1] - pts[0][1]) / n, roles
 
 
 def run_point(games: int, game_cycles: int, jobs: int, root: Path, seed: int = 2011) -> Point:
@@ -161,8 +167,11 @@ def run_point(games: int, game_cycles: int, jobs: int, root: Path, seed: int = 2
             eps += int(s["episodes"])
             play_s = max(play_s, float(s["wall_s"]))
     per_episode = cycles / eps if eps else float("nan")
-    cpu = [_cpu_per_episode(s, episodes * games) / per_episode * 1e6 for s in seen]
-    return Point(games, jobs, cycles, eps, play_s, total_s, max(s.peak_mb for s in seen), sum(cpu) / len(cpu))
+    measured = [_cpu_per_episode(s, episodes * games) for s in seen]
+    cpu = [m[0] / per_episode * 1e6 for m in measured]
+    roles = {r: v / per_episode * 1e6 for r, v in measured[0][1].items()}
+    return Point(games, jobs, cycles, eps, play_s, total_s, max(s.peak_mb for s in seen), sum(cpu) / len(cpu),
+                 roles)
 
 
 def cost_model(points: list[Point]) -> tuple[float, float] | None:
@@ -219,6 +228,9 @@ def main(argv: list[str] | None = None) -> int:
             added = f"{(p.rss_mb - base.rss_mb) / (n - 1):13.1f}" if base is not None and n > 1 else f"{'-':>13}"
             print(f"{n:>4} {p.jobs:>4} {p.game_cycles:>11} {p.play_s:>7.1f} {p.rate:>13.0f} {ratio:>7} "
                   f"{p.cpu_us:>17.0f} {p.rss_mb:>7.0f} {p.rss_mb / n:>7.1f} {added}", flush=True)
+        for p in (points[0], points[-1]) if len(points) > 1 else points:
+            print(f"CPU us per game-cycle by process at N={p.games}: "
+                  + ", ".join(f"{r} {v:.0f}" for r, v in sorted(p.roles_us.items(), key=lambda kv: -kv[1])))
         fit = cost_model(points)
         if fit is not None:
             a, b = fit
