@@ -13,27 +13,18 @@ complete trial starts a new unit.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 from services.run_config import RunConfig, game_run
 
+#: one ``freekick train`` child of a study: its trials (consecutive, one experiment) as its games
+Unit = tuple[RunConfig, ...]
 
-@dataclass(frozen=True)
-class Unit:
-    """One ``freekick train`` child of a study: ``trials`` (consecutive, one experiment) as its games."""
 
-    trials: tuple[RunConfig, ...]
-
-    @property
-    def name(self) -> str:
-        """``exp1_trial03`` for one trial, ``exp1_trial00-09`` for a batch."""
-        first, last = self.trials[0], self.trials[-1]
-        return first.name if len(self.trials) == 1 else f"{first.name}-{last.trial:02d}"
-
-    @property
-    def batched(self) -> bool:
-        return len(self.trials) > 1
+def unit_name(unit: Unit) -> str:
+    """``exp1_trial03`` for one trial, ``exp1_trial00-09`` for a batch (its directory under runs/)."""
+    first, last = unit[0], unit[-1]
+    return first.name if len(unit) == 1 else f"{first.name}-{last.trial:02d}"
 
 
 def _follows(unit: list[RunConfig], trial: RunConfig) -> bool:
@@ -49,17 +40,17 @@ def pack_trials(trials: list[RunConfig], games: int) -> list[Unit]:
             units[-1].append(trial)
         else:
             units.append([trial])
-    return [Unit(tuple(u)) for u in units]
+    return [tuple(u) for u in units]
 
 
 def unit_flags(unit: Unit, runs_dir: Path, run_id: Callable[[RunConfig], str]) -> list[str]:
     """The ``freekick train`` flags of what ``unit`` plays and where it writes: a trial's directory and
     run id, or a batch's own directory (its logs) with each game's trial directory and run id."""
-    first = unit.trials[0]
-    if not unit.batched:
+    first = unit[0]
+    if len(unit) == 1:
         return [*first.flags(), "--out", str(runs_dir / first.name), "--run-id", run_id(first)]
-    flags = [*first.flags(), "--out", str(runs_dir / unit.name), "--run-id", run_id(first),
-             "--games", str(len(unit.trials))]
-    for trial in unit.trials:
+    flags = [*first.flags(), "--out", str(runs_dir / unit_name(unit)), "--run-id", run_id(first),
+             "--games", str(len(unit))]
+    for trial in unit:
         flags += ["--game-out", str(runs_dir / trial.name), "--game-run-id", run_id(trial)]
     return flags

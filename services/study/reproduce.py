@@ -33,7 +33,7 @@ from common.router import start_router
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
 from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
 from services.study.launcher import available_cpus
-from services.study.packing import Unit, pack_trials, unit_flags
+from services.study.packing import Unit, pack_trials, unit_flags, unit_name
 
 DEFAULT_SEED = 2011
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2, "games": 2}
@@ -131,18 +131,19 @@ class Study:
         d.mkdir(parents=True, exist_ok=True)
 
     def _run_one(self, unit: Unit, endpoint: str) -> None:
-        for trial in unit.trials:
+        for trial in unit:
             self._prepare(trial)
-        unit_dir = self.runs_dir / unit.name
+        name = unit_name(unit)
+        unit_dir = self.runs_dir / name
         unit_dir.mkdir(parents=True, exist_ok=True)
         log_path = unit_dir / "train.log"
         with self.lock:
-            cpu = self._pick_cpu(unit.name) if self.cfg.pin else None
+            cpu = self._pick_cpu(name) if self.cfg.pin else None
         with open(log_path, "w") as log_fh:
             proc = subprocess.Popen(self._command(unit, endpoint, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
             with self.lock:
-                for trial in unit.trials:
+                for trial in unit:
                     self.running[trial.name] = proc
             try:
                 # a batched run plays its games at once: the bound of one trial holds for it
@@ -152,10 +153,10 @@ class Study:
                 rc = -1
             finally:
                 with self.lock:
-                    for trial in unit.trials:
+                    for trial in unit:
                         self.running.pop(trial.name, None)
-                    self.cpu_of.pop(unit.name, None)
-        for trial in unit.trials:
+                    self.cpu_of.pop(name, None)
+        for trial in unit:
             complete = trial_complete(self.trial_dir(trial), trial.episodes)
             with self.lock:
                 if complete:

@@ -114,18 +114,18 @@ def test_a_server_refuses_a_client_of_the_other_transport():
 
 def test_a_study_packs_consecutive_trials_of_an_experiment():
     from services.run_config import StudyConfig
-    from services.study.packing import pack_trials, unit_flags
+    from services.study.packing import pack_trials, unit_flags, unit_name
 
     trials = StudyConfig(out=Path("S"), experiments=(1, 2), trials=5, run=RunConfig(seed=11)).trial_runs()
     units = pack_trials(trials, 3)
-    assert [u.name for u in units] == ["exp1_trial00-02", "exp1_trial03-04", "exp2_trial00-02", "exp2_trial03-04"]
+    assert [unit_name(u) for u in units] == ["exp1_trial00-02", "exp1_trial03-04", "exp2_trial00-02", "exp2_trial03-04"]
     # resume: a complete trial (exp1 trial 1) is not run again and breaks the run of consecutive trials
     todo = [t for t in trials if (t.experiment, t.trial) != (1, 1)]
-    assert [u.name for u in pack_trials(todo, 10)] == ["exp1_trial00", "exp1_trial02-04", "exp2_trial00-04"]
-    assert [u.name for u in pack_trials(trials, 1)] == [t.name for t in trials]
+    assert [unit_name(u) for u in pack_trials(todo, 10)] == ["exp1_trial00", "exp1_trial02-04", "exp2_trial00-04"]
+    assert [unit_name(u) for u in pack_trials(trials, 1)] == [t.name for t in trials]
     flags = unit_flags(units[0], Path("S/runs"), lambda t: f"s11-e{t.experiment}t{t.trial}")
     assert flags[flags.index("--games") + 1] == "3" and flags[flags.index("--seed") + 1] == "1011"
     assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-out"] == \
         ["S/runs/exp1_trial00", "S/runs/exp1_trial01", "S/runs/exp1_trial02"]
     assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-run-id"] == ["s11-e1t0", "s11-e1t1", "s11-e1t2"]
-    assert "--games" not in unit_flags(units[1].__class__(units[1].trials[:1]), Path("S/runs"), str)
+    assert "--games" not in unit_flags(units[1][:1], Path("S/runs"), str)
