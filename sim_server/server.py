@@ -11,6 +11,11 @@ Zenoh entities (keys of PROTOCOL.md, common.keys):
   lockstep keys with congestion control BLOCK), and ``monitor`` (DROP; published only while its
   matching listener says somebody subscribes).
 
+With ``game_seeds`` (``--games N``) the same loop runs N games in lockstep (sim_server.batch.BatchSim)
+over the batch keys ``batch/player/{id}/sense``, ``batch/player/{id}/cmd``, ``batch/trainer/look`` and
+``batch/trainer/cmd`` (one message per role and cycle for all games; its :class:`~sim_server.batch.Transport`
+holds the keys and codecs, docs/protocol-extensions.md).
+
 A participant is a client that joined and whose liveliness token lives.  In synch mode the loop
 steps as soon as every participant expected for the cycle (those present when the cycle was
 published) has answered, or after ``synch_timeout_ms`` (the loop's thread sleeps until that deadline
@@ -81,7 +86,6 @@ class SimServer:
         self._done = 0  # steps made by run()
         self._begun = False  # sim.begin_step() of the next step already made (after the last puts)
         self._packer = packer()  # used under sim_lock only
-        self._pack = self._packer.pack
         # the keys and codecs: pack(sim.look()) and [pack(m) for m in sim.senses(...)], faster (wire),
         # for one game, or for every game of a batch
         self.transport = t = (single_transport(self.keys, self._packer) if self.games is None
