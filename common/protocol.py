@@ -215,27 +215,35 @@ class InitRequest:
     #: extension: the client attaches the join token of the reply to every cmd it puts
     #: (docs/protocol-extensions.md "Join tokens"); absent on the wire when False
     token: bool = False
+    #: extension: the client hosts its role in this many games over the batch keys (``--games``,
+    #: docs/protocol-extensions.md); None (absent on the wire): the one game of PROTOCOL.md
+    games: int | None = None
 
     def to_wire(self) -> dict:
-        d = {"protocol": self.protocol, "client": self.client, "side": self.side,
-             "unum": self.unum, "role": self.role, "goalie": self.goalie}
+        wire = {"protocol": self.protocol, "client": self.client, "side": self.side,
+                "unum": self.unum, "role": self.role, "goalie": self.goalie}
         if self.token:
-            d["token"] = True
-        return d
+            wire["token"] = True
+        if self.games is not None:
+            wire["games"] = self.games
+        return wire
 
     @classmethod
     def from_wire(cls, d: dict) -> InitRequest:
         w = "init"
         client = _str(d, "client", w, CLIENT_KINDS)
         token = _bool(d, "token", w, False)
+        games = _opt_int(d, "games", w)
+        if games is not None and games < 1:
+            raise _Invalid(f"{w}.games must be at least 1, got {games}")
         if client == "trainer":
             return cls(protocol=_int(d, "protocol", w), client=client,
                        side=d.get("side") if d.get("side") in SIDES else "l",
                        unum=0, role=d.get("role") if isinstance(d.get("role"), str) else "trainer",
-                       goalie=False, token=token)
+                       goalie=False, token=token, games=games)
         return cls(protocol=_int(d, "protocol", w), client=client, side=_str(d, "side", w, SIDES),
                    unum=_int(d, "unum", w), role=_str(d, "role", w), goalie=_bool(d, "goalie", w, False),
-                   token=token)
+                   token=token, games=games)
 
 
 @dataclass(slots=True)

@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from common import batch
 from common.runtime import UsageError
 from services.learning.experiments import EXPERIMENTS
 
@@ -65,6 +66,21 @@ def check_at_least(value: Any, flag: str, lo: int) -> int:
     if value < lo:
         raise ConfigError(f"{flag} must be at least {lo}, got {value}")
     return int(value)
+
+
+def check_games(value: Any, flag: str = "--games") -> int:
+    """A number of games of one batched run (``--games``): an integer in 1..common.batch.MAX_GAMES."""
+    try:
+        return batch.check_games(value, flag)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def game_run(run: RunConfig, k: int) -> RunConfig:
+    """Game k of a batched run (``--games``): trial ``run.trial + k`` with seed ``run.seed + k``, the
+    very run ``freekick train --trial T+k --seed S+k`` plays alone (and a study's consecutive trials
+    of one experiment: their seeds are base + 1000 x experiment + trial)."""
+    return replace(run, trial=run.trial + k, seed=run.seed + k)
 
 
 def flag_type(flag: str, kind: type, check: Callable[[Any, str], Any] | None = None) -> Callable[[str], Any]:
@@ -193,7 +209,8 @@ def run_config_from_args(ns, **values: Any) -> RunConfig:
 # ------------------------------------------------------------------------------------ a study
 @dataclass(frozen=True)
 class StudyConfig:
-    """The paper's study: ``trials`` runs of each of ``experiments``, ``jobs`` at once.
+    """The paper's study: ``trials`` runs of each of ``experiments``, ``jobs`` at once, up to ``games``
+    consecutive trials of an experiment batched in one run (services.study.packing).
 
     ``run`` holds what every trial shares (episodes, the opponents, perception, frozen, and the
     base seed); each trial takes its experiment and trial number from the study and the seed
@@ -204,6 +221,7 @@ class StudyConfig:
     experiments: tuple[int, ...] = (1, 2, 3, 4)
     trials: int = 10
     jobs: int = 1
+    games: int = 1
     run: RunConfig = field(default_factory=RunConfig)
     bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
     pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
@@ -217,6 +235,7 @@ class StudyConfig:
             check_experiment(e, "--experiments")
         check_at_least(self.trials, "--trials", 1)
         check_at_least(self.jobs, "--jobs", 1)
+        check_games(self.games)
         if self.bus not in BUSES:
             raise ConfigError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
 
@@ -229,4 +248,5 @@ class StudyConfig:
         """The study's parameters as one flat dict (study.json, timing.json)."""
         shared = {k: v for k, v in asdict(self.run).items() if k not in ("experiment", "trial")}
         return {"experiments": list(self.experiments), "trials": self.trials, **shared, "jobs": self.jobs,
+                "games": self.games,
                 "bus": self.bus, "pin": self.pin, "trial_timeout_s": self.trial_timeout_s}

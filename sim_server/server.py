@@ -12,6 +12,11 @@ Zenoh entities (keys of PROTOCOL.md, common.keys):
   lockstep keys with congestion control BLOCK), and ``monitor`` (DROP; published only while its
   matching listener says somebody subscribes).
 
+With ``game_seeds`` (``--games N``) the same loop runs N games in lockstep (sim_server.batch.BatchSim)
+over the batch keys ``batch/player/{id}/sense``, ``batch/player/{id}/cmd``, ``batch/trainer/look`` and
+``batch/trainer/cmd`` (one message per role and cycle for all games; its :class:`~sim_server.batch.Transport`
+holds the keys and codecs, docs/protocol-extensions.md).
+
 A participant is a client that joined and whose liveliness token lives.  In synch mode the loop
 steps as soon as every participant expected for the cycle (those present when the cycle was
 published) has answered, or after ``synch_timeout_ms`` (the loop's thread sleeps until that deadline
@@ -33,10 +38,11 @@ import zenoh
 from common.cmd_token import new_token
 from common.keys import Keys, id_from_key, player_id
 from common.protocol import PROTOCOL_VERSION, DecodeError, InitReply, InitRequest, StatusReply, decode, encode
+from sim_server.batch import BatchSim, batch_transport, single_transport
 from sim_server.params import ServerParams
 from sim_server.record import GameRecorder
 from sim_server.simulation import JoinRefused, Simulation
-from sim_server.wire import LookEncoder, SenseEncoder, decode_player_cmd, decode_trainer_cmd, packer
+from sim_server.wire import packer
 
 log = logging.getLogger("sim_server")
 
@@ -57,12 +63,16 @@ class SimServer:
 
     def __init__(self, session: zenoh.Session, run: str, params: ServerParams,
                  record: str | None = None, seed: int | None = None,
-                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = (), require_token: bool = False) -> None:
+                 wait_for: frozenset[str] | set[str] | tuple[str, ...] = (), require_token: bool = False,
+                 game_seeds: list[int | None] | None = None) -> None:
         self.session = session
         self.keys = Keys(run)
         self.params = params
         self.synch = bool(params.synch_mode)
-        self.sim = Simulation(params, seed)
+        #: None: PROTOCOL.md's one game; a list: one game per seed over the batch keys
+        #: (sim_server.batch, ``--games``)
+        self.games = None if game_seeds is None else len(game_seeds)
+        self.sim = Simulation(params, seed) if game_seeds is None else BatchSim(params, game_seeds)
         self.lock = threading.Lock()  # pending, expect, cycle, joined, alive, counters (short sections)
         self.sim_lock = threading.Lock()  # the Simulation (taken before self.lock, never after)
         self.cycle = 0
@@ -78,9 +88,11 @@ class SimServer:
         self._done = 0  # steps made by run()
         self._begun = False  # sim.begin_step() of the next step already made (after the last puts)
         self._packer = packer()  # used under sim_lock only
-        self._pack = self._packer.pack
-        self._encode_look = LookEncoder(self._packer).encode  # pack(sim.look()), faster
-        self._encode_senses = SenseEncoder(self._packer).encode  # [pack(m) for m in sim.senses(...)]
+        # the keys and codecs: pack(sim.look()) and [pack(m) for m in sim.senses(...)], faster (wire),
+        # for one game, or for every game of a batch
+        self.transport = t = (single_transport(self.keys, self._packer) if self.games is None
+                              else batch_transport(self.keys, self._packer, self.games))
+        self._encode_look, self._encode_senses = t.encode_look, t.encode_senses
         #: who joined / is alive changed (bumped under the lock): the cached roster of _publish is stale
         self._roster_version = 0
         self._roster: tuple[int, list[str], list[Any], bool, frozenset[str]] | None = None
@@ -114,7 +126,7 @@ class SimServer:
     def _declare(self) -> None:
         s, k = self.session, self.keys
         block = zenoh.CongestionControl.BLOCK
-        self._look_pub = s.declare_publisher(k.look, congestion_control=block)
+        self._look_pub = s.declare_publisher(self.transport.look_key, congestion_control=block)
         self._monitor_pub = s.declare_publisher(k.monitor, congestion_control=zenoh.CongestionControl.DROP)
         self._entities += [
             self._monitor_pub.declare_matching_listener(self._on_monitor_matching),
@@ -177,7 +189,7 @@ class SimServer:
             log.warning("%s message #%d%s", name, n, f": {detail}" if detail else "")
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
-        """The one cmd subscriber (``fk/{run}/**/cmd``): what is not on a joined participant's own cmd key
+        """The one cmd subscriber (``fk/{run}/**/cmd``, the batch keys' too): what is not on a joined participant's own cmd key
         (``fk/{run}/player/l1/x/cmd`` is nobody's), or does not carry the token of its join, is counted
         and dropped before anything is decoded: a flood costs a dict look-up and a comparison each."""
         gate = self._gates.get(str(sample.key_expr))
@@ -191,7 +203,8 @@ class SimServer:
                 self._drop("forged", f"{pid}: no join token" if attachment is None else f"{pid}: a wrong join token")
                 return
         payload = sample.payload.to_bytes()
-        self._store(pid, decode_trainer_cmd(payload) if pid == TRAINER else decode_player_cmd(payload))
+        t = self.transport   # one game's codec, or the batch's (sim_server.batch)
+        self._store(pid, t.decode_trainer(payload) if pid == TRAINER else t.decode_player(payload))
 
     def _drop(self, name: str, detail: str) -> None:
         with self.lock:
@@ -243,6 +256,11 @@ class SimServer:
             self._count("init_refused", f"protocol {req.protocol}")
             return InitReply(ok=False, error=f"protocol {req.protocol} is not supported (this server speaks "
                                              f"{PROTOCOL_VERSION})")
+        if req.games != self.games:
+            self._count("init_refused", f"games {req.games}")
+            return InitReply(ok=False, error=f"this server runs {self.games} games in a batch: join with --games "
+                                             f"{self.games}" if self.games is not None else
+                                             "this server runs one game: join without --games")
         if req.client == TRAINER:
             pid = TRAINER
         else:
@@ -274,8 +292,9 @@ class SimServer:
                 return InitReply(ok=False, error=str(exc))
             if pid not in self._sense_pubs:
                 block = zenoh.CongestionControl.BLOCK
-                self._sense_pubs[pid] = self.session.declare_publisher(self.keys.sense(pid), congestion_control=block)
-                self._error_pubs[pid] = self.session.declare_publisher(self.keys.error(pid))
+                t = self.transport
+                self._sense_pubs[pid] = self.session.declare_publisher(t.sense_key(pid), congestion_control=block)
+                self._error_pubs[pid] = self.session.declare_publisher(t.error_key(pid))
         if pid != TRAINER and self._running:   # a join once the run is under way is news for the trainer
             self._notes.append(("joined", pid))
         if pid not in self.joined:
@@ -290,7 +309,8 @@ class SimServer:
         return InitReply(ok=True, id=pid, cycle=self.cycle, server_params=self.params.as_dict(), token=token)
 
     def _cmd_key(self, pid: str) -> str:
-        return self.keys.trainer_cmd if pid == TRAINER else self.keys.cmd(pid)
+        t = self.transport
+        return t.trainer_cmd_key if pid == TRAINER else t.cmd_key(pid)
 
     def status(self) -> StatusReply:
         with self.lock:
@@ -446,7 +466,8 @@ class SimServer:
             self._look_pub.put(look)
         self._put_done = t = time.perf_counter()
         self.timing["us_put"] += int((t - t_put) * 1e6)
-        if look is not None:
+        if look is not None and (self._monitor_on or self._recorder is not None):
+            look = self.transport.monitor_look(look)   # game 0's of a batch
             if self._monitor_on:
                 self._monitor_pub.put(look)
                 self.counters["monitor_sent"] += 1
@@ -485,7 +506,7 @@ class SimServer:
             sim.note(kind, pid)
         sim.end_step()
         for pid, err in errors:
-            self._error_pubs[pid].put(self._pack(err))
+            self._error_pubs[pid].put(self.transport.error_payload(err))
 
     def run(self, stop: threading.Event, max_cycles: int | None = None) -> None:
         """Run until ``stop`` is set (or ``max_cycles`` steps were made).

@@ -131,7 +131,9 @@ class UnitOutput:
 
 
 def run_unit(job: UnitJob) -> UnitOutput:
-    """Run ``job``'s trials here (on a Dask worker), each with its own router, and return their files."""
+    """Run ``job``'s unit here (on a Dask worker) as one ``freekick train`` child with its own router
+    (a batched run for several trials), and return each trial's files."""
+    from services.study.packing import unit_name
     from services.study.reproduce import _stop, train_command
 
     tmp = Path(tempfile.mkdtemp(prefix="freekick-unit-", dir=_scratch_dir()))
@@ -142,17 +144,22 @@ def run_unit(job: UnitJob) -> UnitOutput:
         if job.bus_config is not None:
             (tmp / "bus-config.json5").write_text(job.bus_config)
             bus_config = str(tmp / "bus-config.json5")
-        for trial, run_id in zip(job.trials, job.run_ids, strict=True):
-            out = tmp / trial.name
-            out.mkdir()
-            logs.append(open(out / "train.log", "w"))
-            cmd = train_command(trial, out, run_id, insecure=job.insecure, bus_config=bus_config)
-            procs.append(subprocess.Popen(cmd, stdout=logs[-1], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                          preexec_fn=die_with_parent))
-        ended = _wait_all(procs, job.timeout_s)
+        ids = dict(zip((t.name for t in job.trials), job.run_ids, strict=True))
+        for trial in job.trials:
+            (tmp / trial.name).mkdir()
+        log_dir = tmp / unit_name(job.trials)   # a one-trial unit's is its trial's directory
+        log_dir.mkdir(exist_ok=True)
+        logs.append(open(log_dir / "train.log", "w"))
+        cmd = train_command(job.trials, tmp, lambda t: ids[t.name], insecure=job.insecure, bus_config=bus_config)
+        procs.append(subprocess.Popen(cmd, stdout=logs[-1], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                      preexec_fn=die_with_parent))
+        ended = _wait_all(procs, job.timeout_s)[0]
+        logs[-1].close()
+        if len(job.trials) > 1:   # each trial takes the batched run's log along (its failure's story)
+            for trial in job.trials:
+                shutil.copyfile(log_dir / "train.log", tmp / trial.name / "train.log")
         return UnitOutput(worker=_worker_name(), trials=tuple(
-            TrialOutput(trial.name, how, read_tree(tmp / trial.name)) for trial, how in zip(job.trials, ended,
-                                                                                             strict=True)))
+            TrialOutput(trial.name, ended, read_tree(tmp / trial.name)) for trial in job.trials))
     finally:
         for p in procs:   # none left but after an error here
             _stop(p)

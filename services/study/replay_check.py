@@ -115,10 +115,11 @@ def compare(name: str, header: list[str], want: list[list[str]], got_path: Path)
     return Check(name, len(got))
 
 
-def _train_command(study: StudyConfig, trial: RunConfig, out: Path) -> list[str]:
-    run_id = f"s{study.run.seed}-e{trial.experiment}t{trial.trial}"[:64]   # the study's run id (reproduce.Study)
-    return [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(out), "--run-id", run_id,
-            "--progress", "0", "--fresh"]
+def _train_command(study: StudyConfig, trial: RunConfig, runs_dir: Path) -> list[str]:
+    """The trial's run as the study started it (its flags and run id), alone on an embedded bus."""
+    from services.study.reproduce import Study, train_command
+
+    return train_command((trial,), runs_dir, Study(study).run_id)
 
 
 def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: float) -> list[Check]:
@@ -143,7 +144,7 @@ def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: flo
             trial, out = by_name[name], tmp / name
             t0 = time.monotonic()
             with open(tmp / f"{name}.log", "w") as log:
-                proc = subprocess.Popen(_train_command(study, trial, out), stdout=log, stderr=subprocess.STDOUT,
+                proc = subprocess.Popen(_train_command(study, trial, tmp), stdout=log, stderr=subprocess.STDOUT,
                                         stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
                 try:
                     rc = proc.wait(timeout=timeout_s)

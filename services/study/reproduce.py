@@ -1,9 +1,10 @@
 """``freekick reproduce``: the paper's study (experiments x trials x episodes), figures, claims, report.
 
-The trials run in units (:data:`Unit`, one trial each) on an :class:`Executor`.  The local one
-(the default): one router (hosted in this process's own zenoh session) carries every run; each
-(experiment, trial) pair is a ``freekick train`` child under its own run id, ``--jobs`` of them at
-once.  With ``--scheduler`` the units go to the workers of a Dask cluster instead
+The trials run in units (:data:`Unit`) on an :class:`Executor`.  A unit is one ``freekick train``
+child: one trial, or up to ``--games`` consecutive trials of an experiment played as the games of one
+batched run (:mod:`services.study.packing`).  The local executor (the default): one router (hosted
+in this process's own zenoh session) carries every run, each trial under its own run id, ``--jobs``
+children at once.  With ``--scheduler`` the units go to the workers of a Dask cluster instead
 (:mod:`services.study.cluster`, docs/cluster.md).  The study is
 resumable: a finished trial (its ``summary.json`` says complete and its CSV has every episode) is
 never rerun; a half-done trial is restarted from scratch (its partial log is kept aside as
@@ -25,7 +26,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Protocol
@@ -38,9 +39,12 @@ from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli,
 from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
 from services.study.cluster import Scheduler, check_cluster_flags, parse_scheduler
 from services.study.launcher import available_cpus
+from services.study.packing import Unit, pack_trials, unit_flags, unit_name
 
 DEFAULT_SEED = 2011
-QUICK = {"trials": 2, "episodes": 100, "jobs": 2}
+QUICK = {"trials": 2, "episodes": 100, "jobs": 2, "games": 2}
+#: trials per batched run of the full study: an experiment's ten in one run (docs/benchmarks.md)
+DEFAULT_GAMES = 10
 
 
 def _count_rows(path: Path) -> int:
@@ -65,10 +69,6 @@ def trial_complete(d: Path, episodes: int) -> bool:
     except (FileNotFoundError, KeyError, ValueError):
         return False
     return len(eps) == episodes and len(set(eps)) == episodes
-
-
-#: a run unit: the trials that one executor slot runs together (one trial each: :meth:`Study.units`)
-Unit = tuple[RunConfig, ...]
 
 
 class Executor(Protocol):
@@ -101,17 +101,18 @@ def prepare_trial_dir(d: Path) -> None:
     d.mkdir(parents=True, exist_ok=True)
 
 
-def train_command(trial: RunConfig, out: Path, run_id: str, endpoint: str | None = None, bus: str = "linked",
-                  auth_dir: Path | None = None, insecure: bool = False, bus_config: str | None = None,
-                  cpu: int | None = None) -> list[str]:
-    """The ``freekick train`` command of one trial, writing into ``out`` under ``run_id``.
+def train_command(unit: Unit, runs_dir: Path, run_id: Callable[[RunConfig], str], endpoint: str | None = None,
+                  bus: str = "linked", auth_dir: Path | None = None, insecure: bool = False,
+                  bus_config: str | None = None, cpu: int | None = None) -> list[str]:
+    """The ``freekick train`` command of one unit: its trials' directories under ``runs_dir``, their
+    run ids ``run_id(trial)`` (a batched run for a unit of several: services.study.packing.unit_flags).
 
     ``endpoint``: the study router the run links its own router to (``bus`` "linked": ``--uplink``)
     or joins (``--connect``); None: the run hosts its own router and links to nothing (a Dask worker).
     ``auth_dir``: the study's credential store; without it the run writes fresh credentials of its
     own (common.auth), or none with ``insecure``.
     """
-    cmd = [sys.executable, "-m", "services.cli", "train", *trial.flags(), "--out", str(out), "--run-id", run_id,
+    cmd = [sys.executable, "-m", "services.cli", "train", *unit_flags(unit, runs_dir, run_id),
            "--progress", "0", "--fresh", "--lowlatency"]
     if endpoint is not None:
         cmd += ["--uplink" if bus == "linked" else "--connect", endpoint]
@@ -156,8 +157,9 @@ class Study:
         return todo
 
     def units(self, todo: list[RunConfig]) -> list[Unit]:
-        """The run units of the pending trials: one trial each."""
-        return [(trial,) for trial in todo]
+        """The run units of the pending trials: up to ``cfg.games`` consecutive trials of an experiment
+        each (services.study.packing; a complete trial between two pending ones splits them)."""
+        return pack_trials(todo, self.cfg.games)
 
     def run_id(self, trial: RunConfig) -> str:
         return f"{self.study_id}-e{trial.experiment}t{trial.trial}"[:64]
@@ -180,7 +182,7 @@ class Study:
                     self.finished.add(trial.name)
                 elif not self.stopping.is_set():
                     how = ended.get(trial.name, "no result")
-                    self.failed.append(f"{trial.name} ({how}; see {self.trial_dir(trial) / 'train.log'})")
+                    self.failed.append(f"{trial.name} ({how}; see {self.runs_dir / unit_name(unit) / 'train.log'})")
 
     def run(self, executor: Executor, progress: bool = True) -> None:
         self.executor = executor
@@ -230,8 +232,8 @@ class Study:
 
 
 class LocalExecutor:
-    """Runs each trial of a unit as a ``freekick train`` child of this process whose router links to
-    the study router at ``endpoint``; ``cfg.jobs`` units at once, each run pinned to a CPU (``cfg.pin``)."""
+    """Runs each unit as one ``freekick train`` child of this process whose router links to the study
+    router at ``endpoint``; ``cfg.jobs`` units at once, each run pinned to a CPU (``cfg.pin``)."""
 
     def __init__(self, study: Study, endpoint: str) -> None:
         self.study, self.endpoint = study, endpoint
@@ -239,7 +241,7 @@ class LocalExecutor:
         self.lock = threading.Lock()
         self.running: dict[str, subprocess.Popen] = {}
         self.cpus = sorted(available_cpus())
-        self.cpu_of: dict[str, int] = {}   # running trial -> the CPU it is pinned to
+        self.cpu_of: dict[str, int] = {}   # running unit -> the CPU it is pinned to
 
     def _pick_cpu(self, name: str) -> int:
         """The CPU with the fewest pinned runs now (called under the lock)."""
@@ -250,25 +252,25 @@ class LocalExecutor:
         self.cpu_of[name] = cpu
         return cpu
 
-    def command(self, trial: RunConfig, cpu: int | None = None) -> list[str]:
+    def command(self, unit: Unit, cpu: int | None = None) -> list[str]:
         s = self.study
-        return train_command(trial, s.trial_dir(trial), s.run_id(trial), self.endpoint, s.cfg.bus, s.auth_dir,
-                             s.auth_dir is None, s.bus_config, cpu)
+        return train_command(unit, s.runs_dir, s.run_id, self.endpoint, s.cfg.bus, s.auth_dir, s.auth_dir is None,
+                             s.bus_config, cpu)
 
     def run_unit(self, unit: Unit) -> dict[str, str]:
-        started = [self._start(trial) for trial in unit]
-        deadline = time.monotonic() + self.study.cfg.trial_timeout_s
-        return {name: self._wait(name, proc, deadline) for name, proc in started}
-
-    def _start(self, trial: RunConfig) -> tuple[str, subprocess.Popen]:
+        """One child for the unit (a batched run for several trials: its games end together)."""
+        name = unit_name(unit)
         with self.lock:
-            cpu = self._pick_cpu(trial.name) if self.study.cfg.pin else None
-        with open(self.study.trial_dir(trial) / "train.log", "w") as log_fh:   # the child keeps its copy
-            proc = subprocess.Popen(self.command(trial, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
+            cpu = self._pick_cpu(name) if self.study.cfg.pin else None
+        log_dir = self.study.runs_dir / name   # a one-trial unit's is its trial's directory
+        log_dir.mkdir(parents=True, exist_ok=True)
+        with open(log_dir / "train.log", "w") as log_fh:   # the child keeps its copy
+            proc = subprocess.Popen(self.command(unit, cpu), stdout=log_fh, stderr=subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, preexec_fn=die_with_parent)
         with self.lock:
-            self.running[trial.name] = proc
-        return trial.name, proc
+            self.running[name] = proc
+        ended = self._wait(name, proc, time.monotonic() + self.study.cfg.trial_timeout_s)
+        return {trial.name: ended for trial in unit}
 
     def _wait(self, name: str, proc: subprocess.Popen, deadline: float) -> str:
         try:
@@ -284,7 +286,7 @@ class LocalExecutor:
 
     def stop(self) -> None:
         with self.lock:
-            procs = list(self.running.values())
+            procs = list({id(p): p for p in self.running.values()}.values())   # a batch runs several trials
         for p in procs:
             _stop(p)
 
@@ -339,6 +341,9 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--jobs", type=int, default=None,
                     help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
+    ap.add_argument("--games", type=int, default=None,
+                    help=f"trials per run: up to N consecutive trials of an experiment play as the games of one "
+                         f"batched run (default {DEFAULT_GAMES}, {QUICK['games']} with --quick; 1: a run per trial)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
     add_run_arguments(ap, "seed", "defender_strength", "goalie_strength", "fullstate", "opponents", "defender_args",
@@ -370,7 +375,8 @@ def main(argv: list[str] | None = None) -> int:
         setup_logging("reproduce", ns.log_level)
         if ns.scheduler is not None and not ns.report_only:
             check_cluster_flags(ns.scheduler, view=ns.view, listen=ns.listen)
-        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin)}
+        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin),
+                                         "games": DEFAULT_GAMES}
         if ns.report_only:  # describe the study that wrote DIR, not the defaults
             saved = _saved_study(ns.out)
             ns.trials = saved.get("trials") if ns.trials is None else ns.trials
@@ -383,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
             ns.goalie_args = saved.get("goalie_args", ns.goalie_args)
         cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
                           trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
+                          games=_given(ns.games, preset["games"]),
                           run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
                           bus=ns.bus, pin=ns.pin)
         if ns.report_only:
@@ -528,7 +535,8 @@ def _write_timing(cfg: StudyConfig, wall: float, episodes: int, executor: str = 
             history = json.loads(path.read_text()).get("sessions", [])
         except json.JSONDecodeError:
             history = []
-    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs, "executor": executor,
+    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs, "games": cfg.games,
+                    "executor": executor,
                     "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
     path.write_text(json.dumps({"sessions": history, "config": cfg.record()}, indent=2, default=str))
 
