@@ -31,6 +31,8 @@ from sim_server.params import ServerParams
 
 #: no believed coordinate is farther than this from the centre (the pitch is 105 x 68 m)
 WORLD_LIMIT = 1000.0
+#: the most cycles a ball unseen is moved along its decaying path in one update (0.94 ** 300 < 1e-8)
+EXTRAPOLATE_MAX = 300
 #: no believed speed component is larger than this, in metres a cycle (a kicked ball: at most 3)
 SPEED_LIMIT = 100.0
 
@@ -170,7 +172,9 @@ class WorldModel:
         ball = self.ball
         if b is None:
             if ball.known():   # extrapolate along the decaying path
-                for _ in range(max(0, self.cycle - max(prev_cycle, ball.seen))):
+                # bounded: after EXTRAPOLATE_MAX cycles the decayed ball has stopped (a sense whose
+                # cycle jumps by 2**53 must not loop that long)
+                for _ in range(min(EXTRAPOLATE_MAX, max(0, self.cycle - max(prev_cycle, ball.seen)))):
                     ball.x += ball.vx
                     ball.y += ball.vy
                     ball.vx *= decay
@@ -254,7 +258,8 @@ class WorldModel:
 
     # ------------------------------------------------------------------ queries
     def ball_age(self) -> int:
-        return self.cycle - self.ball.seen if self.ball.known() else 10**6
+        """Cycles since the ball was last seen (0 when a sense's cycle went back before that sighting)."""
+        return max(0, self.cycle - self.ball.seen) if self.ball.known() else 10**6
 
     def ball_dist(self) -> float:
         return math.hypot(self.ball.x - self.x, self.ball.y - self.y)

@@ -535,3 +535,26 @@ def test_players_survive_a_sense_at_1e308() -> None:
                         link.close()
                         if hasattr(agent, "close"):
                             agent.close()
+
+
+def test_players_survive_a_sense_cycle_that_goes_back_or_jumps_far() -> None:
+    """A cycle below the ball's last sighting made its age negative, and the Trilearn players'
+    confidence 0.99 ** -(2**53) overflowed (found by the fuzz); a jump of 2**53 cycles with the ball
+    unseen would have extrapolated its path 2**53 times."""
+    me = {"x": 20.0, "y": 0.0, "body": 0.0, "neck": 0.0, "stamina": 8000.0, "effort": 1.0, "speed": 0.0,
+          "speed_dir": 0.0, "view": "normal"}
+    seen = {"cycle": 40, "mode": "play_on", "self": me, "ball": {"dist": 5.0, "dir": 0.0, "dist_chg": 0.5,
+                                                                 "dir_chg": 1.0}, "players": [], "hear": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for agent in _agents(Path(tmp)):
+            try:
+                for cycle, ball in ((40, True), (-(2**53), False), (41, True), (2**53, False)):
+                    msg = {**seen, "cycle": cycle} if ball else {k: v for k, v in {**seen, "cycle": cycle}.items()
+                                                                 if k != "ball"}
+                    sense = decode(msgpack.packb(msg), Sense)
+                    assert sense is not None
+                    assert decode(encode(agent.act(sense)), PlayerCmd), (cycle, type(agent).__name__)
+                    assert agent.wm.ball_age() >= 0
+            finally:
+                if hasattr(agent, "close"):
+                    agent.close()
