@@ -13,7 +13,7 @@ from typing import Any
 
 import msgpack
 
-from common.protocol import DecodeError
+from common.protocol import DecodeError, decode
 
 #: the most games one server runs (a batch payload of 40 games' senses is about 20 kB)
 MAX_GAMES = 256
@@ -44,6 +44,19 @@ def unpack_batch(data: bytes, games: int) -> list[bytes] | DecodeError:
         if type(part) is not bytes:
             return DecodeError(f"batch: game {k}'s payload must be binary, got {type(part).__name__}")
     return obj
+
+
+def decode_batch_of(data: bytes, games: int, cls: type) -> list | DecodeError:
+    """The N decoded messages of type ``cls`` (a common.protocol message) of a batch payload, or why
+    they are none: the batch's own shape, or the first game whose payload is not a valid ``cls``."""
+    parts = unpack_batch(data, games)
+    if not isinstance(parts, list):
+        return parts
+    msgs = [decode(part, cls) for part in parts]
+    for k, msg in enumerate(msgs):
+        if not msg:
+            return DecodeError(f"game {k}: {msg.reason}")
+    return msgs
 
 
 def pack_one(game: int, payload: bytes) -> bytes:

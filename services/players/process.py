@@ -44,7 +44,7 @@ from typing import Any
 
 import zenoh
 
-from common.batch import pack_batch, pack_one, unpack_batch, unpack_one
+from common.batch import decode_batch_of, pack_batch, pack_one, unpack_one
 from common.bus import (
     BusError,
     add_bus_arguments,
@@ -321,13 +321,9 @@ class BatchPlayerLink:
             log.warning("%s: dropped %d malformed batch senses (%s)", self.pid, self.malformed, reason)
 
     def _on_sense(self, sample: zenoh.Sample) -> None:
-        parts = unpack_batch(sample.payload.to_bytes(), self.games)
-        if not isinstance(parts, list):
-            return self._drop(parts.reason)
-        senses = [decode(part, Sense) for part in parts]
-        for k, sense in enumerate(senses):
-            if not sense:
-                return self._drop(f"game {k}: {sense.reason}")
+        senses = decode_batch_of(sample.payload.to_bytes(), self.games, Sense)
+        if not isinstance(senses, list):
+            return self._drop(senses.reason)
         self.senses += 1
         cmds = []
         for k, (agent, sense) in enumerate(zip(self.agents, senses, strict=True)):

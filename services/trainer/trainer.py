@@ -63,7 +63,7 @@ import numpy as np
 import zenoh
 
 from common import outlock
-from common.batch import pack_batch, unpack_batch, unpack_one
+from common.batch import decode_batch_of, pack_batch, unpack_one
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
 from common.cmd_token import CmdPublisher
 from common.keys import id_from_batch_key, id_from_key
@@ -692,13 +692,9 @@ class BatchTrainerLink:
             log.warning("dropped %d malformed batch looks (%s)", self.malformed, reason)
 
     def _on_look(self, sample: zenoh.Sample) -> None:
-        parts = unpack_batch(sample.payload.to_bytes(), self.games)
-        if not isinstance(parts, list):
-            return self._drop(parts.reason)
-        looks = [decode(part, Look) for part in parts]
-        for k, look in enumerate(looks):
-            if not look:
-                return self._drop(f"game {k}: {look.reason}")
+        looks = decode_batch_of(sample.payload.to_bytes(), self.games, Look)
+        if not isinstance(looks, list):
+            return self._drop(looks.reason)
         if self.stop.is_set():
             return
         out = []
