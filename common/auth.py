@@ -169,8 +169,12 @@ def _sends(keys: Keys, role: str) -> dict[str, list[str]]:
             "liveliness_token": [keys.alive(role)]}
 
 
-def acl_for(users: Iterable[str]) -> dict:
-    """The ``access_control`` section (default deny) for the ``<run>.<role>`` users of ``users``."""
+def acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
+    """The ``access_control`` section (default deny) for the ``<run>.<role>`` users of ``users``.
+
+    ``subject``: how zenoh names a user in the ACL's subjects: ``usernames`` (usrpwd) or
+    ``cert_common_names`` (mutual TLS, :mod:`common.tls`: the client certificate's CN is the user name).
+    """
     rules: list[dict] = []
     subjects: list[dict] = []
     policies: list[dict] = []
@@ -191,7 +195,7 @@ def acl_for(users: Iterable[str]) -> dict:
             for message, exprs in sorted(sends.items()):
                 ids.append(f"{user}:{message}")
                 rules.append(_rule(ids[-1], [message], ["ingress"], exprs))
-            subjects.append({"id": user, "usernames": [user]})
+            subjects.append({"id": user, subject: [user]})
             policies.append({"id": user, "rules": ids, "subjects": [user]})
     # everyone may look in (receive, subscribe, ask the server), on every run of this users file: an empty
     # subject matches every link, also those this node opened itself, which carry no user name (a run's

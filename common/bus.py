@@ -11,6 +11,11 @@ password, presented when it connects); ``--auth-users FILE`` makes a process tha
 admit only those users and enforce the run's ACL.  ``--insecure-bus`` says explicitly that this process
 uses an open bus (it ignores ``FK_AUTH_FILE``/``FK_AUTH_USERS``; ``FK_INSECURE_BUS=1`` does the same).
 
+Mutual TLS (:mod:`common.tls`, the multi-machine alternative): ``--tls-dir DIR`` is this process's
+certificate bundle (CN ``<run>.<role>``), presented when it connects over ``tls/``; a router's bundle
+(it holds ``clients.txt``) makes the process listen with ``enable_mtls`` and enforce the same ACL by
+certificate common names.
+
 ``--bus-config FILE`` (or ``ZENOH_CONFIG``): a zenoh configuration (JSON5) as the base.  The project's
 settings are applied on top of it, so they win: the mode, scouting, retry, open timeout, gossip (peer
 mode), lowlatency/QoS (with ``--lowlatency``), the lease (with ``--lease-ms``), the auth keys (with
@@ -34,6 +39,7 @@ from dataclasses import dataclass, field
 import zenoh
 
 from common.auth import AuthError, BusAuth, load_bus_auth
+from common.tls import BusTls, load_bus_tls
 
 log = logging.getLogger(__name__)
 
@@ -114,6 +120,8 @@ class BusConfig:
         A zenoh configuration file (JSON5) the project's settings are applied on top of.
     auth : BusAuth or None
         usrpwd credentials and, for a process that accepts connections, its users and ACL.
+    tls : BusTls or None
+        mutual TLS: the certificate this process presents and, for a listener, the CNs it admits.
     shared_memory : bool
         zenoh's shared-memory transport (off unless asked for: each sending process otherwise maps a
         16 MB segment that its receivers lock and never free, and payloads over 3 kB bypass the
@@ -129,6 +137,7 @@ class BusConfig:
     base_config: str | None = None
     auth: BusAuth | None = None
     shared_memory: bool = False
+    tls: BusTls | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -137,6 +146,14 @@ class BusConfig:
         self.listen = _split_endpoints(self.listen)
         if self.mode == "client" and not self.connect and not self.base_config:
             raise BusError("client mode needs --connect ENDPOINT (or ZENOH_CONNECT)")
+        if self.tls is not None and self.tls.listens:
+            # a tcp/ endpoint beside the tls/ one would let a client in with no certificate
+            plain = [e for e in self.listen if not e.startswith("tls/")]
+            if plain or not self.listen:
+                raise BusError(f"a TLS router bundle (--tls-dir) listens on tls/ endpoints only, got "
+                               f"{', '.join(plain) or 'none'}")
+            if self.auth is not None and self.auth.users_file is not None:
+                raise BusError("--tls-dir with a router bundle and --auth-users: choose one way to admit clients")
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:
@@ -178,6 +195,9 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
             raise BusError(str(exc)) from None
         for key, value in settings.items():
             put(key, value)
+    if cfg.tls is not None:
+        for key, value in cfg.tls.zenoh_settings().items():
+            put(key, value)
     return zc
 
 
@@ -212,6 +232,8 @@ def _explain(exc: Exception, cfg: BusConfig) -> str:
     if "Unable to connect" in text:
         who = cfg.auth.credential if cfg.auth is not None else None
         refused = f" (or it refused the credentials of {who.user})" if who is not None else ""
+        if cfg.tls is not None:
+            refused += f" (or it refused the certificate {cfg.tls.cert})"
         return f"no zenoh router answers at {', '.join(cfg.connect) or 'the configured endpoints'}{refused}"
     return f"zenoh: {text}"
 
@@ -271,8 +293,11 @@ def add_auth_arguments(g) -> None:
     g.add_argument("--auth-users", default=None, metavar="FILE",
                    help="accept only these users (user:password lines) and enforce the run's ACL "
                         "(default $FK_AUTH_USERS)")
+    g.add_argument("--tls-dir", default=None, metavar="DIR",
+                   help="this process's mutual-TLS bundle from python -m common.tls (ca.pem, cert.pem, key.pem; "
+                        "a router's also clients.txt) (default $FK_TLS_DIR)")
     g.add_argument("--insecure-bus", action="store_true",
-                   help="use the bus without credentials, even if FK_AUTH_FILE/FK_AUTH_USERS are set "
+                   help="use the bus without credentials, even if FK_AUTH_FILE/FK_AUTH_USERS/FK_TLS_DIR are set "
                         "(also FK_INSECURE_BUS=1)")
 
 
@@ -295,6 +320,19 @@ def bus_auth_from_args(ns: argparse.Namespace, peer_acl: bool = False) -> BusAut
         raise BusError(str(exc)) from None
 
 
+def bus_tls_from_args(ns: argparse.Namespace) -> BusTls | None:
+    """The :class:`BusTls` of ``--tls-dir`` (or ``FK_TLS_DIR``); None without one or with ``--insecure-bus``."""
+    tls_dir = getattr(ns, "tls_dir", None)
+    if insecure_from_args(ns):
+        if tls_dir:
+            raise BusError("--insecure-bus (or FK_INSECURE_BUS=1) contradicts --tls-dir")
+        return None
+    try:
+        return load_bus_tls(tls_dir or os.environ.get("FK_TLS_DIR") or None)
+    except AuthError as exc:
+        raise BusError(str(exc)) from None
+
+
 def insecure_from_args(ns: argparse.Namespace) -> bool:
     """``--insecure-bus`` or ``FK_INSECURE_BUS=1``: an open bus, asked for explicitly."""
     return bool(getattr(ns, "insecure_bus", False)) or os.environ.get("FK_INSECURE_BUS", "") == "1"
@@ -313,7 +351,7 @@ def bus_config_from_args(ns: argparse.Namespace) -> BusConfig:
     return BusConfig(mode=ns.mode, connect=connect, listen=listen, multicast=ns.multicast_scouting,
                      lowlatency=getattr(ns, "lowlatency", False), lease_ms=getattr(ns, "lease_ms", None),
                      base_config=base_config_from_args(ns), auth=bus_auth_from_args(ns, peer_acl),
-                     shared_memory=getattr(ns, "shared_memory", False))
+                     shared_memory=getattr(ns, "shared_memory", False), tls=bus_tls_from_args(ns))
 
 
 def _env_list(name: str) -> list[str]:

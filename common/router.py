@@ -6,6 +6,9 @@ the launcher (:func:`start_router`).  Prints ``READY <endpoints>`` on stdout onc
 ``--auth-users FILE`` (or ``FK_AUTH_USERS``): admit only the users of that usrpwd dictionary and
 enforce the ACL :func:`common.auth.acl_for` derives from their names; without it the router is open.
 ``--auth-file`` is what it presents when it links to other routers; ``--bus-config`` a base zenoh config.
+``--tls-dir DIR``: a mutual-TLS bundle (:mod:`common.tls`); the router's own (``DIR/router``) makes it
+listen on ``tls/`` endpoints only, require a client certificate signed by the run's CA and enforce the
+ACL by certificate common names.
 ``--auth-create RUNS`` (with ``--auth-users``) first writes credentials for every role of those runs
 into the users file's directory, keeping the passwords of users already there (docker compose: the
 router fills the shared ``auth`` volume its clients read).
@@ -25,21 +28,23 @@ from common.bus import (
     add_auth_arguments,
     base_config_from_args,
     bus_auth_from_args,
+    bus_tls_from_args,
     close_quietly,
     insecure_from_args,
     open_session,
 )
 from common.runtime import ArgumentParser, UsageError, run_cli, setup_logging, stop_event
+from common.tls import BusTls
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
 
 def start_router(listen: list[str], connect: list[str] | None = None, multicast: bool = False,
                  lowlatency: bool = False, auth: BusAuth | None = None,
-                 base_config: str | None = None) -> zenoh.Session:
+                 base_config: str | None = None, tls: BusTls | None = None) -> zenoh.Session:
     """Open a router-mode session listening on ``listen``; raises BusError (e.g. port in use)."""
     cfg = BusConfig(mode="router", listen=list(listen), connect=list(connect or []), multicast=multicast,
-                    lowlatency=lowlatency, auth=auth, base_config=base_config)
+                    lowlatency=lowlatency, auth=auth, base_config=base_config, tls=tls)
     return open_session(cfg, wait_s=0)
 
 
@@ -77,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         if ns.auth_create and not insecure_from_args(ns):
             create_credentials(ns.auth_users or os.environ.get("FK_AUTH_USERS"), ns.auth_create)
         session = start_router(listen, ns.connect, ns.multicast_scouting, ns.lowlatency, bus_auth_from_args(ns),
-                               base_config_from_args(ns))
+                               base_config_from_args(ns), bus_tls_from_args(ns))
         try:
             print("READY " + " ".join(listen), flush=True)
             while not stop.wait(0.5):

@@ -1,0 +1,256 @@
+"""Mutual TLS on the bus: a per-run CA, a router certificate and one client certificate per role.
+
+The multi-machine alternative to usrpwd (:mod:`common.auth`): every process proves who it is with a
+certificate whose common name (CN) is its user name ``<run>.<role>`` (:func:`common.auth.username`),
+and the router admits only certificates signed by the deployment's CA (``enable_mtls``) and enforces
+the same ACL as usrpwd, with ``cert_common_names`` as subjects (:func:`common.auth.acl_for`).
+
+A *TLS store* (:class:`TlsStore`, mode 0700, keys 0600) holds::
+
+    ca.pem  ca.key                       the CA (keep ca.key where certificates are made, not on a router)
+    router/ ca.pem cert.pem key.pem clients.txt    the router's bundle; clients.txt: the CNs it admits
+    <run>.<role>/ ca.pem cert.pem key.pem          one bundle per process
+
+A bundle is what one machine needs: a process is given its own with ``--tls-dir DIR``
+(:class:`BusTls`).  A bundle holding ``clients.txt`` makes its process a TLS *listener* (every listen
+endpoint must be ``tls/``): it presents ``cert.pem`` to the clients, requires theirs, and enforces the
+ACL of ``clients.txt``; any other bundle is presented when the process connects.
+"""
+
+from __future__ import annotations
+
+import datetime
+import ipaddress
+import os
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from cryptography import x509
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric import ec
+from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+
+from common.auth import RUN_ROLES, AuthError, _write_private, acl_for, parse_username, username
+
+CA_CERT, CA_KEY, CERT, KEY, CLIENTS = "ca.pem", "ca.key", "cert.pem", "key.pem", "clients.txt"
+ROUTER = "router"
+#: the router certificate's names when none are given: the project's processes share a machine
+DEFAULT_HOSTS = ("127.0.0.1",)
+VALID_DAYS = 365
+#: the router serves its clients and may link to another router as a client of it
+_ROUTER_USAGE = (ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH)
+_CLIENT_USAGE = (ExtendedKeyUsageOID.CLIENT_AUTH,)
+_DNS_NAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+
+
+def _new_key() -> ec.EllipticCurvePrivateKey:
+    return ec.generate_private_key(ec.SECP256R1())
+
+
+def _key_pem(key: ec.EllipticCurvePrivateKey) -> str:
+    return key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
+                             serialization.NoEncryption()).decode()
+
+
+def _cert_pem(cert: x509.Certificate) -> str:
+    return cert.public_bytes(serialization.Encoding.PEM).decode()
+
+
+def _san(host: str) -> x509.GeneralName:
+    try:
+        return x509.IPAddress(ipaddress.ip_address(host.strip("[]")))
+    except ValueError:
+        return x509.DNSName(host)
+
+
+def _issue(subject_cn: str, key, issuer: x509.Name, issuer_key, *, ca: bool = False,
+           usage: Iterable[x509.ObjectIdentifier] = (), hosts: Iterable[str] = ()) -> x509.Certificate:
+    now = datetime.datetime.now(datetime.UTC)
+    builder = (x509.CertificateBuilder()
+               .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, subject_cn)]))
+               .issuer_name(issuer).public_key(key.public_key()).serial_number(x509.random_serial_number())
+               .not_valid_before(now - datetime.timedelta(minutes=5))
+               .not_valid_after(now + datetime.timedelta(days=VALID_DAYS))
+               .add_extension(x509.BasicConstraints(ca=ca, path_length=0 if ca else None), critical=True)
+               .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=ca, crl_sign=ca,
+                                            content_commitment=False, key_encipherment=False,
+                                            data_encipherment=False, key_agreement=False, encipher_only=False,
+                                            decipher_only=False), critical=True))
+    if usage:
+        builder = builder.add_extension(x509.ExtendedKeyUsage(list(usage)), critical=False)
+    names = [_san(h) for h in hosts]
+    if names:
+        builder = builder.add_extension(x509.SubjectAlternativeName(names), critical=False)
+    return builder.sign(issuer_key, hashes.SHA256())
+
+
+def _check_host(host: str) -> str:
+    host = host.strip()
+    if not _DNS_NAME.match(host):
+        try:
+            ipaddress.ip_address(host.strip("[]"))
+        except ValueError:
+            raise AuthError(f"bad host {host!r} for the router certificate: use a DNS name or an IP address") from None
+    return host
+
+
+class TlsStore:
+    """A directory of per-run certificates (see the module docstring); create with :meth:`create`."""
+
+    def __init__(self, root: str | os.PathLike) -> None:
+        self.root = Path(root)
+
+    @classmethod
+    def create(cls, root: str | os.PathLike, runs: Mapping[str, Iterable[str]],
+               hosts: Iterable[str] = ()) -> TlsStore:
+        """A fresh CA, the router's bundle (SAN 127.0.0.1 plus ``hosts``) and one bundle per ``run -> roles``.
+
+        Replaces whatever certificates the store held: a new CA invalidates every old bundle.
+        """
+        store = cls(root)
+        users = sorted({username(run, role) for run, roles in runs.items() for role in roles})
+        if not users:
+            raise AuthError("no run or role to make certificates for")
+        names = list(dict.fromkeys([*DEFAULT_HOSTS, *(_check_host(h) for h in hosts)]))
+        try:
+            store._mkdir(store.root)
+            ca_key = _new_key()
+            ca_cn = "freekick CA " + "+".join(sorted(runs))
+            ca_name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, ca_cn)])
+            ca = _issue(ca_cn, ca_key, ca_name, ca_key, ca=True)
+            _write_private(store.root / CA_KEY, _key_pem(ca_key))
+            _write_private(store.root / CA_CERT, _cert_pem(ca))
+            router_key = _new_key()
+            router = _issue("freekick-router", router_key, ca_name, ca_key, usage=_ROUTER_USAGE,
+                            hosts=names)
+            store._bundle(ROUTER, ca, router, router_key, clients=users)
+            for user in users:
+                key = _new_key()
+                store._bundle(user, ca, _issue(user, key, ca_name, ca_key, usage=_CLIENT_USAGE),
+                              key)
+        except OSError as exc:
+            raise AuthError(f"cannot write certificates to {store.root}: {exc.strerror or exc}") from None
+        return store
+
+    @staticmethod
+    def _mkdir(path: Path) -> None:
+        path.mkdir(parents=True, exist_ok=True)
+        os.chmod(path, 0o700)
+
+    def _bundle(self, name: str, ca: x509.Certificate, cert: x509.Certificate, key,
+                clients: list[str] | None = None) -> None:
+        d = self.root / name
+        self._mkdir(d)
+        _write_private(d / CA_CERT, _cert_pem(ca))
+        _write_private(d / CERT, _cert_pem(cert))
+        _write_private(d / KEY, _key_pem(key))
+        if clients is not None:
+            _write_private(d / CLIENTS, "".join(f"{c}\n" for c in clients))
+        else:
+            (d / CLIENTS).unlink(missing_ok=True)
+
+    @property
+    def router_dir(self) -> Path:
+        return self.root / ROUTER
+
+    def tls_dir(self, run: str, role: str) -> Path:
+        """The ``--tls-dir`` of ``run``'s ``role``; AuthError when the store has none."""
+        path = self.root / username(run, role)
+        if not (path / CERT).is_file():
+            raise AuthError(f"the TLS store {self.root} has no certificate for {username(run, role)}")
+        return path
+
+
+def _need(path: Path, what: str) -> Path:
+    if not path.is_file():
+        raise AuthError(f"--tls-dir {path.parent}: no {what} ({path.name})")
+    return path.resolve()
+
+
+def read_clients(path: str | os.PathLike) -> list[str]:
+    """The common names of a ``clients.txt`` (one ``<run>.<role>`` a line)."""
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise AuthError(f"cannot read the clients file {path}: {exc.strerror or exc}") from None
+    names = [line.strip() for line in lines if line.strip()]
+    for name in names:
+        parse_username(name)
+    if not names:
+        raise AuthError(f"clients file {path} lists no common name")
+    return names
+
+
+@dataclass(frozen=True, slots=True)
+class BusTls:
+    """One process's TLS bundle (``--tls-dir``): the CA, its certificate and key, and, for a listener,
+    the common names it admits (``clients``)."""
+
+    ca: Path
+    cert: Path
+    key: Path
+    clients: tuple[str, ...] = ()
+
+    @property
+    def listens(self) -> bool:
+        return bool(self.clients)
+
+    def zenoh_settings(self) -> dict[str, object]:
+        """Config key -> value (``transport/link/tls``, and for a listener ``access_control``) for zenoh."""
+        # enable_mtls on a client too: without it zenoh does not send the client certificate
+        tls: dict[str, object] = {"root_ca_certificate": str(self.ca), "connect_certificate": str(self.cert),
+                                  "connect_private_key": str(self.key), "enable_mtls": True}
+        out: dict[str, object] = {}
+        if self.listens:
+            tls.update(listen_certificate=str(self.cert), listen_private_key=str(self.key))
+            out["access_control"] = acl_for(self.clients, subject="cert_common_names")
+        out["transport/link/tls"] = tls
+        return out
+
+
+def load_bus_tls(tls_dir: str | os.PathLike | None) -> BusTls | None:
+    """The :class:`BusTls` of a ``--tls-dir`` bundle (None when not given); AuthError naming what is missing."""
+    if not tls_dir:
+        return None
+    d = Path(tls_dir)
+    if not d.is_dir():
+        raise AuthError(f"--tls-dir {d}: no such directory")
+    clients = tuple(read_clients(d / CLIENTS)) if (d / CLIENTS).exists() else ()
+    return BusTls(_need(d / CA_CERT, "CA certificate"), _need(d / CERT, "certificate"), _need(d / KEY, "private key"),
+                  clients)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m common.tls create --dir D --run R [--host H ...]``: write a TLS store."""
+    from common.runtime import ArgumentParser, UsageError, run_cli
+
+    ap = ArgumentParser(prog="python -m common.tls", description="Write per-run bus certificates (common.tls).")
+    sub = ap.add_subparsers(dest="command", required=True)
+    c = sub.add_parser("create", help="a CA, a router certificate and one client certificate per role")
+    c.add_argument("--dir", required=True, help="the store's directory (created mode 0700)")
+    c.add_argument("--run", action="append", required=True, help="run id (repeatable, or comma-separated)")
+    c.add_argument("--roles", default=",".join(RUN_ROLES),
+                   help=f"roles of every run (default {','.join(RUN_ROLES)}; also uplink, observer, l3..r11)")
+    c.add_argument("--host", action="append", default=[], metavar="NAME",
+                   help="a DNS name or IP address clients reach the router by (repeatable; 127.0.0.1 always)")
+
+    def run() -> int:
+        ns = ap.parse_args(argv)
+        runs = [r.strip() for v in ns.run for r in v.split(",") if r.strip()]
+        roles = [r.strip() for r in ns.roles.split(",") if r.strip()]
+        hosts = [h.strip() for v in ns.host for h in v.split(",") if h.strip()]
+        try:
+            store = TlsStore.create(ns.dir, {r: roles for r in runs}, hosts)
+        except AuthError as exc:
+            raise UsageError(str(exc)) from None
+        users = read_clients(store.router_dir / CLIENTS)
+        print(f"certificates for {len(users)} users and the router in {store.root}")
+        return 0
+
+    return run_cli("python -m common.tls", run)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,141 @@
+"""Mutual TLS per role (common.tls) against a real router on loopback (``python -m common.router --tls-dir``).
+
+As with usrpwd (test_auth.py), denials are silent, so each is checked by reception: a put that must
+be dropped is followed by one on the sender's own key, and the subscriber sees the second and not the first.
+"""
+
+from __future__ import annotations
+
+import stat
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from cryptography import x509
+from cryptography.x509.oid import NameOID
+
+from common.auth import RUN_ROLES, BusAuth, CredentialStore, load_credential, username
+from common.bus import BusConfig, BusError, close_quietly, free_tcp_port, open_session
+from common.keys import Keys
+from common.tls import CLIENTS, BusTls, TlsStore, load_bus_tls
+from tests.conftest import wait_ready
+
+RUN = "tls1"
+KEYS = Keys(RUN)
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory) -> TlsStore:
+    return TlsStore.create(tmp_path_factory.mktemp("pki") / "tls", {RUN: RUN_ROLES}, ["router.example"])
+
+
+@pytest.fixture
+def tls_router(spawn, store) -> str:
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    wait_ready(spawn("-m", "common.router", "--listen", endpoint, "--tls-dir", str(store.router_dir)))
+    return endpoint
+
+
+def session_as(store: TlsStore, endpoint: str, role: str, wait_s: float = 5.0):
+    return open_session(BusConfig(connect=[endpoint], tls=load_bus_tls(store.tls_dir(RUN, role))), wait_s=wait_s)
+
+
+class Inbox:
+    def __init__(self, session) -> None:
+        self.keys: list[str] = []
+        self._cond = threading.Condition()
+        self._sub = session.declare_subscriber(f"{KEYS.root}/**", self._put)
+
+    def _put(self, sample) -> None:
+        with self._cond:
+            self.keys.append(str(sample.key_expr))
+            self._cond.notify_all()
+
+    def wait_for(self, key: str, timeout: float = 5.0) -> bool:
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while key not in self.keys:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def _cn(path: Path) -> str:
+    cert = x509.load_pem_x509_certificate(path.read_bytes())
+    return cert.subject.get_attributes_for_oid(NameOID.COMMON_NAME)[0].value
+
+
+def test_store_has_one_private_bundle_per_role_named_like_the_usrpwd_users(store):
+    assert stat.S_IMODE(store.root.stat().st_mode) == 0o700
+    for role in RUN_ROLES:
+        d = store.tls_dir(RUN, role)
+        assert _cn(d / "cert.pem") == username(RUN, role)
+        assert not (d / CLIENTS).exists() and not (d / "ca.key").exists()
+    router = x509.load_pem_x509_certificate((store.router_dir / "cert.pem").read_bytes())
+    san = router.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    assert [str(ip) for ip in san.get_values_for_type(x509.IPAddress)] == ["127.0.0.1"]
+    assert san.get_values_for_type(x509.DNSName) == ["router.example"]
+    assert (store.router_dir / CLIENTS).read_text().split() == sorted(username(RUN, r) for r in RUN_ROLES)
+    for path in store.root.rglob("*"):
+        assert stat.S_IMODE(path.stat().st_mode) == (0o700 if path.is_dir() else 0o600), path
+
+
+def test_mtls_router_admits_each_role_on_its_own_keys_only(store, tls_router):
+    watcher = session_as(store, tls_router, "server")
+    l1 = session_as(store, tls_router, "l1")
+    l2 = session_as(store, tls_router, "l2")
+    inbox = Inbox(watcher)
+    try:
+        time.sleep(0.3)   # let the subscription reach the router
+        l1.put(KEYS.cmd("l1"), b"own")
+        assert inbox.wait_for(KEYS.cmd("l1")), "l1's put on its own cmd never arrived"
+        n = len(inbox.keys)
+        l2.put(KEYS.cmd("l1"), b"forged")
+        l2.put(KEYS.trainer_cmd, b"forged")
+        l2.put(KEYS.cmd("l2"), b"own")       # sent after the forged ones on the same link
+        assert inbox.wait_for(KEYS.cmd("l2"))
+        assert inbox.keys[n:] == [KEYS.cmd("l2")], inbox.keys[n:]
+    finally:
+        inbox.close()
+        for s in (watcher, l1, l2):
+            close_quietly(s)
+
+
+def test_clients_without_a_valid_certificate_are_refused(store, tls_router, tmp_path):
+    ca_only = tmp_path / "ca-only.json5"
+    ca_only.write_text('{ transport: { link: { tls: { root_ca_certificate: "%s" } } } }'
+                       % (store.router_dir / "ca.pem"))
+    rogue = TlsStore.create(tmp_path / "rogue", {RUN: ["l1"]})
+    # the same CA the router trusts for the server's name, but a client certificate from another CA
+    forged = BusTls(ca=store.tls_dir(RUN, "l1") / "ca.pem", cert=rogue.tls_dir(RUN, "l1") / "cert.pem",
+                    key=rogue.tls_dir(RUN, "l1") / "key.pem")
+    tcp = "tcp/" + tls_router.removeprefix("tls/")
+    for cfg in (BusConfig(connect=[tls_router], base_config=str(ca_only)),   # no client certificate
+                BusConfig(connect=[tls_router], tls=forged),                  # signed by another CA
+                BusConfig(connect=[tcp])):                                    # plain tcp to the tls port
+        t0 = time.monotonic()
+        with pytest.raises(BusError, match="no zenoh router answers"):
+            close_quietly(open_session(cfg, wait_s=1.0))
+        assert time.monotonic() - t0 < 10
+
+
+def test_router_bundle_refuses_a_plain_listener_and_usrpwd_mix(store, tmp_path):
+    router = load_bus_tls(store.router_dir)
+    assert router.listens and router.clients == tuple(sorted(username(RUN, r) for r in RUN_ROLES))
+    with pytest.raises(BusError, match="tls/ endpoints only"):
+        BusConfig(mode="router", listen=["tls/127.0.0.1:7000", "tcp/127.0.0.1:7001"], tls=router)
+    users = CredentialStore.create(tmp_path / "auth", {RUN: ["l1"]})
+    auth = BusAuth(load_credential(users.auth_file(RUN, "l1")), users.users_file)
+    with pytest.raises(BusError, match="choose one"):
+        BusConfig(mode="router", listen=["tls/127.0.0.1:7000"], tls=router, auth=auth)
+    settings = router.zenoh_settings()
+    assert settings["transport/link/tls"]["enable_mtls"] is True
+    subjects = settings["access_control"]["subjects"]
+    assert {"id": f"{RUN}.l1", "cert_common_names": [f"{RUN}.l1"]} in subjects
+    assert not any("usernames" in s for s in subjects)
