@@ -19,8 +19,9 @@ certificate common names.
 ``--bus-config FILE`` (or ``ZENOH_CONFIG``): a zenoh configuration (JSON5) as the base.  The project's
 settings are applied on top of it, so they win: the mode, scouting, retry, open timeout, gossip (peer
 mode), lowlatency/QoS (with ``--lowlatency``), the lease (with ``--lease-ms``), the auth keys (with
-``--auth-file``/``--auth-users``), and the connect/listen endpoints when given (without a base file,
-none given means none).  Everything else (TLS certificates, buffer sizes, ...) comes from the file.
+``--auth-file``/``--auth-users``), the TLS keys (with ``--tls-dir``), and the connect/listen endpoints
+when given (without a base file, none given means none).  Everything else (buffer sizes, ...) comes
+from the file.
 """
 
 from __future__ import annotations
