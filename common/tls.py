@@ -23,42 +23,56 @@ import datetime
 import ipaddress
 import os
 import re
+import secrets
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-
-from cryptography import x509
-from cryptography.hazmat.primitives import hashes, serialization
-from cryptography.hazmat.primitives.asymmetric import ec
-from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
+from typing import TYPE_CHECKING
 
 from common.auth import RUN_ROLES, AuthError, _write_private, acl_for, parse_username, username
 
 CA_CERT, CA_KEY, CERT, KEY, CLIENTS = "ca.pem", "ca.key", "cert.pem", "key.pem", "clients.txt"
 ROUTER = "router"
+
+if TYPE_CHECKING:   # cryptography is imported where certificates are made, not by every process on the bus
+    from cryptography import x509
 #: the router certificate's names when none are given: the project's processes share a machine
 DEFAULT_HOSTS = ("127.0.0.1",)
 VALID_DAYS = 365
-#: the router serves its clients and may link to another router as a client of it
-_ROUTER_USAGE = (ExtendedKeyUsageOID.SERVER_AUTH, ExtendedKeyUsageOID.CLIENT_AUTH)
-_CLIENT_USAGE = (ExtendedKeyUsageOID.CLIENT_AUTH,)
+#: X.509's upper bound on a common name (RFC 5280 ub-common-name)
+MAX_CN = 64
 _DNS_NAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
 
 
-def _new_key() -> ec.EllipticCurvePrivateKey:
+def _new_key():
+    from cryptography.hazmat.primitives.asymmetric import ec
+
     return ec.generate_private_key(ec.SECP256R1())
 
 
-def _key_pem(key: ec.EllipticCurvePrivateKey) -> str:
+def _key_pem(key) -> str:
+    from cryptography.hazmat.primitives import serialization
+
     return key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
                              serialization.NoEncryption()).decode()
 
 
 def _cert_pem(cert: x509.Certificate) -> str:
+    from cryptography.hazmat.primitives import serialization
+
     return cert.public_bytes(serialization.Encoding.PEM).decode()
 
 
+def _name(cn: str) -> x509.Name:
+    from cryptography import x509
+    from cryptography.x509.oid import NameOID
+
+    return x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])
+
+
 def _san(host: str) -> x509.GeneralName:
+    from cryptography import x509
+
     try:
         return x509.IPAddress(ipaddress.ip_address(host.strip("[]")))
     except ValueError:
@@ -66,10 +80,16 @@ def _san(host: str) -> x509.GeneralName:
 
 
 def _issue(subject_cn: str, key, issuer: x509.Name, issuer_key, *, ca: bool = False,
-           usage: Iterable[x509.ObjectIdentifier] = (), hosts: Iterable[str] = ()) -> x509.Certificate:
+           usage: Iterable[str] = (), hosts: Iterable[str] = ()) -> x509.Certificate:
+    """A certificate for ``subject_cn`` signed by ``issuer_key``; ``usage``: ``server``/``client`` (EKU)."""
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes
+    from cryptography.x509.oid import ExtendedKeyUsageOID
+
+    eku = {"server": ExtendedKeyUsageOID.SERVER_AUTH, "client": ExtendedKeyUsageOID.CLIENT_AUTH}
     now = datetime.datetime.now(datetime.UTC)
     builder = (x509.CertificateBuilder()
-               .subject_name(x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, subject_cn)]))
+               .subject_name(_name(subject_cn))
                .issuer_name(issuer).public_key(key.public_key()).serial_number(x509.random_serial_number())
                .not_valid_before(now - datetime.timedelta(minutes=5))
                .not_valid_after(now + datetime.timedelta(days=VALID_DAYS))
@@ -79,7 +99,7 @@ def _issue(subject_cn: str, key, issuer: x509.Name, issuer_key, *, ca: bool = Fa
                                             data_encipherment=False, key_agreement=False, encipher_only=False,
                                             decipher_only=False), critical=True))
     if usage:
-        builder = builder.add_extension(x509.ExtendedKeyUsage(list(usage)), critical=False)
+        builder = builder.add_extension(x509.ExtendedKeyUsage([eku[u] for u in usage]), critical=False)
     names = [_san(h) for h in hosts]
     if names:
         builder = builder.add_extension(x509.SubjectAlternativeName(names), critical=False)
@@ -113,22 +133,27 @@ class TlsStore:
         users = sorted({username(run, role) for run, roles in runs.items() for role in roles})
         if not users:
             raise AuthError("no run or role to make certificates for")
+        too_long = [u for u in users if len(u) > MAX_CN]
+        if too_long:
+            raise AuthError(f"user name {too_long[0]!r} is longer than the {MAX_CN} characters of a certificate's "
+                            "common name: use a shorter run id")
         names = list(dict.fromkeys([*DEFAULT_HOSTS, *(_check_host(h) for h in hosts)]))
         try:
             store._mkdir(store.root)
             ca_key = _new_key()
-            ca_cn = "freekick CA " + "+".join(sorted(runs))
-            ca_name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, ca_cn)])
+            ca_cn = f"freekick CA {secrets.token_hex(8)}"   # one CA per store, told apart by its name
+            ca_name = _name(ca_cn)
             ca = _issue(ca_cn, ca_key, ca_name, ca_key, ca=True)
             _write_private(store.root / CA_KEY, _key_pem(ca_key))
             _write_private(store.root / CA_CERT, _cert_pem(ca))
             router_key = _new_key()
-            router = _issue("freekick-router", router_key, ca_name, ca_key, usage=_ROUTER_USAGE,
+            # the router serves its clients and may link to another router as a client of it
+            router = _issue("freekick-router", router_key, ca_name, ca_key, usage=("server", "client"),
                             hosts=names)
             store._bundle(ROUTER, ca, router, router_key, clients=users)
             for user in users:
                 key = _new_key()
-                store._bundle(user, ca, _issue(user, key, ca_name, ca_key, usage=_CLIENT_USAGE),
+                store._bundle(user, ca, _issue(user, key, ca_name, ca_key, usage=("client",)),
                               key)
         except OSError as exc:
             raise AuthError(f"cannot write certificates to {store.root}: {exc.strerror or exc}") from None

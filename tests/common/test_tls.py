@@ -15,7 +15,7 @@ import pytest
 from cryptography import x509
 from cryptography.x509.oid import NameOID
 
-from common.auth import RUN_ROLES, BusAuth, CredentialStore, load_credential, username
+from common.auth import RUN_ROLES, AuthError, BusAuth, CredentialStore, load_credential, username
 from common.bus import BusConfig, BusError, close_quietly, free_tcp_port, open_session
 from common.keys import Keys
 from common.tls import CLIENTS, BusTls, TlsStore, load_bus_tls
@@ -123,6 +123,20 @@ def test_clients_without_a_valid_certificate_are_refused(store, tls_router, tmp_
         with pytest.raises(BusError, match="no zenoh router answers"):
             close_quietly(open_session(cfg, wait_s=1.0))
         assert time.monotonic() - t0 < 10
+
+
+def test_bad_inputs_are_one_line_auth_errors(tmp_path):
+    for runs, hosts, match in (({"r" * 60: ["trainer"]}, [], "longer than the 64"),
+                               ({"r": ["admin"]}, [], "unknown role"),
+                               ({"r": ["l1"]}, ["bad host"], "bad host")):
+        with pytest.raises(AuthError, match=match):
+            TlsStore.create(tmp_path / "s", runs, hosts)
+    assert not (tmp_path / "s").exists()
+    (tmp_path / "b").mkdir()
+    with pytest.raises(AuthError, match="no CA certificate"):
+        load_bus_tls(tmp_path / "b")
+    with pytest.raises(AuthError, match="no such directory"):
+        load_bus_tls(tmp_path / "nowhere")
 
 
 def test_router_bundle_refuses_a_plain_listener_and_usrpwd_mix(store, tmp_path):
