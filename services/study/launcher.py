@@ -32,6 +32,8 @@ Credentials (common.auth, docs/deployment.md): a run that hosts its bus writes f
 users and passwords, one 0600 file per role, into DIR/auth and hands each child its file's path
 (``--auth-file``; ``--auth-users`` to the process that admits the others, with the ACL).  ``--auth-dir D``
 uses an existing store (how ``freekick reproduce`` runs its trials); ``--insecure-bus`` an open bus.
+``--tls`` (embedded and router topologies): mutual TLS per role instead (common.tls): fresh certificates
+in DIR/tls, the bus on ``tls/127.0.0.1``, each child given its own bundle with ``--tls-dir``.
 
 ``--cpu N`` pins the launcher and every process of the run to CPU N (docs/reproduce.md: a run on
 one CPU costs about a quarter less CPU per cycle on a small VM).  Every child gets the lean zenoh
@@ -79,6 +81,7 @@ from common.auth import OBSERVER, RUN_ROLES, AuthError, CredentialStore
 from common.bus import BusError, free_tcp_port, lean_runtime_env, parse_endpoint
 from common.keys import check_run_id
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, stop_processes
+from common.tls import TlsStore
 from services.run_config import (
     ConfigError,
     RunConfig,
@@ -144,6 +147,8 @@ class TrainingConfig:
     auth_dir: Path | None = None          # credential store to use (common.auth); None: a fresh one in
     #                                       out/auth, or none with --connect (that router's business)
     insecure_bus: bool = False            # an open bus: no credentials, no ACL
+    tls: bool = False                     # mutual TLS per role (common.tls) instead of usrpwd: fresh
+    #                                       certificates in out/tls, the bus on tls/ (embedded or router topology)
     bus_config: str | None = None         # a zenoh config file every process starts from (common.bus)
     max_restarts: int = MAX_RESTARTS      # restarts per player role (a player that dies or exits early)
     server_args: tuple[str, ...] = ()
@@ -168,6 +173,10 @@ class TrainingConfig:
                     raise ConfigError(f"{flag}: {exc}") from None
         if self.uplink is not None and (self.connect is not None or self.topology != "embedded"):
             raise ConfigError("--uplink needs the embedded topology (the run hosts its router) and no --connect")
+        if self.tls and (self.topology == "peer" or self.connect is not None or self.uplink is not None
+                         or self.insecure_bus or self.auth_dir is not None):
+            raise ConfigError("--tls needs the embedded or router topology, and no --connect, --uplink, "
+                              "--insecure-bus or --auth-dir")
         if self.cpu is not None and self.cpu not in available_cpus():
             raise ConfigError(f"--cpu {self.cpu}: this process may run on CPUs {sorted(available_cpus())} only")
         if self.start_episode is not None:
@@ -427,10 +436,10 @@ def _fresh(out: Path) -> None:
 
 
 def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = None,
-             auth: CredentialStore | None = None) -> dict[str, list[str]]:
+             auth: CredentialStore | None = None, tls: TlsStore | None = None) -> dict[str, list[str]]:
     """The command line of every process of the run (without the interpreter): each gets its part
     of ``cfg.run`` as the flags its parser reads back into a RunConfig, its bus flags and, on a
-    secured bus, the paths of its own credentials."""
+    secured bus, the paths of its own credentials (usrpwd ``auth`` or the mutual-TLS bundles ``tls``)."""
     run, out, play = cfg.resolved_run_id(), Path(cfg.out), cfg.run
     hosts = cfg.connect is None and cfg.topology != "router"   # the server accepts the others' connections
     ll = ["--lowlatency"] if cfg.use_lowlatency() else []
@@ -461,6 +470,10 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
                                  serve=hosts)
         trainer_bus += auth.flags(run, "trainer", serve=cfg.topology == "peer" and cfg.connect is None)
     pauth = {pid: auth.flags(run, pid) if auth is not None else [] for pid in ("l1", "l2", "r1", "r2")}
+    if tls is not None:   # the embedded server is the router: it takes the router's bundle
+        server_bus += tls_flags(tls, run, None if hosts else "server")
+        trainer_bus += tls_flags(tls, run, "trainer")
+        pauth = {pid: tls_flags(tls, run, pid) for pid in pauth}
     games = play_games(cfg)
     server = ["-m", "sim_server", "--run", run, *server_bus, "--synch", "--seed", str(play.seed * 1000 + play.trial),
               *games["server"],
@@ -515,11 +528,26 @@ def play_games(cfg: TrainingConfig) -> dict[str, list[str]]:
             "defender": n, "goalie": n}
 
 
+def tls_flags(tls: TlsStore, run: str, role: str | None) -> list[str]:
+    """``--tls-dir`` of ``run``'s ``role`` in ``tls``; None: the router's bundle."""
+    return ["--tls-dir", str(tls.router_dir if role is None else tls.tls_dir(run, role))]
+
+
+def run_certificates(cfg: TrainingConfig) -> TlsStore | None:
+    """With ``cfg.tls``: fresh certificates for the run's roles and an observer in out/tls."""
+    if not cfg.tls:
+        return None
+    try:
+        return TlsStore.create(Path(cfg.out) / "tls", {cfg.resolved_run_id(): (*RUN_ROLES, OBSERVER)})
+    except AuthError as exc:
+        raise LaunchError(str(exc)) from None
+
+
 def run_credentials(cfg: TrainingConfig) -> CredentialStore | None:
     """The run's credential store (common.auth): ``auth_dir``, else fresh ones in out/auth when the run
     hosts its bus; None for ``insecure_bus`` or ``--connect`` without ``auth_dir``."""
     try:
-        if cfg.insecure_bus:
+        if cfg.insecure_bus or cfg.tls:
             return None
         if cfg.auth_dir is not None:
             store = CredentialStore(cfg.auth_dir)
@@ -588,17 +616,19 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
         if _main_thread() else {}
     viewer = None   # --view: not one of the run's children (a viewer that fails never stops the run)
     try:
-        endpoint = cfg.connect or f"tcp/127.0.0.1:{free_tcp_port()}"
+        endpoint = cfg.connect or f"{'tls' if cfg.tls else 'tcp'}/127.0.0.1:{free_tcp_port()}"
         auth = run_credentials(cfg)
+        tls = run_certificates(cfg)
         if cfg.connect is None and cfg.topology == "router":
             router = sup.start("router", ["-m", "common.router", "--listen", endpoint,
                                           *(["--lowlatency"] if cfg.use_lowlatency() else []),
                                           *(auth.flags(cfg.resolved_run_id(), None, serve=True) if auth else []),
+                                          *(tls_flags(tls, cfg.resolved_run_id(), None) if tls else []),
                                           *(["--bus-config", str(cfg.bus_config)] if cfg.bus_config else [])],
                                cfg.python,
                                stdout=subprocess.PIPE)
             _wait_ready(router, 20.0)
-        cmds = commands(cfg, endpoint, auth=auth)
+        cmds = commands(cfg, endpoint, auth=auth, tls=tls)
         sup.start("server", cmds["server"], cfg.python)
         for name in ("trainer", *PLAYERS):
             sup.start(name, cmds[name], cfg.python, tee_stderr=(name == "trainer"))
@@ -607,6 +637,7 @@ def _run_locked(cfg: TrainingConfig, out: Path) -> Path:
             try:
                 run = cfg.resolved_run_id()
                 seen = auth.flags(run, OBSERVER) if auth is not None and auth.has(run, OBSERVER) else []
+                seen = tls_flags(tls, run, OBSERVER) if tls is not None else seen
                 viewer, url = start_beside(run, endpoint, cfg.use_lowlatency(), bus_args=seen)
             except ViewerError as exc:
                 raise LaunchError(str(exc)) from None
@@ -699,6 +730,9 @@ def parser() -> ArgumentParser:
                         "DIR/auth, none with --connect)")
     p.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
                    help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
+    p.add_argument("--tls", action="store_true",
+                   help="mutual TLS per role instead of passwords: fresh certificates in DIR/tls, the bus on "
+                        "tls/ (embedded and router topologies; docs/deployment.md)")
     p.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
                    help="zenoh config (JSON5) every process starts from; the project's settings win "
                         "(default $ZENOH_CONFIG)")
@@ -710,7 +744,7 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
                           topology=ns.topology, uplink=ns.uplink, cpu=ns.cpu, lowlatency=ns.lowlatency,
                           start_episode=ns.start_episode, setup_cycles=ns.setup_cycles, progress=ns.progress,
                           fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg), view=ns.view,
-                          auth_dir=Path(ns.auth_dir) if ns.auth_dir else None, insecure_bus=ns.insecure_bus,
+                          auth_dir=Path(ns.auth_dir) if ns.auth_dir else None, insecure_bus=ns.insecure_bus, tls=ns.tls,
                           bus_config=ns.bus_config, max_restarts=ns.max_restarts, games=ns.games,
                           game_outs=tuple(ns.game_out), game_run_ids=tuple(ns.game_run_id))
 

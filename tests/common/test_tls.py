@@ -153,3 +153,38 @@ def test_router_bundle_refuses_a_plain_listener_and_usrpwd_mix(store, tmp_path):
     subjects = settings["access_control"]["subjects"]
     assert {"id": f"{RUN}.l1", "cert_common_names": [f"{RUN}.l1"]} in subjects
     assert not any("usernames" in s for s in subjects)
+
+
+def test_train_tls_gives_each_process_its_own_bundle_and_no_password(tmp_path):
+    from services.run_config import ConfigError
+    from services.study.launcher import TrainingConfig, commands, run_certificates, run_credentials
+
+    for topology, server_dir in (("embedded", "router"), ("router", f"{RUN}.server")):
+        cfg = TrainingConfig(out=tmp_path / topology, topology=topology, run_id=RUN, tls=True)
+        tls = run_certificates(cfg)
+        assert run_credentials(cfg) is None
+        cmds = commands(cfg, "tls/127.0.0.1:7447", tls=tls)
+        dirs = {name: Path(cmd[cmd.index("--tls-dir") + 1]).name for name, cmd in cmds.items()}
+        assert dirs == {"server": server_dir, "trainer": f"{RUN}.trainer", "kicker": f"{RUN}.l1",
+                        "receiver": f"{RUN}.l2", "defender": f"{RUN}.r2", "goalie": f"{RUN}.r1"}, topology
+        assert not any("--auth-file" in cmd or "--auth-users" in cmd for cmd in cmds.values())
+    for bad in ({"topology": "peer"}, {"connect": "tls/127.0.0.1:7447"}, {"insecure_bus": True}):
+        with pytest.raises(ConfigError, match="--tls needs"):
+            TrainingConfig(out=tmp_path / "bad", tls=True, **bad)
+
+
+def test_freekick_train_tls_completes_a_short_run(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO, child_env
+
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "services.cli", "train", "--tls", "--episodes", "5", "--out", str(out)],
+                       cwd=REPO, env=child_env(), capture_output=True, text=True, timeout=90,
+                       stdin=subprocess.DEVNULL)
+    assert r.returncode == 0, r.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] and summary["episodes"] == 5
+    assert (out / "tls" / "router" / CLIENTS).is_file() and not (out / "auth").exists()
