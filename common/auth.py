@@ -348,17 +348,27 @@ def zenohd_config(users_file: str | os.PathLike, listen: list[str]) -> dict:
             "access_control": acl_for(users)}
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m common.auth create --dir D --run R [--run R2 ...]``: write a credential store."""
-    from common.runtime import ArgumentParser, UsageError, run_cli
+def store_cli(prog: str, description: str, create_help: str) -> tuple:
+    """The parser of a store's ``create`` command (common.auth's and common.tls's): ``--dir``, ``--run``
+    and ``--roles``; returns the parser and the ``create`` subparser (for the store's own flags)."""
+    from common.runtime import ArgumentParser
 
-    ap = ArgumentParser(prog="python -m common.auth", description="Write per-run bus credentials (common.auth).")
+    ap = ArgumentParser(prog=prog, description=description)
     sub = ap.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("create", help="a credential store for the given runs")
+    c = sub.add_parser("create", help=create_help)
     c.add_argument("--dir", required=True, help="the store's directory (created mode 0700)")
     c.add_argument("--run", action="append", required=True, help="run id (repeatable, or comma-separated)")
     c.add_argument("--roles", default=",".join(RUN_ROLES),
                    help=f"roles of every run (default {','.join(RUN_ROLES)}; also uplink, observer, l3..r11)")
+    return ap, c
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m common.auth create --dir D --run R [--run R2 ...]``: write a credential store."""
+    from common.runtime import UsageError, run_cli
+
+    ap, c = store_cli("python -m common.auth", "Write per-run bus credentials (common.auth).",
+                      "a credential store for the given runs")
     c.add_argument("--keep", action="store_true", help="users already in the store keep their passwords")
     c.add_argument("--zenohd-config", default=None, metavar="FILE",
                    help="also write a zenohd config (JSON5) admitting these users with the ACL")

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from common.auth import RUN_ROLES, AuthError, _write_private, acl_for, parse_username, username
+from common.auth import AuthError, _write_private, acl_for, parse_username, store_cli, username
 
 CA_CERT, CA_KEY, CERT, KEY, CLIENTS = "ca.pem", "ca.key", "cert.pem", "key.pem", "clients.txt"
 ROUTER = "router"
@@ -249,15 +249,10 @@ def load_bus_tls(tls_dir: str | os.PathLike | None) -> BusTls | None:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m common.tls create --dir D --run R [--host H ...]``: write a TLS store."""
-    from common.runtime import ArgumentParser, UsageError, run_cli
+    from common.runtime import UsageError, run_cli
 
-    ap = ArgumentParser(prog="python -m common.tls", description="Write per-run bus certificates (common.tls).")
-    sub = ap.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("create", help="a CA, a router certificate and one client certificate per role")
-    c.add_argument("--dir", required=True, help="the store's directory (created mode 0700)")
-    c.add_argument("--run", action="append", required=True, help="run id (repeatable, or comma-separated)")
-    c.add_argument("--roles", default=",".join(RUN_ROLES),
-                   help=f"roles of every run (default {','.join(RUN_ROLES)}; also uplink, observer, l3..r11)")
+    ap, c = store_cli("python -m common.tls", "Write per-run bus certificates (common.tls).",
+                      "a CA, a router certificate and one client certificate per role")
     c.add_argument("--host", action="append", default=[], metavar="NAME",
                    help="a DNS name or IP address clients reach the router by (repeatable; 127.0.0.1 always)")
 
