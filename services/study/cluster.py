@@ -2,8 +2,8 @@
 
 The study process stays where it is (its directory, resume, merge and report are as without
 ``--scheduler``); :class:`DaskExecutor` sends each run unit (:data:`services.study.reproduce.Unit`)
-to a Dask worker as one task, :func:`run_unit`.  The worker runs the unit's trials as
-``freekick train`` children in a temporary directory of its own, each run hosting its own router on
+to a Dask worker as one task, :func:`run_unit`.  The worker runs the unit as one ``freekick train``
+child (a batched run for a unit of several trials) in a temporary directory of its own, hosting its own router on
 loopback (the embedded topology, linked to nothing) with fresh per-run credentials that the
 launcher writes on the worker (common.auth); nothing of a run crosses the network but the task and
 its result.  The result is the unit's files (episodes.csv, summary.json, the learner states, the
