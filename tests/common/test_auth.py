@@ -158,6 +158,22 @@ def test_unauthenticated_and_wrong_password_clients_are_refused(secured_router, 
         open_session(BusConfig(connect=[secured_router], auth=BusAuth(credential=load_credential(wrong))), wait_s=0.5)
 
 
+def _only_l2s_own_puts_and_token_arrive(l2, inbox) -> None:
+    """l2 forges l1's token and puts on its own cmd keys: only its own puts and token reach ``inbox``
+    (whatever l2 or others forged before)."""
+    token = l2.liveliness().declare_token(KEYS.alive("l1"))
+    own = l2.liveliness().declare_token(KEYS.alive("l2"))
+    try:
+        l2.put(KEYS.cmd("l2"), b"control")
+        l2.put(KEYS.batch_cmd("l2"), b"control")
+        assert inbox.wait(lambda b: KEYS.batch_cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
+        time.sleep(0.3)
+        assert inbox.keys == [KEYS.cmd("l2"), KEYS.batch_cmd("l2")] and inbox.tokens == {KEYS.alive("l2")}
+    finally:
+        token.undeclare()
+        own.undeclare()
+
+
 def test_a_role_cannot_put_on_another_roles_keys_nor_forge_its_token(secured_router, store):
     """l2 (authenticated) forges l1's cmd and report, the trainer's cmd, a sense, a look, an error and
     l1's token; none reaches a subscriber that may receive every key of the run.  Its own cmd does."""
@@ -174,16 +190,7 @@ def test_a_role_cannot_put_on_another_roles_keys_nor_forge_its_token(secured_rou
             l2.put(key, b"forged")
             stranger.put(key, b"forged")
         stranger.put(KEYS.cmd("l2"), b"forged")
-        token = l2.liveliness().declare_token(KEYS.alive("l1"))
-        own_token = l2.liveliness().declare_token(KEYS.alive("l2"))
-        l2.put(KEYS.cmd("l2"), b"control")
-        l2.put(KEYS.batch_cmd("l2"), b"control")
-        assert inbox.wait(lambda b: KEYS.batch_cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
-        time.sleep(0.3)
-        assert inbox.keys == [KEYS.cmd("l2"), KEYS.batch_cmd("l2")]
-        assert inbox.tokens == {KEYS.alive("l2")}
-        token.undeclare()
-        own_token.undeclare()
+        _only_l2s_own_puts_and_token_arrive(l2, inbox)
     finally:
         inbox.close()
         for s in (stranger, l2, watcher):
@@ -242,15 +249,8 @@ def test_a_listening_peer_enforces_the_acl_on_its_ingress(store):
         anon_token = anonymous.liveliness().declare_token(KEYS.alive("l1"))
         for key in (KEYS.cmd("l1"), KEYS.trainer_cmd, KEYS.look, KEYS.sense("l1")):
             l2.put(key, b"forged")
-        token = l2.liveliness().declare_token(KEYS.alive("l1"))
-        own = l2.liveliness().declare_token(KEYS.alive("l2"))
-        l2.put(KEYS.cmd("l2"), b"control")
-        l2.put(KEYS.batch_cmd("l2"), b"control")
-        assert inbox.wait(lambda b: KEYS.batch_cmd("l2") in b.keys and KEYS.alive("l2") in b.tokens)
-        time.sleep(0.3)
-        assert inbox.keys == [KEYS.cmd("l2"), KEYS.batch_cmd("l2")] and inbox.tokens == {KEYS.alive("l2")}
-        for t in (token, own, anon_token):
-            t.undeclare()
+        _only_l2s_own_puts_and_token_arrive(l2, inbox)
+        anon_token.undeclare()
     finally:
         inbox.close()
         for s in (anonymous, l2, server):
