@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import gzip
 import io
-import json
 import subprocess
 import sys
 import tempfile
@@ -27,12 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging
-from services.run_config import ConfigError, RunConfig, StudyConfig
-
-#: study.json's fields that decide the trials' runs (StudyConfig.record(); a study from before the
-#: opponent models had the planner opponents)
-_RUN_FIELDS = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
-               "defender_args", "goalie_args")
+from services.run_config import RunConfig, StudyConfig
 
 
 @dataclass
@@ -48,26 +42,6 @@ class Check:
         if self.difference is None:
             return f"{self.name}: identical ({self.rows} rows, {self.seconds:.0f} s)"
         return f"{self.name}: DIFFERS: {self.difference}"
-
-
-def saved_study(out: Path) -> StudyConfig:
-    """The StudyConfig a study directory was run with (from its study.json)."""
-    path = out / "study.json"
-    try:
-        saved = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise UsageError(f"{path} does not exist: not a study directory") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path} is not valid JSON ({exc})") from None
-    if not isinstance(saved, dict):
-        raise UsageError(f"{path} does not hold a study's parameters")
-    saved = {"opponents": "planner", "defender_args": [], "goalie_args": [], **saved}
-    try:
-        run = RunConfig(**{k: saved[k] for k in _RUN_FIELDS if k in saved})
-        return StudyConfig(out=out, experiments=tuple(saved.get("experiments", (1, 2, 3, 4))),
-                           trials=int(saved.get("trials", 10)), run=run)
-    except (ConfigError, TypeError, ValueError) as exc:
-        raise UsageError(f"{path}: {exc}") from None
 
 
 def study_rows(out: Path) -> tuple[list[str], dict[str, list[list[str]]]]:
@@ -190,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(f"--jobs must be at least 1, got {ns.jobs}")
         if not ns.trial_timeout > 0:
             raise UsageError(f"--trial-timeout must be positive, got {ns.trial_timeout}")
+        from services.study.reproduce import saved_study
+
         study = saved_study(ns.study)
         names = ns.trials or [RunConfig(experiment=e, trial=0).name for e in study.experiments]
         checks = check_trials(study, list(dict.fromkeys(names)), ns.jobs, ns.trial_timeout)

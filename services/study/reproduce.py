@@ -28,6 +28,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 from typing import Protocol
 
@@ -36,7 +37,14 @@ from common.auth import OBSERVER, RUN_ROLES, UPLINK, AuthError, BusAuth, Credent
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
-from services.run_config import BUSES, RunConfig, StudyConfig, add_run_arguments, run_config_from_args
+from services.run_config import (
+    BUSES,
+    ConfigError,
+    RunConfig,
+    StudyConfig,
+    add_run_arguments,
+    run_config_from_args,
+)
 from services.study.cluster import Scheduler, check_cluster_flags, parse_scheduler
 from services.study.launcher import available_cpus
 from services.study.packing import Unit, pack_trials, unit_flags, unit_name
@@ -359,7 +367,7 @@ def _parser() -> ArgumentParser:
                          "processes here (needs freekick[cluster]; docs/cluster.md)")
     ap.add_argument("--no-figures", action="store_true", help="run the trials only")
     ap.add_argument("--report-only", action="store_true",
-                    help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv")
+                    help="run nothing: redraw the figures, claims and REPORT from DIR/episodes.csv and DIR/study.json")
     ap.add_argument("--view", action="store_true", help="start the browser viewer on the study's runs, print its URL")
     ap.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
                     help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
@@ -377,28 +385,21 @@ def main(argv: list[str] | None = None) -> int:
             check_cluster_flags(ns.scheduler, view=ns.view, listen=ns.listen)
         preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin),
                                          "games": DEFAULT_GAMES}
-        if ns.report_only:  # describe the study that wrote DIR, not the defaults
-            saved = _saved_study(ns.out)
-            ns.trials = saved.get("trials") if ns.trials is None else ns.trials
-            ns.episodes = saved.get("episodes") if ns.episodes is None else ns.episodes
-            ns.experiments = saved.get("experiments", ns.experiments)
-            ns.defender_strength = saved.get("defender_strength", ns.defender_strength)
-            ns.goalie_strength = saved.get("goalie_strength", ns.goalie_strength)
-            ns.opponents = saved.get("opponents", "planner")   # a study from before the opponent models
-            ns.defender_args = saved.get("defender_args", ns.defender_args)
-            ns.goalie_args = saved.get("goalie_args", ns.goalie_args)
-        cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
-                          trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
-                          games=_given(ns.games, preset["games"]),
-                          run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
-                          bus=ns.bus, pin=ns.pin)
-        if ns.report_only:
+        if ns.report_only:  # describe the study that wrote DIR (its study.json), not the defaults
+            saved = saved_study(ns.out)
+            cfg = replace(saved, trials=_given(ns.trials, saved.trials),
+                          run=replace(saved.run, episodes=_given(ns.episodes, saved.run.episodes)))
             if not (cfg.out / "episodes.csv").is_file():
                 raise UsageError(f"{cfg.out / 'episodes.csv'} does not exist: nothing to report")
             from services.study.report import write_outputs
 
             print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
             return 0
+        cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
+                          trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
+                          games=_given(ns.games, preset["games"]),
+                          run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
+                          bus=ns.bus, pin=ns.pin)
         return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view, insecure=ns.insecure_bus,
                          bus_config=ns.bus_config, scheduler=ns.scheduler)
 
@@ -499,11 +500,32 @@ def study_credentials(study: Study) -> CredentialStore:
         raise UsageError(str(exc)) from None
 
 
-def _saved_study(out: Path) -> dict:
+#: study.json's fields that decide the trials' runs (StudyConfig.record(); a study from before the
+#: opponent models had the planner opponents)
+_RUN_FIELDS = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
+               "defender_args", "goalie_args")
+#: what a study.json written before the opponent models (and their knobs) had
+_BEFORE_OPPONENT_MODELS = {"opponents": "planner", "defender_args": [], "goalie_args": []}
+
+
+def saved_study(out: Path) -> StudyConfig:
+    """The StudyConfig a study directory was run with (from its study.json)."""
+    path = out / "study.json"
     try:
-        return json.loads((out / "study.json").read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return {}
+        saved = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"{path} does not exist: not a study directory") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path} is not valid JSON ({exc})") from None
+    if not isinstance(saved, dict):
+        raise UsageError(f"{path} does not hold a study's parameters")
+    saved = {**_BEFORE_OPPONENT_MODELS, **saved}
+    try:
+        run = RunConfig(**{k: saved[k] for k in _RUN_FIELDS if k in saved})
+        return StudyConfig(out=out, experiments=tuple(saved.get("experiments", (1, 2, 3, 4))),
+                           trials=int(saved.get("trials", 10)), run=run)
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise UsageError(f"{path}: {exc}") from None
 
 
 def _check_study_file(cfg: StudyConfig) -> None:
@@ -518,10 +540,8 @@ def _check_study_file(cfg: StudyConfig) -> None:
         except json.JSONDecodeError:
             old = None
         if old is not None:
-            keys = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
-                    "defender_args", "goalie_args")
-            old = {"opponents": "planner", "defender_args": [], "goalie_args": [], **old}   # older study files
-            same_runs = {k: old.get(k) for k in keys} == {k: mine[k] for k in keys}
+            old = {**_BEFORE_OPPONENT_MODELS, **old}   # older study files
+            same_runs = {k: old.get(k) for k in _RUN_FIELDS} == {k: mine[k] for k in _RUN_FIELDS}
             if not same_runs:
                 raise UsageError(f"{cfg.out} holds a study with other parameters ({path}); use another --out")
     path.write_text(json.dumps(mine, indent=2))

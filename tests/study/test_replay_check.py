@@ -25,6 +25,11 @@ def test_a_study_replays_and_an_edited_log_does_not(tmp_path):
     r = _cli("replay-check", str(out), "--trials", "exp1_trial01", "exp3_trial00")
     assert r.returncode == 0, r.stderr[-3000:]
     assert "exp1_trial01: identical (20 rows" in r.stderr and "2 of 2 trials replay identically" in r.stderr
+    # --report-only reads the same study.json: the report is of this study, not of the defaults
+    r = _cli("reproduce", "--out", str(out), "--report-only")
+    assert r.returncode == 0, r.stderr[-3000:]
+    report = (out / "REPORT.md").read_text()
+    assert "experiments 1, 3; 2 trials x 20 episodes" in report and "base seed 21" in report, report[:400]
     # the committed form: only the gzipped log, and one field of one row changed
     text = (out / "episodes.csv").read_text()
     (out / "episodes.csv").unlink()
@@ -42,3 +47,7 @@ def test_a_study_replays_and_an_edited_log_does_not(tmp_path):
     assert "exp1_trial01: DIFFERS: row 4 (episode 3), column 'kicker_cell'" in r.stderr, r.stderr
     r = _cli("replay-check", str(out), "--trials", "exp2_trial00")
     assert r.returncode == 2 and "no trial 'exp2_trial00'" in r.stderr, r.stderr
+    (out / "study.json").unlink()
+    for cmd in (("replay-check", str(out)), ("reproduce", "--out", str(out), "--report-only")):
+        r = _cli(*cmd)
+        assert r.returncode == 2 and "study.json does not exist" in r.stderr and "Traceback" not in r.stderr, r.stderr
