@@ -158,7 +158,8 @@ def _sends(keys: Keys, role: str) -> dict[str, list[str]]:
     if role == SERVER:
         return {"put": [keys.sense("*"), keys.error("*"), keys.look, keys.monitor,
                         keys.batch_sense("*"), keys.batch_error("*"), keys.batch_look],
-                "declare_queryable": [keys.init, keys.status], "reply": [keys.init, keys.status]}
+                "declare_queryable": [keys.init, keys.status, keys.recent],
+                "reply": [keys.init, keys.status, keys.recent]}
     if role == TRAINER:
         return {"put": [keys.trainer_cmd, keys.batch_trainer_cmd], "liveliness_token": [keys.alive_trainer]}
     if role == UPLINK:
@@ -186,7 +187,7 @@ def acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
         keys = Keys(run)
         rules.append(_rule(f"{run}:receive", MESSAGES, ["egress"], [f"{keys.root}/**"]))
         rules.append(_rule(f"{run}:read", READ_MESSAGES, ["ingress"], [f"{keys.root}/**"]))
-        rules.append(_rule(f"{run}:ask", ["query"], ["ingress"], [keys.init, keys.status]))
+        rules.append(_rule(f"{run}:ask", ["query"], ["ingress"], [keys.init, keys.status, keys.recent]))
         for user, role in members:
             sends = _sends(keys, role)
             if not sends:

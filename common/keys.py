@@ -39,7 +39,7 @@ class Keys:
     'fk/demo/**/cmd'
     """
 
-    __slots__ = ("run", "root", "init", "status", "look", "trainer_cmd", "monitor", "alive_trainer",
+    __slots__ = ("run", "root", "init", "status", "recent", "look", "trainer_cmd", "monitor", "alive_trainer",
                  "alive_server", "alive_all", "cmd_every", "report_all", "batch_look", "batch_trainer_cmd",
                  "batch_report_all")
 
@@ -48,6 +48,8 @@ class Keys:
         self.root = f"fk/{run}"
         self.init = f"{self.root}/server/init"
         self.status = f"{self.root}/server/status"
+        #: extension: the server's recent monitor records, asked for by a viewer (sim_server.recent)
+        self.recent = f"{self.root}/server/recent"
         self.look = f"{self.root}/trainer/look"
         self.trainer_cmd = f"{self.root}/trainer/cmd"
         self.monitor = f"{self.root}/monitor"

@@ -2,7 +2,8 @@
 
 Zenoh entities (keys of PROTOCOL.md, common.keys):
 
-* queryables ``server/init`` (join) and ``server/status`` (StatusReply);
+* queryables ``server/init`` (join), ``server/status`` (StatusReply) and ``server/recent`` (the newest
+  monitor records and episode says for a viewer that asks instead of subscribing, sim_server.recent);
 * a liveliness subscriber on ``alive/*`` (history on): who is present;
 * one callback subscriber on ``**/cmd`` (the players' and the trainer's): drop what is not on a joined
   participant's key or lacks the token of its join (before decoding), decode (sim_server.wire's fast
@@ -40,6 +41,7 @@ from common.keys import Keys, id_from_key, player_id
 from common.protocol import PROTOCOL_VERSION, DecodeError, InitReply, InitRequest, StatusReply, decode, encode
 from sim_server.batch import BatchSim, batch_transport, single_transport
 from sim_server.params import ServerParams
+from sim_server.recent import RecentRecords, episode_says, parse_since
 from sim_server.record import GameRecorder
 from sim_server.simulation import JoinRefused, Simulation
 from sim_server.wire import packer
@@ -48,7 +50,7 @@ log = logging.getLogger("sim_server")
 
 TRAINER = "trainer"
 COUNTERS = ("late", "malformed", "refused", "timeouts", "unjoined", "duplicate", "init_refused", "joins",
-            "monitor_sent", "silenced", "forged")
+            "monitor_sent", "recent_sent", "silenced", "forged")
 #: a participant that missed this many cycles in a row (each a synch timeout) is no longer waited for
 #: until it answers again, as rcssserver drops a client that stays silent
 SILENT_AFTER = 3
@@ -110,6 +112,8 @@ class SimServer:
         self._sense_pubs: dict[str, zenoh.Publisher] = {}
         self._error_pubs: dict[str, zenoh.Publisher] = {}
         self._monitor_on = False
+        #: the recent records and says for a viewer that asks (server/recent, sim_server.recent)
+        self.recent = RecentRecords()
         self._recorder = GameRecorder(record, run, params) if record else None
         self._entities: list[Any] = []
         #: the participants the run starts with (``--wait-for``): until every one of them has joined
@@ -137,6 +141,7 @@ class SimServer:
             s.declare_subscriber(k.cmd_every, self._on_cmd),
             s.declare_queryable(k.init, self._on_init),
             s.declare_queryable(k.status, self._on_status),
+            s.declare_queryable(k.recent, self._on_recent),
         ]
 
     def close(self) -> None:
@@ -325,6 +330,14 @@ class SimServer:
         except Exception as exc:
             log.warning("status reply failed: %s", exc)
 
+    def _on_recent(self, query: zenoh.Query) -> None:
+        try:
+            query.reply(self.keys.recent, self.recent.reply(parse_since(query.parameters)))
+            with self.lock:
+                self.counters["recent_sent"] += 1
+        except Exception as exc:
+            log.warning("recent reply failed: %s", exc)
+
     # ---- silent participants ---------------------------------------------------------------------
     def _missed_cycles(self, missing: list[str]) -> None:
         """Count a timed-out cycle against each participant that did not answer it; one that missed
@@ -457,7 +470,8 @@ class SimServer:
                 claim = False
         out = self._encode_senses(sim, players)
         look = None
-        if trainer or self._monitor_on or self._recorder is not None:
+        recent = self.recent if self.recent.watched else None
+        if trainer or self._monitor_on or self._recorder is not None or recent is not None:
             look = self._encode_look(sim)
         t_put = time.perf_counter()
         for pub, data in zip(pubs, out, strict=True):  # back to back: zenoh batches them into fewer writes
@@ -466,8 +480,10 @@ class SimServer:
             self._look_pub.put(look)
         self._put_done = t = time.perf_counter()
         self.timing["us_put"] += int((t - t_put) * 1e6)
-        if look is not None and (self._monitor_on or self._recorder is not None):
+        if look is not None and (self._monitor_on or self._recorder is not None or recent is not None):
             look = self.transport.monitor_look(look)   # game 0's of a batch
+            if recent is not None:
+                recent.add(sim.cycle, look)
             if self._monitor_on:
                 self._monitor_pub.put(look)
                 self.counters["monitor_sent"] += 1
@@ -491,6 +507,10 @@ class SimServer:
         self._begun = False
         tcmd = pending.pop(TRAINER, None)
         if tcmd is not None and tcmd.cmds:
+            if self.recent.watched:
+                says = episode_says(tcmd.cmds if self.games is None else tcmd.cmds[0])
+                if says:
+                    self.recent.add_says(tcmd.cycle, says)
             for problem in sim.trainer_cmds(tcmd.cmds):
                 with self.lock:
                     self._count("refused", f"trainer: {problem}")

@@ -259,3 +259,31 @@ class SenseEncoder:
 
 _MAP_HEADERS = [bytes([0x80 | n]) for n in range(16)]
 _NO_HEAR: list = []
+
+
+# ---- reading a look's bytes without decoding it (the recent-records store, the viewer) -------------
+_BALL_AT = b"\xa4ball\x84\xa1x\xcb"   # the ball map as LookEncoder packs it: "ball" {"x": float64 ...
+_Y_AT = b"\xa1y\xcb"
+_CYCLE_AT = b"\x86\xa5cycle"
+_UINT = {0xcc: ">B", 0xcd: ">H", 0xce: ">I", 0xcf: ">Q"}
+
+
+def look_ball_xy(data: bytes) -> tuple[float, float] | None:
+    """The ball's x, y in a look's bytes (None: not LookEncoder's layout; decode it instead)."""
+    i = data.find(_BALL_AT)
+    if i < 0 or data[i + 17:i + 20] != _Y_AT or len(data) < i + 28:
+        return None
+    return struct.unpack_from(">d", data, i + 9)[0], struct.unpack_from(">d", data, i + 20)[0]
+
+
+def look_cycle(data: bytes) -> int | None:
+    """A look's cycle in its bytes (None: not LookEncoder's layout)."""
+    if not data.startswith(_CYCLE_AT) or len(data) < 8:
+        return None
+    b = data[7]
+    if b < 0x80:
+        return b
+    fmt = _UINT.get(b)
+    if fmt is None or len(data) < 8 + struct.calcsize(fmt):
+        return None
+    return struct.unpack_from(fmt, data, 8)[0]

@@ -23,6 +23,7 @@ import threading
 from typing import Any
 
 from services.learning import N_CELLS, Learner, Situation, get_experiment
+from sim_server.recent import episode_says
 
 log = logging.getLogger("services.viewer")
 
@@ -32,12 +33,7 @@ KEEP = 16   # reports kept per learner, by episode (more than the episodes betwe
 
 def trainer_says(cmd: Any) -> list[dict]:
     """The ``say`` payloads with an ``ev`` in one decoded trainer cmd map."""
-    out = []
-    if isinstance(cmd, dict):
-        for c in cmd.get("cmds") or []:
-            if isinstance(c, list) and len(c) == 2 and c[0] == "say" and isinstance(c[1], dict) and "ev" in c[1]:
-                out.append(c[1])
-    return out
+    return episode_says(cmd.get("cmds")) if isinstance(cmd, dict) and isinstance(cmd.get("cmds"), list) else []
 
 
 def policy(role: str, experiment: int, report: dict, positions: dict[str, tuple[float, float]]) -> list[float] | None:

@@ -1,18 +1,21 @@
-"""The live side of the viewer: passive zenoh subscriptions of one run.
+"""The live side of the viewer: passive zenoh subscriptions of one run, and queries of its server.
 
-* ``fk/{run}/monitor`` (the whole true state every cycle) and ``fk/{run}/trainer/cmd`` (the
-  trainer's episode says) are subscribed only while a browser watches (:meth:`LiveSource.watch`),
-  so the server's monitor stream stays off otherwise (it publishes only while it has a matching
-  subscriber);
+* While a browser watches (:meth:`LiveSource.watch`), the viewer asks the server for its recent
+  monitor records and the trainer's episode says (``fk/{run}/server/recent?since=N``,
+  sim_server.recent) once per poll, at the web server's pace (:meth:`LiveSource.poll`): one query
+  and one reply a poll instead of two messages every cycle, so nothing is put, forwarded or
+  received per cycle for the viewer and the server's monitor stream stays off.  While
+  :data:`ASK_MISSES` queries in a row find nobody to answer (a log played back by ``freekick replay``
+  on ``fk/{run}/monitor``, an older server, a server not up yet), the run is also watched the way
+  PROTOCOL.md offers, until a query is answered: ``fk/{run}/monitor`` and ``fk/{run}/trainer/cmd``
+  are subscribed, into zenoh ring channels (the newest :data:`RING` samples kept on zenoh's side, no
+  Python callback per cycle) drained by each poll.
 * ``fk/{run}/player/*/report`` (the learners' per-episode reports) and the run's liveliness tokens
   ``fk/{run}/alive/*`` are subscribed all along (a few messages per episode).
 
-The two per-cycle keys are received into zenoh ring channels (the newest :data:`RING` samples are
-kept on zenoh's side, older ones dropped; no Python callback runs per cycle), drained by
-:meth:`LiveSource.poll` at the web server's pace: it reads only the ball's position out of each
-monitor record (for the trail) and decodes just the newest one and the one of a ``go``.  So a slow
-viewer or browser loses samples and never slows the lockstep, and no subscriber ever blocks the
-router.  Nothing is queried.
+Of each record only the ball's position is read (for the trail) and the newest one is decoded (and
+the one of each episode say, for the positions of the policy).  A slow viewer or browser loses
+records and never slows the lockstep, and no subscriber ever blocks the router.
 
 Follow mode (``prefix`` instead of ``run``): watch the first run, in id order, whose id starts with
 the prefix and whose trainer token lives (``fk/*/alive/trainer``), and move on to the next one when it
@@ -21,7 +24,7 @@ ends (how ``freekick reproduce --view`` follows a study's trials).
 
 from __future__ import annotations
 
-import struct
+import math
 import threading
 import time
 from collections import deque
@@ -34,13 +37,13 @@ import zenoh
 from common.keys import RUN_ID, Keys, id_from_key
 from services.viewer.episodes import EpisodeTracker, trainer_says
 from services.viewer.frames import Trail, frame
+from sim_server.recent import decode_reply
+from sim_server.wire import look_ball_xy, look_cycle
 
 STALE_S = 3.0   # no monitor record for this long while watched: the page says so
-RING = 256      # per-cycle samples kept between two polls (a poll every 1/FPS s: about 50 at 1000 cycles/s)
-_BALL = b"\xa4ball\x84\xa1x\xcb"   # the look's ball map as sim_server.wire.LookEncoder packs it
-_Y = b"\xa1y\xcb"
-_CYCLE = b"\x86\xa5cycle"
-_INT = {0xcc: ">B", 0xcd: ">H", 0xce: ">I", 0xcf: ">Q"}
+RING = 256      # per-cycle samples kept between two polls (a poll every 1/FPS s: about 200 at 1000 cycles/s)
+ASK_TIMEOUT_S = 0.15  # a recent-records query is over after this (a loopback reply takes about 1 ms)
+ASK_MISSES = 3        # queries in a row that nobody answered: subscribe to the monitor stream instead
 
 
 @dataclass
@@ -53,23 +56,19 @@ class Poll:
     run: str | None
 
 
-def ball_xy(data: bytes) -> tuple[float, float] | None:
-    """The ball's x, y out of a monitor record's bytes without decoding it (None: another layout)."""
-    i = data.find(_BALL)
-    if i < 0 or data[i + 17:i + 20] != _Y:
-        return None
-    return struct.unpack_from(">d", data, i + 9)[0], struct.unpack_from(">d", data, i + 20)[0]
-
-
-def record_cycle(data: bytes) -> int | None:
-    """A monitor record's cycle out of its bytes (None: another layout)."""
-    if not data.startswith(_CYCLE) or len(data) < 8:
-        return None
-    b = data[7]
-    if b < 0x80:
-        return b
-    fmt = _INT.get(b)
-    return struct.unpack_from(fmt, data, 8)[0] if fmt else None
+def _record_ball(data: bytes) -> tuple[float, float] | None:
+    """The ball's x, y of a monitor record (read in place, or decoded when laid out otherwise)."""
+    xy = look_ball_xy(data)
+    if xy is None:   # not the server's layout (a replayed log, say): decode it
+        look = _unpack(data)
+        ball = look.get("ball") if isinstance(look, dict) else None
+        if not isinstance(ball, dict):
+            return None
+        x, y = ball.get("x", 0.0), ball.get("y", 0.0)
+        if not isinstance(x, (int, float)) or not isinstance(y, (int, float)):
+            return None
+        xy = float(x), float(y)
+    return xy if math.isfinite(xy[0]) and math.isfinite(xy[1]) else None
 
 
 def _unpack(data: bytes) -> Any:
@@ -99,7 +98,11 @@ class LiveSource:
         self.episodes = EpisodeTracker()
         self._ep_version = -1
         self._watching = False
-        self._subs: list[Any] = []             # monitor, trainer cmd ring channels (while watched)
+        self._subs: list[Any] = []             # monitor, trainer cmd ring channels (while watched, fallback)
+        self._asking = False                   # watched by asking the server (server/recent)
+        self._ask: Any = None                  # the replies' handler of the last poll's query
+        self._ask_misses = 0                   # queries in a row nobody answered
+        self._since: int | None = None         # the newest cycle received so far
         self._run_subs: list[Any] = []         # reports + tokens (while the run is the one shown)
         self._follow_sub = None
         self.run: str | None = None
@@ -111,25 +114,12 @@ class LiveSource:
 
     # ---- the per-cycle keys, drained by poll() -------------------------------------------------
     def _drain(self) -> None:
+        if self._asking and self.run is not None:
+            self._drain_asked()
         mon, cmd = (self._subs + [None, None])[:2]
         if mon is None:
             return
-        got = False
-        while (sample := mon.try_recv()) is not None:
-            data = sample.payload.to_bytes()
-            xy = ball_xy(data)
-            if xy is None:   # not the server's layout (a replayed log, say): decode it
-                look = _unpack(data)
-                ball = look.get("ball") if isinstance(look, dict) else None
-                xy = (float(ball.get("x", 0.0)), float(ball.get("y", 0.0))) if isinstance(ball, dict) else None
-            if xy is not None:
-                self._trail.add(*xy)
-            self._recent.append((record_cycle(data), data))
-            got = True
-        if got:
-            self._latest = self._recent[-1][1]
-            self._seq += 1
-            self._last_data = time.monotonic()
+        self._add_records([sample.payload.to_bytes() for sample in iter(mon.try_recv, None)])
         while cmd is not None and (sample := cmd.try_recv()) is not None:
             data = sample.payload.to_bytes()
             if b"ev" not in data:   # the common cycle: an empty cmd, nothing to decode
@@ -140,6 +130,49 @@ class LiveSource:
                 pos = self._positions(msg.get("cycle"))
                 for ev in says:
                     self.episodes.on_say(ev, pos)
+
+    def _add_records(self, records: list[bytes], balls: list[tuple[float, float]] | None = None) -> None:
+        """Monitor records, oldest first: the recent ones by cycle, the newest; and the trail, from
+        ``balls`` (the ball of every cycle, from the server) or else from the records themselves."""
+        if balls is None:
+            balls = [xy for xy in map(_record_ball, records) if xy is not None]
+        for xy in balls:
+            self._trail.add(*xy)
+        for data in records:
+            self._recent.append((look_cycle(data), data))
+        if records:
+            self._latest = self._recent[-1][1]
+            self._seq += 1
+            self._last_data = time.monotonic()
+
+    def _drain_asked(self) -> None:
+        """Take the reply to the last poll's query and ask again (polls are at least 1/60 s apart and a
+        loopback reply takes about a millisecond; one that is not there by the next poll is not taken)."""
+        replies, self._ask = self._ask, None
+        if replies is not None:
+            try:
+                reply = replies.try_recv()
+            except Exception:
+                reply = None
+            got = decode_reply(reply.ok.payload.to_bytes()) if reply is not None and reply.ok is not None else None
+            if got is None:
+                self._ask_misses += 1
+                if self._ask_misses >= ASK_MISSES and not self._subs:
+                    self._subscribe()   # nobody answers (yet): the monitor stream, as PROTOCOL.md has it
+            else:
+                self._ask_misses = 0
+                if self._subs:          # the server answers after all: the stream is no longer needed
+                    self._undeclare(self._subs)
+                if got.cycle is not None:
+                    self._since = got.cycle
+                self._add_records(got.records, got.balls)
+                for say_cycle, ev in got.says:
+                    self.episodes.on_say(ev, self._positions(say_cycle))
+        selector = Keys(self.run).recent + ("" if self._since is None else f"?since={self._since}")
+        try:
+            self._ask = self.session.get(selector, timeout=ASK_TIMEOUT_S)
+        except Exception:   # a closed session: the status line will say the data stopped
+            self._ask = None
 
     def _positions(self, cycle: Any) -> dict[str, tuple[float, float]]:
         """Everybody's position in the monitor record of ``cycle`` (else the newest one)."""
@@ -193,6 +226,7 @@ class LiveSource:
         """Show ``run`` from now on (declare its subscribers, forget the previous run's state)."""
         self._undeclare(self._subs)
         self._undeclare(self._run_subs)
+        self._asking, self._ask, self._since = False, None, None
         with self._lock:
             self.run, self._latest, self._present = run, None, set()
             self._recent.clear()
@@ -211,6 +245,9 @@ class LiveSource:
             self._declare_watch()
 
     def _declare_watch(self) -> None:
+        self._asking, self._ask, self._ask_misses = True, None, 0
+
+    def _subscribe(self) -> None:
         k = Keys(self.run)
         ring = zenoh.handlers.RingChannel
         self._subs += [self.session.declare_subscriber(k.monitor, ring(RING)),
@@ -224,6 +261,7 @@ class LiveSource:
         if on and self.run is not None:
             self._declare_watch()
         elif not on:
+            self._asking, self._ask = False, None
             self._undeclare(self._subs)
 
     def _status(self, now: float) -> str:

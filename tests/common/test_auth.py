@@ -118,7 +118,7 @@ def test_acl_is_default_deny_and_grants_each_role_its_own_keys():
     assert set(puts("server")) == {KEYS.sense("*"), KEYS.error("*"), KEYS.look, KEYS.monitor,
                                    KEYS.batch_sense("*"), KEYS.batch_error("*"), KEYS.batch_look}
     assert rules[f"{RUN}.l2:liveliness_token"]["key_exprs"] == [KEYS.alive("l2")]
-    assert rules[f"{RUN}.server:reply"]["key_exprs"] == [KEYS.init, KEYS.status]
+    assert rules[f"{RUN}.server:reply"]["key_exprs"] == [KEYS.init, KEYS.status, KEYS.recent]
     # everyone of the run may receive within the run, send nothing outside it; outside the run it may only
     # find the runs whose trainer is there (read-only)
     outside = [r for r in acl["rules"] if not all(e.startswith(f"fk/{RUN}/") for e in r["key_exprs"])]

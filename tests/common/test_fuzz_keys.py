@@ -3,8 +3,10 @@
 For each key the payloads go through the very callback the process's zenoh subscriber or queryable
 calls, on a stand-in session (no router): the server's ``player/{id}/cmd`` and ``trainer/cmd``
 (``SimServer._on_cmd``, then the server's own step and publish: the next senses and look are
-encoded, where a trainer move of 1e308 used to crash) and its ``server/init`` query
-(``SimServer._on_init``); the trainer's ``look`` and ``player/*/report`` (``TrainerLink._on_look``,
+encoded, where a trainer move of 1e308 used to crash), its ``server/init`` query
+(``SimServer._on_init``) and its ``server/recent`` query's parameters (``SimServer._on_recent``);
+the viewer's reading of a ``server/recent`` reply (``sim_server.recent.decode_reply`` into its
+``LiveSource``); the trainer's ``look`` and ``player/*/report`` (``TrainerLink._on_look``,
 ``TrainerLink._on_report`` then a flush); each player's ``sense`` and ``error``
 (``PlayerLink._on_sense`` / ``_on_error``) for the kicker, the receiver, both Trilearn-like
 opponents and both planner opponents.
@@ -56,8 +58,11 @@ from services.players.trilearn_defender import TrilearnDefender
 from services.players.trilearn_goalie import TrilearnGoalie
 from services.run_config import RunConfig
 from services.trainer.trainer import Trainer, TrainerConfig, TrainerLink
+from services.viewer.live import LiveSource
 from sim_server.params import ServerParams
+from sim_server.recent import REPLY_MAX, decode_reply
 from sim_server.server import STEPPING, TRAINER, SimServer
+from sim_server.wire import look_cycle
 from tests.stand_in import StandInSession
 
 RUN = "fuzz"
@@ -323,6 +328,52 @@ def test_server_init_queries(data) -> None:
         assert reply, reply
         assert reply.ok or not (reply.error or "").startswith("server error"), reply.error
         _step_and_check(srv, session)
+
+
+@FUZZ
+@given(since=st.one_of(st.none(), text, st.integers(-(2**63), 2**64 - 1).map(str)), watched=st.booleans())
+def test_server_recent_queries(since, watched) -> None:
+    srv, session = _server("play_on")
+    if watched:
+        srv.recent.reply(None)
+    _step_and_check(srv, session)
+    query = _Query(None)
+    query.parameters = {} if since is None else {"since": since}
+    srv._on_recent(query)
+    assert len(query.replies) == 1 and len(query.replies[0]) <= REPLY_MAX
+    got = decode_reply(query.replies[0])
+    assert got is not None and all(look_cycle(r) is not None for r in got.records)
+    if not watched:
+        assert not got.records   # kept only while somebody asks
+    elif since is None:
+        assert got.records
+
+
+def recent_wire() -> st.SearchStrategy:
+    record = st.one_of(st.just(_legal_look(7)), st.binary(max_size=40), text)
+    return _opt({"cycle": st.one_of(st.integers(-(2**63), 2**64 - 1), number),
+                 "balls": st.lists(st.one_of(st.lists(number, max_size=4), scalar), max_size=5),
+                 "records": st.lists(record, max_size=3),
+                 "says": st.lists(st.one_of(st.tuples(st.integers(0, 50), st.dictionaries(text, scalar, max_size=4))
+                                            .map(list), scalar), max_size=4)})
+
+
+@FUZZ
+@given(data=st.data())
+def test_viewer_recent_replies(data) -> None:
+    """The viewer's side of server/recent: whatever the reply, the page's frame and panel stay sane."""
+    source = LiveSource(StandInSession(), "tcp/127.0.0.1:1", run=RUN)
+    for _ in range(data.draw(st.integers(1, 4))):
+        got = decode_reply(data.draw(payloads(recent_wire())))
+        if got is not None:
+            source._add_records(got.records, got.balls)
+            for cycle, ev in got.says:
+                source.episodes.on_say(ev, source._positions(cycle))
+        polled = source.poll()
+        if polled.frame is not None:
+            assert all(math.isfinite(v) for v in polled.frame["ball"])
+        source.episodes.snapshot()
+    source.close()
 
 
 # ---- the trainer -------------------------------------------------------------------------------

@@ -17,12 +17,12 @@ from tests.viewer.conftest import start_viewer
 LIVE_WAIT_S = 60.0
 
 
-def monitor_sent(session, run: str) -> int | None:
-    """The server's monitor_sent counter (one server/status query)."""
+def counters(session, run: str) -> dict[str, int] | None:
+    """The server's counters (one server/status query)."""
     for reply in session.get(Keys(run).status, timeout=5.0):
         st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
         if st:
-            return st.counters["monitor_sent"]
+            return st.counters
     return None
 
 
@@ -69,20 +69,26 @@ def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path
         assert browser.save_screenshot(str(shot)) and shot.stat().st_size > 10_000
         if os.environ.get("FK_VIEWER_SCREENSHOT"):   # how docs/viewer.png is made
             shutil.copy(shot, REPO / "docs" / "viewer.png")
-        # nobody watching: the viewer unsubscribes and the server's monitor stream stops
+        # watched by asking: the page's viewer queries the server's recent records and nothing is
+        # published per cycle for it (the monitor stream stays off); nobody watching: the questions stop
         session = open_session(BusConfig(connect=[router]))
         try:
-            assert monitor_sent(session, run) > 0
+            before = counters(session, run)
+            _wait("a few cycles", lambda: counters(session, run)["recent_sent"] >= before["recent_sent"] + 5, 20)
+            after = counters(session, run)
+            assert after["monitor_sent"] == before["monitor_sent"]
+            assert _text(browser, "cycle").isdigit() and int(_text(browser, "cycle")) > seen[-1][0]
             browser.get("about:blank")
             last = [None]
 
             def stopped() -> bool:
                 time.sleep(0.5)
-                now = monitor_sent(session, run)
-                same, last[0] = now is not None and now == last[0], now
+                now = counters(session, run)["recent_sent"]
+                same, last[0] = now == last[0], now
                 return same
 
-            _wait("the monitor stream stopping once the page is left", stopped, 20)
+            _wait("the questions stopping once the page is left", stopped, 20)
+            assert counters(session, run)["monitor_sent"] == before["monitor_sent"]
         finally:
             close_quietly(session)
         assert train.poll() is None
