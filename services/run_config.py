@@ -226,6 +226,7 @@ class StudyConfig:
     bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
     pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
     trial_timeout_s: float = 3600.0
+    tls: bool = False        # each run on its own mutual-TLS bus (freekick train --tls), linked to nothing
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "experiments", tuple(self.experiments))
@@ -238,6 +239,8 @@ class StudyConfig:
         check_games(self.games)
         if self.bus not in BUSES:
             raise ConfigError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
+        if self.tls and self.bus != "linked":
+            raise ConfigError("--tls runs every trial on a bus of its own: it does not go with --bus shared")
 
     def trial_runs(self) -> list[RunConfig]:
         """Every trial's RunConfig, experiment by experiment."""
@@ -249,4 +252,4 @@ class StudyConfig:
         shared = {k: v for k, v in asdict(self.run).items() if k not in ("experiment", "trial")}
         return {"experiments": list(self.experiments), "trials": self.trials, **shared, "jobs": self.jobs,
                 "games": self.games,
-                "bus": self.bus, "pin": self.pin, "trial_timeout_s": self.trial_timeout_s}
+                "bus": self.bus, "pin": self.pin, "trial_timeout_s": self.trial_timeout_s, "tls": self.tls}

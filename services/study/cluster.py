@@ -5,7 +5,7 @@ The study process stays where it is (its directory, resume, merge and report are
 to a Dask worker as one task, :func:`run_unit`.  The worker runs the unit as one ``freekick train``
 child (a batched run for a unit of several trials) in a temporary directory of its own, hosting its own router on
 loopback (the embedded topology, linked to nothing) with fresh per-run credentials that the
-launcher writes on the worker (common.auth); nothing of a run crosses the network but the task and
+launcher writes on the worker (common.auth; with ``--tls`` its certificates, common.tls); nothing of a run crosses the network but the task and
 its result.  The result is the unit's files (episodes.csv, summary.json, the learner states, the
 logs: everything but the credentials and the lock files), as bytes.  The study writes them into
 the trials' directories only when every trial of the unit is complete, summary.json of each last,
@@ -51,8 +51,8 @@ SLOTS = 512
 #: its tasks go to other workers, up to distributed.scheduler.allowed-failures times)
 RETRIES = 2
 POLL_S = 0.5                 # how often a waiting unit looks at its children, or its future
-#: what a trial directory holds that is not returned: the run's credentials, the writers' locks
-SKIP_DIRS = ("auth",)
+#: what a trial directory holds that is not returned: the run's credentials (passwords, TLS keys), the writers' locks
+SKIP_DIRS = ("auth", "tls")
 SKIP_SUFFIXES = (".lock",)
 COMMIT_LAST = "summary.json"  # a trial is complete once its summary says so: it is written last
 
@@ -111,6 +111,7 @@ class UnitJob:
     trials: tuple[RunConfig, ...]
     run_ids: tuple[str, ...]
     insecure: bool = False
+    tls: bool = False               # the run's bus on mutual TLS (freekick train --tls) instead of usrpwd
     bus_config: str | None = None   # the text of the study's --bus-config (its path is the study machine's)
     timeout_s: float = 3600.0
 
@@ -150,7 +151,8 @@ def run_unit(job: UnitJob) -> UnitOutput:
         log_dir = tmp / unit_name(job.trials)   # a one-trial unit's is its trial's directory
         log_dir.mkdir(exist_ok=True)
         logs.append(open(log_dir / "train.log", "w"))
-        cmd = train_command(job.trials, tmp, lambda t: ids[t.name], insecure=job.insecure, bus_config=bus_config)
+        cmd = train_command(job.trials, tmp, lambda t: ids[t.name], insecure=job.insecure, bus_config=bus_config,
+                            tls=job.tls)
         procs.append(subprocess.Popen(cmd, stdout=logs[-1], stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                       preexec_fn=die_with_parent))
         ended = _wait_all(procs, job.timeout_s)[0]
@@ -294,7 +296,8 @@ class DaskExecutor:
 
     def job(self, unit: Unit) -> UnitJob:
         return UnitJob(trials=tuple(unit), run_ids=tuple(self.study.run_id(t) for t in unit), insecure=self.insecure,
-                       bus_config=self.bus_config_text, timeout_s=self.study.cfg.trial_timeout_s)
+                       tls=self.study.cfg.tls, bus_config=self.bus_config_text,
+                       timeout_s=self.study.cfg.trial_timeout_s)
 
     def run_unit(self, unit: Unit) -> dict[str, str]:
         from distributed import CancelledError, KilledWorker

@@ -90,10 +90,11 @@ def compare(name: str, header: list[str], want: list[list[str]], got_path: Path)
 
 
 def _train_command(study: StudyConfig, trial: RunConfig, runs_dir: Path) -> list[str]:
-    """The trial's run as the study started it (its flags and run id), alone on an embedded bus."""
+    """The trial's run as the study started it (its flags and run id, on mutual TLS when the study
+    was), alone on an embedded bus."""
     from services.study.reproduce import Study, train_command
 
-    return train_command((trial,), runs_dir, Study(study).run_id)
+    return train_command((trial,), runs_dir, Study(study).run_id, tls=study.tls)
 
 
 def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: float) -> list[Check]:

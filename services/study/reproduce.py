@@ -5,7 +5,8 @@ child: one trial, or up to ``--games`` consecutive trials of an experiment playe
 batched run (:mod:`services.study.packing`).  The local executor (the default): one router (hosted
 in this process's own zenoh session) carries every run, each trial under its own run id, ``--jobs``
 children at once.  With ``--scheduler`` the units go to the workers of a Dask cluster instead
-(:mod:`services.study.cluster`, docs/cluster.md).  The study is
+(:mod:`services.study.cluster`, docs/cluster.md).  With ``--tls`` there is no study router: every
+unit is a ``freekick train --tls`` run on a mutual-TLS bus of its own (the same rows).  The study is
 resumable: a finished trial (its ``summary.json`` says complete and its CSV has every episode) is
 never rerun; a half-done trial is restarted from scratch (its partial log is kept aside as
 ``episodes.partial.csv``), so the merged ``DIR/episodes.csv`` never loses or duplicates an episode.
@@ -111,14 +112,15 @@ def prepare_trial_dir(d: Path) -> None:
 
 def train_command(unit: Unit, runs_dir: Path, run_id: Callable[[RunConfig], str], endpoint: str | None = None,
                   bus: str = "linked", auth_dir: Path | None = None, insecure: bool = False,
-                  bus_config: str | None = None, cpu: int | None = None) -> list[str]:
+                  bus_config: str | None = None, cpu: int | None = None, tls: bool = False) -> list[str]:
     """The ``freekick train`` command of one unit: its trials' directories under ``runs_dir``, their
     run ids ``run_id(trial)`` (a batched run for a unit of several: services.study.packing.unit_flags).
 
     ``endpoint``: the study router the run links its own router to (``bus`` "linked": ``--uplink``)
     or joins (``--connect``); None: the run hosts its own router and links to nothing (a Dask worker).
     ``auth_dir``: the study's credential store; without it the run writes fresh credentials of its
-    own (common.auth), or none with ``insecure``.
+    own (common.auth), or none with ``insecure``.  ``tls``: the run hosts its own mutual-TLS bus with
+    certificates the launcher makes for it (``freekick train --tls``; no ``endpoint``, no ``auth_dir``).
     """
     cmd = [sys.executable, "-m", "services.cli", "train", *unit_flags(unit, runs_dir, run_id),
            "--progress", "0", "--fresh", "--lowlatency"]
@@ -126,7 +128,9 @@ def train_command(unit: Unit, runs_dir: Path, run_id: Callable[[RunConfig], str]
         cmd += ["--uplink" if bus == "linked" else "--connect", endpoint]
     if cpu is not None:
         cmd += ["--cpu", str(cpu)]
-    if auth_dir is not None:
+    if tls:
+        cmd += ["--tls"]
+    elif auth_dir is not None:
         cmd += ["--auth-dir", str(auth_dir)]
     elif insecure:
         cmd += ["--insecure-bus"]
@@ -241,9 +245,10 @@ class Study:
 
 class LocalExecutor:
     """Runs each unit as one ``freekick train`` child of this process whose router links to the study
-    router at ``endpoint``; ``cfg.jobs`` units at once, each run pinned to a CPU (``cfg.pin``)."""
+    router at ``endpoint`` (None with ``cfg.tls``: each run on its own mutual-TLS bus, linked to nothing);
+    ``cfg.jobs`` units at once, each run pinned to a CPU (``cfg.pin``)."""
 
-    def __init__(self, study: Study, endpoint: str) -> None:
+    def __init__(self, study: Study, endpoint: str | None) -> None:
         self.study, self.endpoint = study, endpoint
         self.slots = study.cfg.jobs
         self.lock = threading.Lock()
@@ -263,7 +268,7 @@ class LocalExecutor:
     def command(self, unit: Unit, cpu: int | None = None) -> list[str]:
         s = self.study
         return train_command(unit, s.runs_dir, s.run_id, self.endpoint, s.cfg.bus, s.auth_dir, s.auth_dir is None,
-                             s.bus_config, cpu)
+                             s.bus_config, cpu, tls=s.cfg.tls)
 
     def run_unit(self, unit: Unit) -> dict[str, str]:
         """One child for the unit (a batched run for several trials: its games end together)."""
@@ -371,6 +376,9 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--view", action="store_true", help="start the browser viewer on the study's runs, print its URL")
     ap.add_argument("--insecure-bus", action="store_true", default=os.environ.get("FK_INSECURE_BUS") == "1",
                     help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
+    ap.add_argument("--tls", action="store_true",
+                    help="mutual TLS per role: every run hosts its own bus on tls/ with fresh certificates "
+                         "(freekick train --tls), linked to no study router (docs/deployment.md)")
     ap.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
                     help="zenoh config (JSON5) of every process; the project's settings win (default $ZENOH_CONFIG)")
     ap.add_argument("--log-level", default=None)
@@ -383,6 +391,8 @@ def main(argv: list[str] | None = None) -> int:
         setup_logging("reproduce", ns.log_level)
         if ns.scheduler is not None and not ns.report_only:
             check_cluster_flags(ns.scheduler, view=ns.view, listen=ns.listen)
+        if ns.tls and not ns.report_only:
+            check_tls_flags(ns)
         preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin),
                                          "games": DEFAULT_GAMES}
         if ns.report_only:  # describe the study that wrote DIR (its study.json), not the defaults
@@ -399,11 +409,20 @@ def main(argv: list[str] | None = None) -> int:
                           trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),
                           games=_given(ns.games, preset["games"]),
                           run=run_config_from_args(ns, episodes=_given(ns.episodes, preset["episodes"])),
-                          bus=ns.bus, pin=ns.pin)
+                          bus=ns.bus, pin=ns.pin, tls=ns.tls)
         return run_study(cfg, listen=ns.listen, figures=not ns.no_figures, view=ns.view, insecure=ns.insecure_bus,
                          bus_config=ns.bus_config, scheduler=ns.scheduler)
 
     return run_cli("freekick reproduce", run)
+
+
+def check_tls_flags(ns: argparse.Namespace) -> None:
+    """Refuse what ``--tls`` contradicts: an open bus, and what needs the study router (none with ``--tls``)."""
+    clash = [flag for flag, given in (("--insecure-bus", ns.insecure_bus), ("--view", ns.view),
+                                      ("--listen", ns.listen is not None)) if given]
+    if clash:
+        raise UsageError(f"--tls runs every trial on a bus of its own, with no study router: it does not go with "
+                         f"{clash[0]}")
 
 
 def _given(value: int | None, preset: int) -> int:
@@ -422,8 +441,11 @@ def run_study(cfg: StudyConfig, listen: str | None = None, figures: bool = True,
 def local_executor(study: Study, listen: str | None, view: bool, insecure: bool,
                    bus_config: str | None) -> Iterator[LocalExecutor]:
     """The study router (fresh credentials for every run of the study), the viewer with ``view``,
-    and the :class:`LocalExecutor` on them."""
+    and the :class:`LocalExecutor` on them; with ``cfg.tls`` no router (every run hosts its own TLS bus)."""
     cfg = study.cfg
+    if cfg.tls:
+        yield LocalExecutor(study, None)
+        return
     endpoint = listen or f"tcp/127.0.0.1:{free_tcp_port()}"
     # fresh credentials for every run of the study (its roles, and its router's uplink to this one)
     store = None if insecure else study_credentials(study)
@@ -501,7 +523,8 @@ def study_credentials(study: Study) -> CredentialStore:
 
 
 #: study.json's fields that decide the trials' runs (StudyConfig.record(); a study from before the
-#: opponent models had the planner opponents)
+#: opponent models had the planner opponents).  Not ``tls``: the bus's security changes no row, so a
+#: study may resume on another one; study.json keeps the last session's (replay-check reruns on it)
 _RUN_FIELDS = ("episodes", "seed", "defender_strength", "goalie_strength", "fullstate", "opponents",
                "defender_args", "goalie_args")
 #: what a study.json written before the opponent models (and their knobs) had
@@ -523,7 +546,7 @@ def saved_study(out: Path) -> StudyConfig:
     try:
         run = RunConfig(**{k: saved[k] for k in _RUN_FIELDS if k in saved})
         return StudyConfig(out=out, experiments=tuple(saved.get("experiments", (1, 2, 3, 4))),
-                           trials=int(saved.get("trials", 10)), run=run)
+                           trials=int(saved.get("trials", 10)), run=run, tls=saved.get("tls") is True)
     except (ConfigError, TypeError, ValueError) as exc:
         raise UsageError(f"{path}: {exc}") from None
 
@@ -533,7 +556,8 @@ def _check_study_file(cfg: StudyConfig) -> None:
     path = cfg.out / "study.json"
     record = json.loads(json.dumps(cfg.record()))   # as study.json holds it (tuples as lists)
     mine = {k: record[k] for k in ("experiments", "trials", "episodes", "seed", "defender_strength",
-                                   "goalie_strength", "fullstate", "opponents", "defender_args", "goalie_args")}
+                                   "goalie_strength", "fullstate", "opponents", "defender_args", "goalie_args",
+                                   "tls")}
     if path.exists():
         try:
             old = json.loads(path.read_text())
