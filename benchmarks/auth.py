@@ -1,14 +1,17 @@
-"""The cost of authentication and access control: ``freekick train`` runs with auth+ACL on (the
-default) against the open bus (``--insecure-bus``), alternately in one invocation.
+"""The cost of authentication and access control: ``freekick train`` on the open bus
+(``--insecure-bus``), with usrpwd and the ACL (the default) and on mutual TLS per role (``--tls``),
+alternately in one invocation.
 
-    python benchmarks/auth.py [--topologies embedded,router,peer] [--episodes 200] [--rounds 3] [--cpu N]
+    python benchmarks/auth.py [--topologies embedded,router,peer] [--modes open,usrpwd,tls]
+                              [--episodes 200] [--rounds 3] [--cpu N]
 
-Each round runs the open bus and the secured bus once per topology, in ABBA order over the rounds
-(open first in even rounds, secured first in odd ones), so a drift of the machine's load falls on
-both alike.  Two figures per run: the trainer's ``cycles_per_s`` of ``summary.json`` (cycles of the
-run over its wall time), and the CPU time of all the run's processes per cycle (their rusage), which a
-busy machine disturbs less than the wall-clock rate.  It prints every run, then per topology the
-median of each mode and the ratios secured/open; the target is a rate ratio of at least 0.9.
+Each round runs every mode once per topology (``tls`` in the embedded and router topologies only:
+``freekick train --tls`` has no peer topology), the order rotated by one mode a round (open, usrpwd,
+tls; then usrpwd, tls, open; ...), so that a drift of the machine's load falls on every mode alike.
+Two figures per run: the trainer's ``cycles_per_s`` of ``summary.json`` (cycles of the run over its
+wall time), and the CPU time of all the run's processes per cycle (their rusage), which a busy
+machine disturbs less than the wall-clock rate.  It prints every run, then per topology the median
+of each mode and its ratios to the open bus; the target is a rate ratio of at least 0.9.
 """
 
 from __future__ import annotations
@@ -28,7 +31,9 @@ if str(REPO) not in sys.path:
 from services.run_config import RunConfig  # noqa: E402
 from services.study.launcher import TOPOLOGIES, LaunchError, TrainingConfig, run_training  # noqa: E402
 
-MODES = ("open", "secured")
+MODES = ("open", "usrpwd", "tls")
+#: the topologies freekick train --tls runs in
+TLS_TOPOLOGIES = ("embedded", "router")
 
 
 def _children_cpu() -> float:
@@ -36,10 +41,11 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def one_run(topology: str, secured: bool, episodes: int, out: Path, cpu: int | None) -> tuple[float, float]:
-    """(cycles/s, CPU ms per cycle of all the run's processes) of one ``freekick train`` run."""
+def one_run(topology: str, mode: str, episodes: int, out: Path, cpu: int | None) -> tuple[float, float]:
+    """(cycles/s, CPU ms per cycle of all the run's processes) of one ``freekick train`` run on ``mode``'s bus."""
     cfg = TrainingConfig(RunConfig(episodes=episodes), out=out, topology=topology, run_id=f"bench-{topology}",
-                         insecure_bus=not secured, progress=0, fresh=True, cpu=cpu, timeout=600)
+                         insecure_bus=mode == "open", tls=mode == "tls", progress=0, fresh=True, cpu=cpu,
+                         timeout=600)
     before = _children_cpu()
     run_training(cfg)
     used = _children_cpu() - before
@@ -50,49 +56,57 @@ def one_run(topology: str, secured: bool, episodes: int, out: Path, cpu: int | N
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--topologies", default=",".join(TOPOLOGIES))
+    ap.add_argument("--modes", default=",".join(MODES), help="buses to compare (open is the reference, always run)")
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cpu", type=int, default=None, help="pin every run to this CPU")
     ns = ap.parse_args(argv)
     topologies = [t.strip() for t in ns.topologies.split(",") if t.strip()]
-    bad = [t for t in topologies if t not in TOPOLOGIES]
+    given = [m.strip() for m in ns.modes.split(",") if m.strip()]
+    modes = [m for m in MODES if m == "open" or m in given]
+    bad = [t for t in topologies if t not in TOPOLOGIES] + [m for m in given if m not in MODES]
     if bad or ns.episodes < 1 or ns.rounds < 1:
-        print(f"auth.py: error: topologies among {', '.join(TOPOLOGIES)}, --episodes and --rounds >= 1",
-              file=sys.stderr)
+        print(f"auth.py: error: topologies among {', '.join(TOPOLOGIES)}, modes among {', '.join(MODES)}, "
+              "--episodes and --rounds >= 1", file=sys.stderr)
         return 2
-    rates: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in MODES}
-    cpus: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in MODES}
+
+    def modes_of(topology: str) -> list[str]:
+        return [m for m in modes if m != "tls" or topology in TLS_TOPOLOGIES]
+
+    rates: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in modes_of(t)}
+    cpus: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in modes_of(t)}
     failures = 0
     with tempfile.TemporaryDirectory(prefix="fk-bench-auth-") as tmp:
         for r in range(ns.rounds):
-            order = MODES if r % 2 == 0 else MODES[::-1]
             for topology in topologies:
-                for mode in order:
+                mine = modes_of(topology)
+                for mode in mine[r % len(mine):] + mine[:r % len(mine)]:   # rotated by one mode a round
                     try:
-                        rate, cpu_ms = one_run(topology, mode == "secured", ns.episodes,
-                                               Path(tmp) / f"{topology}-{mode}", ns.cpu)
+                        rate, cpu_ms = one_run(topology, mode, ns.episodes, Path(tmp) / f"{topology}-{mode}", ns.cpu)
                     except LaunchError as exc:   # counted, not fatal: the medians are over the runs that ran
                         failures += 1
-                        print(f"round {r + 1} {topology:8s} {mode:7s} FAILED: {str(exc)[:300]}", flush=True)
+                        print(f"round {r + 1} {topology:8s} {mode:6s} FAILED: {str(exc)[:300]}", flush=True)
                         continue
                     rates[(topology, mode)].append(rate)
                     cpus[(topology, mode)].append(cpu_ms)
-                    print(f"round {r + 1} {topology:8s} {mode:7s} {rate:7.0f} cycles/s  {cpu_ms:6.3f} CPU ms/cycle",
+                    print(f"round {r + 1} {topology:8s} {mode:6s} {rate:7.0f} cycles/s  {cpu_ms:6.3f} CPU ms/cycle",
                           flush=True)
-    print(f"\n{ns.episodes} episodes a run, {ns.rounds} runs per topology and mode; medians:")
+    print(f"\n{ns.episodes} episodes a run, {ns.rounds} runs per topology and mode; medians, ratio to the open bus:")
     worst = float("inf")
     for topology in topologies:
-        if not all(rates[(topology, m)] for m in MODES):
+        mine = modes_of(topology)
+        if not all(rates[(topology, m)] for m in mine):
             print(f"  {topology:8s} no result in one of the modes")
             continue
-        med = {m: statistics.median(rates[(topology, m)]) for m in MODES}
-        cpu = {m: statistics.median(cpus[(topology, m)]) for m in MODES}
-        ratio = med["secured"] / med["open"] if med["open"] > 0 else float("nan")
-        worst = min(worst, ratio)
-        print(f"  {topology:8s} open {med['open']:7.0f}  secured {med['secured']:7.0f} cycles/s  "
-              f"ratio {ratio:.3f}   CPU ms/cycle open {cpu['open']:.3f}  secured {cpu['secured']:.3f}  "
-              f"ratio {cpu['secured'] / cpu['open']:.3f}")
-    print(f"worst ratio {worst:.3f} (target >= 0.900): {'met' if worst >= 0.9 else 'NOT met'}; "
+        med = {m: statistics.median(rates[(topology, m)]) for m in mine}
+        cpu = {m: statistics.median(cpus[(topology, m)]) for m in mine}
+        for m in mine:
+            ratio = med[m] / med["open"] if med["open"] > 0 else float("nan")
+            if m != "open":
+                worst = min(worst, ratio)
+            print(f"  {topology:8s} {m:6s} {med[m]:7.0f} cycles/s  ratio {ratio:.3f}   "
+                  f"{cpu[m]:.3f} CPU ms/cycle  ratio {cpu[m] / cpu['open']:.3f}")
+    print(f"worst rate ratio {worst:.3f} (target >= 0.900): {'met' if worst >= 0.9 else 'NOT met'}; "
           f"{failures} failed runs")
     return 1 if failures else 0
 
