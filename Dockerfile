@@ -33,12 +33,13 @@ ENV PYTHONUNBUFFERED=1 \
     VIRTUAL_ENV=/opt/freekick \
     PATH=/opt/freekick/bin:$PATH
 # /data is where the trainer writes its episode log (a named volume or a bind mount in compose);
-# /auth holds the bus credentials the compose router writes (the `auth` volume, docs/deployment.md).
+# /auth holds the bus credentials the compose router writes (the `auth` volume, docs/deployment.md);
+# /tls the per-role certificates of docker-compose.tls.yml (the `tls` volume).
 RUN groupadd --gid "${FK_UID}" freekick \
  && useradd --no-log-init --uid "${FK_UID}" --gid freekick --home-dir /home/freekick \
         --create-home --shell /usr/sbin/nologin freekick \
- && mkdir -p /data /auth \
- && chown freekick:freekick /data /auth
+ && mkdir -p /data /auth /tls \
+ && chown freekick:freekick /data /auth /tls
 COPY --from=build /opt/freekick /opt/freekick
 
 USER freekick

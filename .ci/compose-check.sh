@@ -15,11 +15,15 @@
 #                   <run>/episodes.csv on the `episodes` volume has FK_EPISODES data rows; a container
 #                   that had to be killed (exit 137 = SIGTERM not handled in time) is a warning, or a
 #                   failure with FK_CI_STRICT_STOP=1
+#            tls:   the same with docker-compose.tls.yml on top (mutual TLS per role): first `up certs`
+#                   (the init service writes the bundles into the `tls` volume; checked: a router bundle
+#                   and one per role, keys 0600, the router's SAN), then `up --no-deps` of the seven
+#                   services with ZENOH_CONNECT=tls/router:7447, the same episodes.csv check
 #            smoke: router (+ sim server when it exists) detached, a probe container reaches the router
 #                   by service name (and the server's status queryable), then a timed stop
 #   down     podman-compose down -v (also on failure or timeout, from the EXIT trap)
 #
-# Usage: bash .ci/compose-check.sh [auto|full|smoke]     (auto, the default: full once services/trainer/trainer.py
+# Usage: bash .ci/compose-check.sh [auto|full|smoke|tls]  (auto, the default: full once services/trainer/trainer.py
 #        exists, smoke before).  Safe to rerun; exits non-zero on any failure.
 # Environment: FK_EPISODES (20), FK_RUN (ci), FK_EXPERIMENT (1), FK_SEED (1), FK_TRIAL (0),
 #        FK_CI_CACHE (/var/cache/freekick-ci), FK_CI_PROJECT (freekick-ci), FK_CI_UP_TIMEOUT (300 s),
@@ -36,6 +40,7 @@ IMAGE=${FK_CI_IMAGE:-localhost/freekick:ci}
 UP_TIMEOUT=${FK_CI_UP_TIMEOUT:-300}
 PODMAN_COMPOSE_VERSION=1.6.0
 COMPOSE_FILE="$ROOT/docker-compose.yml"
+COMPOSE_FILES=(-f "$COMPOSE_FILE")     # tls mode: docker-compose.tls.yml on top
 WHEELS="$ROOT/dist/wheels"
 
 export FK_RUN=${FK_RUN:-ci}
@@ -52,7 +57,9 @@ unset FK_DATA ZENOH_CONNECT   # the compose defaults (named volume, tcp/router:7
 case "$MODE" in
   auto) if [[ -f "$ROOT/services/trainer/trainer.py" ]]; then MODE=full; else MODE=smoke; fi ;;
   full|smoke) ;;
-  *) echo "usage: $0 [auto|full|smoke]" >&2; exit 2 ;;
+  tls) COMPOSE_FILES+=(-f "$ROOT/docker-compose.tls.yml")
+       export ZENOH_CONNECT=tls/router:7447 ;;   # the services' --connect: the router listens on tls/ only
+  *) echo "usage: $0 [auto|full|smoke|tls]" >&2; exit 2 ;;
 esac
 
 # ---------------------------------------------------------------- step bookkeeping
@@ -70,7 +77,7 @@ end() {
   STEP=""
 }
 quiet_pip() { grep -v "is ignored: it is neither a file nor a directory" || true; }   # this host's pip.conf noise
-compose() { "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" "$@"; }
+compose() { "$PC" -p "$PROJECT" "${COMPOSE_FILES[@]}" "$@"; }
 
 # Remove this script's projects by their compose label (its own project and the shared-router
 # ones): containers, volumes, networks.  Used before a run (leftovers of an interrupted or
@@ -81,7 +88,7 @@ clean_projects() {
     left=$(podman ps -aq --filter "label=io.podman.compose.project=$p" 2>/dev/null || true)
     if [[ -n $left ]]; then timeout 60 podman rm -f -t 5 $left >/dev/null 2>&1 || true; fi
     timeout 30 podman volume rm -f "${p}_episodes" >/dev/null 2>&1 || true
-    timeout 30 podman volume rm -f "${p}_auth" "${p}-auth" >/dev/null 2>&1 || true
+    timeout 30 podman volume rm -f "${p}_auth" "${p}-auth" "${p}_tls" >/dev/null 2>&1 || true
     timeout 30 podman network rm -f "${p}_default" >/dev/null 2>&1 || true
   done
   timeout 30 podman network rm -f "${PROJECT}-bus" >/dev/null 2>&1 || true
@@ -94,7 +101,7 @@ teardown() {
     return 0
   fi
   local t0; t0=$(date +%s.%N)
-  timeout 120 "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" down -v -t 10 >/dev/null 2>&1 || true
+  timeout 120 "$PC" -p "$PROJECT" "${COMPOSE_FILES[@]}" down -v -t 10 >/dev/null 2>&1 || true
   clean_projects
   COMPOSE_STARTED=0
   SUMMARY+=("$(printf '%-8s %7s s' down "$(secs "$t0")")")
@@ -241,12 +248,31 @@ end "$IMAGE $(podman image inspect "$IMAGE" --format '{{.Size}}' | awk '{ printf
 clean_projects   # a previous run's leftovers
 COMPOSE_STARTED=1
 
-if [[ $MODE == full ]]; then
+if [[ $MODE == full || $MODE == tls ]]; then
+  UP_SERVICES=()
+  if [[ $MODE == tls ]]; then
+    # the init service first, on its own: `up --exit-code-from` stops everything when any container
+    # exits, the one-shot certs included
+    begin certs
+    timeout 120 "$PC" -p "$PROJECT" "${COMPOSE_FILES[@]}" up --no-build certs | grep -v -E '^[0-9a-f]{64}$' || true
+    code=$(podman inspect "${PROJECT}_certs_1" --format '{{.State.ExitCode}}' 2>/dev/null || echo none)
+    [[ $code == 0 ]] || { log "the certs service exited $code"; podman logs --tail 20 "${PROJECT}_certs_1"; exit 1; }
+    TLSVOL=$(podman volume inspect "${PROJECT}_tls" --format '{{.Mountpoint}}')
+    for b in router "$FK_RUN".{server,trainer,l1,l2,r1,r2}; do
+      for f in ca.pem cert.pem key.pem; do
+        [[ -f $TLSVOL/$b/$f ]] || { log "no $b/$f in the tls volume"; exit 1; }
+      done
+      [[ $(stat -c %a "$TLSVOL/$b/key.pem") == 600 ]] || { log "$b/key.pem is not mode 0600"; exit 1; }
+    done
+    SAN=$(python3 -c 'import sys; from cryptography import x509; c = x509.load_pem_x509_certificate(open(sys.argv[1], "rb").read()); print(", ".join(str(n.value) for n in c.extensions.get_extension_for_class(x509.SubjectAlternativeName).value))' "$TLSVOL/router/cert.pem" 2>/dev/null || echo "?")
+    end "router bundle + 6 role bundles, keys 0600, router SAN: $SAN"
+    UP_SERVICES=(--no-deps router server trainer kicker receiver defender goalie)
+  fi
   begin compose
-  log "podman-compose up --exit-code-from trainer (run $FK_RUN, $FK_EPISODES episodes, experiment $FK_EXPERIMENT)"
+  log "podman-compose up --exit-code-from trainer (run $FK_RUN, $FK_EPISODES episodes, experiment $FK_EXPERIMENT, ${ZENOH_CONNECT:-tcp/router:7447})"
   rc=0
   set +e
-  timeout "$UP_TIMEOUT" "$PC" -p "$PROJECT" -f "$COMPOSE_FILE" up --no-build --exit-code-from trainer \
+  timeout "$UP_TIMEOUT" "$PC" -p "$PROJECT" "${COMPOSE_FILES[@]}" up --no-build --exit-code-from trainer "${UP_SERVICES[@]}" \
     | grep -v -E '^[0-9a-f]{64}$'          # drop the ids podman prints for each created object
   rc=${PIPESTATUS[0]}
   set -e
@@ -267,7 +293,7 @@ if [[ $MODE == full ]]; then
   [[ $ROWS == "$FK_EPISODES" ]] || { log "wrong number of episode rows"; exit 1; }
   end "$FK_EPISODES episodes, exit code 0, log on volume ${PROJECT}_episodes"
 
-  if [[ ${FK_CI_SHARED:-0} == 1 ]]; then
+  if [[ $MODE == full && ${FK_CI_SHARED:-0} == 1 ]]; then
     # docs/deployment.md "Several runs on one router": a router project plus two run projects on
     # one pre-created network (docker-compose.shared-router.yml), both runs at the same time.
     begin shared

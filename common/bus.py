@@ -155,6 +155,10 @@ class BusConfig:
                                f"{', '.join(plain) or 'none'}")
             if self.auth is not None and self.auth.users_file is not None:
                 raise BusError("--tls-dir with a router bundle and --auth-users: choose one way to admit clients")
+        elif self.tls is not None and self.connect and not any(e.startswith("tls/") for e in self.connect):
+            # the certificate would never be presented: a TLS router has no tcp/ port to reach
+            raise BusError(f"--tls-dir presents its certificate over tls/ endpoints only, got --connect "
+                           f"{', '.join(self.connect)} (ZENOH_CONNECT=tls/HOST:PORT)")
 
 
 def zenoh_config(cfg: BusConfig) -> zenoh.Config:

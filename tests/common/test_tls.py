@@ -188,3 +188,40 @@ def test_freekick_train_tls_completes_a_short_run(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["episodes"] == 5
     assert (out / "tls" / "router" / CLIENTS).is_file() and not (out / "auth").exists()
+
+
+def test_a_client_bundle_refuses_a_plain_connect(store):
+    with pytest.raises(BusError, match="over tls/ endpoints only, got --connect tcp/127.0.0.1:7447"):
+        BusConfig(connect=["tcp/127.0.0.1:7447"], tls=load_bus_tls(store.tls_dir(RUN, "l1")))
+
+
+def test_peer_mode_listener_with_the_router_bundle_admits_peers_by_certificate(store):
+    """zenoh's peer mode on tls/: a peer listening with the router bundle (as the sim server of the peer
+    topology listens) links to a peer with a role's certificate and enforces the ACL on it; a peer with
+    no certificate gets no link.  What ``freekick train --tls --topology peer`` still lacks is a listening
+    trainer: a role's bundle cannot listen (zenoh: "Missing TLS private key"; its certificate is a client's)."""
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    server = open_session(BusConfig(mode="peer", listen=[endpoint], tls=load_bus_tls(store.router_dir)))
+    inbox = Inbox(server)
+    peers = []
+    try:
+        l2 = open_session(BusConfig(mode="peer", connect=[endpoint], tls=load_bus_tls(store.tls_dir(RUN, "l2"))),
+                          wait_s=5.0)
+        peers.append(l2)
+        time.sleep(0.3)
+        l2.put(KEYS.cmd("l1"), b"forged")
+        l2.put(KEYS.trainer_cmd, b"forged")
+        l2.put(KEYS.cmd("l2"), b"own")
+        assert inbox.wait_for(KEYS.cmd("l2"))
+        assert inbox.keys == [KEYS.cmd("l2")], inbox.keys
+        peers.append(open_session(BusConfig(mode="peer", connect=[endpoint]), wait_s=1.0))   # no certificate
+        time.sleep(1.0)
+        assert [str(z) for z in server.info.peers_zid()] == [str(l2.info.zid())]
+        listening_trainer = BusConfig(mode="peer", connect=[endpoint], listen=[f"tls/127.0.0.1:{free_tcp_port()}"],
+                                      tls=load_bus_tls(store.tls_dir(RUN, "trainer")))
+        with pytest.raises(BusError, match="Missing TLS private key"):
+            peers.append(open_session(listening_trainer, wait_s=2.0))
+    finally:
+        inbox.close()
+        for s in (*peers, server):
+            close_quietly(s)
