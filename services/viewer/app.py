@@ -8,7 +8,9 @@ The page (static/index.html, static/viewer.js, no build step) opens ``/ws``.  Th
 
 * ``{"t": "hello", "mode": "live"|"replay", "geometry": {...}, "run", ...}`` once;
 * ``{"t": "frame", "cycle", "mode", "score", "ball", "players", "events", "trail"}`` (frames.py);
-* live: ``{"t": "episode", ...}`` (episodes.py) on changes, ``{"t": "status", "text", "run"}``.
+* live: ``{"t": "episode", ...}`` (episodes.py) on changes, at most once every :data:`PANEL_S`
+  (a run plays some twenty episodes a second: faster, nobody could read the panel, and each update
+  costs the browser a layout of the page), ``{"t": "status", "text", "run"}``.
 
 Live frames go out at most ``--fps`` (default :data:`FPS`) times a second and only the newest: a
 browser that cannot keep up loses frames (no queue).  A training run steps far faster than real
@@ -31,6 +33,7 @@ import json
 import signal
 import socket
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +48,7 @@ from services.viewer.gamelog import GameLog
 PROG = "freekick view"
 STATIC = Path(__file__).resolve().parent / "static"
 FPS = 5.0   # live frames a second to each page (the default of --fps)
+PANEL_S = 1.0   # the learners' panel (episode, outcome, policies) goes out at most once a second
 MAX_SPEED = 64.0
 
 
@@ -103,6 +107,8 @@ class LiveHub:
         self.clients: dict[web.WebSocketResponse, asyncio.Event] = {}
         self.latest: dict[str, tuple[int, dict]] = {}   # the newest frame / episode / status, numbered
         self._n = 0
+        self._episode: dict | None = None   # the newest panel not sent yet (PANEL_S)
+        self._episode_at = 0.0
 
     def _set(self, name: str, msg: dict) -> None:
         self._n += 1
@@ -117,7 +123,11 @@ class LiveHub:
                 self._set("frame", p.frame)
                 changed = True
             if p.episode is not None:
-                self._set("episode", p.episode)
+                self._episode = p.episode
+            now = time.monotonic()
+            if self._episode is not None and now - self._episode_at >= PANEL_S:
+                self._set("episode", self._episode)
+                self._episode, self._episode_at = None, now
                 changed = True
             status = {"t": "status", "text": p.status, "run": p.run}
             if status != self.latest.get("status", (0, None))[1]:
