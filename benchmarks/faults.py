@@ -16,12 +16,16 @@ Cases (each a fresh experiment-1 run; the fault is injected once a third of the 
 * ``flood``: the hand-spawned topology (an open router: the bus admits the flooder), ``--floods`` floods,
   ``--window`` s apart, each of ``--payloads`` malformed payloads on the cmd keys the server reads
   (every player's and the trainer's, in turn) put as fast as one client process can, without a join
-  token.  Besides its row, a table per flood: the server's cycle rate (its status, sampled every 50 ms)
-  in the window before the flood and from the first put to the last payload the server counted,
-  their ratio (target >= 0.80: a flood costs at most 20%), and the server's RSS before and after
-  (flat through the floods: zenoh shared memory is off).  The run is stopped (SIGTERM) after the floods.
+  token.  Besides its row, a table per flood: the server's cycle rate (its status, sampled every 50 ms;
+  a window runs from the last sample before it to the first after) in the window before the flooder
+  process was started and from its first put to the last payload the server counted, their ratio
+  (target >= 0.80: a flood costs at most 20%), the same ratio for a process that only spins one CPU as
+  long (``hog ratio``: what any busy process costs the run on this machine, the floor a flood can be
+  held to), and the server's RSS before and after (flat through the floods: zenoh shared memory is
+  off).  The run is stopped (SIGTERM) after the floods.
 * ``flood-observer``: the same on a secured bus (per-run credentials, the router's ACL), the flooder
-  presenting the run's observer credentials: the router drops its puts on the cmd keys.
+  presenting the run's observer credentials: the router never tells it of the server's cmd subscriber,
+  so its zenoh drops the puts in its own process (and the router's ACL would drop any that came).
 
 For each it prints the rows logged, lost (episodes missing), duplicated, junk (an empty
 kicker_cell/receiver_cell, more than 50 cycles, or an outcome not among the judge's), the episodes
@@ -230,7 +234,7 @@ def flood_child(endpoint: str, run_id: str, payloads: int, auth_file: str | None
     """``faults.py --flood-child ENDPOINT RUN N [AUTH_FILE]``: put N malformed payloads on every cmd key
     the server reads (every player's and the trainer's), in turn and as fast as one client can, with no
     join token (a client the bus admits that did not join: any client of an open bus, or the run's
-    observer with AUTH_FILE); prints the seconds taken."""
+    observer with AUTH_FILE); prints when its first put and its last one were made (time.monotonic)."""
     import zenoh
 
     from common.auth import load_bus_auth
@@ -242,15 +246,25 @@ def flood_child(endpoint: str, run_id: str, payloads: int, auth_file: str | None
     targets = [keys.trainer_cmd, *(keys.cmd(p) for p in ("l1", "l2", "r1", "r2"))]
     pubs = [session.declare_publisher(k, congestion_control=zenoh.CongestionControl.DROP) for k in targets]
     junk = [b"", b"\xc1", b"\x92\x01", b"\x81\xa5cycle\xcb\x7f\xf0\x00\x00\x00\x00\x00\x00", b"\xff" * 64]
-    t0 = time.perf_counter()
+    t0 = time.monotonic()   # the clock the parent's status samples use (system-wide on Linux)
     try:
         for n in range(payloads):
             pubs[n % len(pubs)].put(junk[n % len(junk)])
-        print(f"{time.perf_counter() - t0:.3f}", flush=True)
+        print(f"{t0:.6f} {time.monotonic():.6f}", flush=True)
     finally:
         for pub in pubs:
             pub.undeclare()
         close_quietly(session)
+    return 0
+
+
+def hog_child(seconds: float) -> int:
+    """``faults.py --hog-child SECONDS``: spin one CPU for SECONDS and touch no bus (what any busy process
+    of the machine costs the run, the reference for a flood); prints when it started and stopped."""
+    t0 = time.monotonic()
+    while time.monotonic() < t0 + seconds:
+        pass
+    print(f"{t0:.6f} {time.monotonic():.6f}", flush=True)
     return 0
 
 
@@ -303,10 +317,13 @@ class StatusWatch(threading.Thread):
         close_quietly(self.session)
 
     def rate(self, t0: float, t1: float) -> float:
-        inside = [(t, c) for t, c, _ in self.samples if t0 <= t <= t1]
-        if len(inside) < 2 or inside[-1][0] <= inside[0][0]:
+        """Cycles/s from the last sample at or before ``t0`` to the first at or after ``t1`` (so a window
+        shorter than the sampling period still has two samples around it)."""
+        before = [(t, c) for t, c, _ in self.samples if t <= t0]
+        after = [(t, c) for t, c, _ in self.samples if t >= t1]
+        if not before or not after or after[0][0] <= before[-1][0]:
             return 0.0
-        return (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
+        return (after[0][1] - before[-1][1]) / (after[0][0] - before[-1][0])
 
     def drained(self, t0: float) -> float:
         """The time of the last sample after ``t0`` at which the server had counted more dropped payloads."""
@@ -320,8 +337,10 @@ class StatusWatch(threading.Thread):
 
 @dataclass
 class Flood:
-    """One flood of a ``flood`` case: the cycle rate (server status) in the window before it and while
-    the server handled it (the first put to its last payload counted), and the server's RSS."""
+    """One flood of a ``flood`` case: the cycle rate (server status) in the window before the flooder
+    was started and from its first put to the last payload the server counted; then the same for a
+    process that only spins a CPU as long as the flooder put (the reference: what any busy process
+    costs the run on this machine); and the server's RSS."""
 
     t0: float
     payloads: int
@@ -332,15 +351,31 @@ class Flood:
     during: float
     rss_before: float
     rss_after: float
+    hog_before: float = 0.0
+    hog_during: float = 0.0
 
     @property
     def ratio(self) -> float:
         return self.during / self.before if self.before > 0 else 0.0
 
+    @property
+    def hog_ratio(self) -> float:
+        return self.hog_during / self.hog_before if self.hog_before > 0 else 0.0
+
+
+def _child(*args: str) -> tuple[float, float]:
+    """Run ``faults.py ARGS`` as its own process; (first, last) monotonic times it printed."""
+    child = subprocess.run([sys.executable, str(Path(__file__).resolve()), *args], cwd=REPO, env=child_env(),
+                           capture_output=True, text=True, timeout=120)
+    if child.returncode != 0:
+        raise RuntimeError(f"{args[0]} failed: {child.stderr.strip()[-300:]}")
+    first, last = child.stdout.split()[-2:]
+    return float(first), float(last)
+
 
 def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) -> list[Flood]:
     """``count`` floods of ``payloads`` each, ``window`` s apart, against a running hand-spawned run
-    (on a secured bus, from its observer: the router's ACL drops them)."""
+    (on a secured bus, from its observer: the router's ACL drops them), each followed by its CPU hog."""
     server = run.procs["server"].pid
     observer = [] if run.auth is None else [str(run.auth.auth_file(run.run_id, OBSERVER))]
     status = StatusWatch(endpoint, run.run_id, run.auth)
@@ -350,18 +385,19 @@ def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) ->
         for _ in range(count):
             time.sleep(window)
             rss0 = rss_mb(server)
-            t0 = time.monotonic()
+            spawned = time.monotonic()   # the window before ends here: the flooder's start-up is no flood
             d0 = status.samples[-1][2] if status.samples else 0
-            child = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--flood-child", endpoint,
-                                    run.run_id, str(payloads), *observer], cwd=REPO, env=child_env(), capture_output=True,
-                                   text=True, timeout=120)
-            if child.returncode != 0:
-                raise RuntimeError(f"the flooder failed: {child.stderr.strip()[-300:]}")
+            t0, t1 = _child("--flood-child", endpoint, run.run_id, str(payloads), *observer)
             time.sleep(0.5)   # the server's queue drains
-            t_end = max(status.drained(t0), t0 + float(child.stdout.split()[-1]))
+            t_end = max(status.drained(t0), t1)
             d1 = status.samples[-1][2] if status.samples else 0
-            done.append(Flood(t0, payloads, float(child.stdout.split()[-1]), t_end - t0, d1 - d0,
-                              status.rate(t0 - window, t0), status.rate(t0, t_end), rss0, rss_mb(server)))
+            flood = Flood(t0, payloads, t1 - t0, t_end - t0, d1 - d0, status.rate(spawned - window, spawned),
+                          status.rate(t0, t_end), rss0, rss_mb(server))
+            time.sleep(window)
+            spawned = time.monotonic()
+            h0, h1 = _child("--hog-child", f"{t_end - t0:.6f}")
+            flood.hog_before, flood.hog_during = status.rate(spawned - window, spawned), status.rate(h0, h1)
+            done.append(flood)
     finally:
         status.stop()
     return done
@@ -369,13 +405,16 @@ def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) ->
 
 def print_floods(fl: list[Flood]) -> None:
     print(f"{'flood':>5} {'payloads':>9} {'put s':>6} {'busy s':>7} {'counted':>8} {'cyc/s before':>12} "
-          f"{'during':>7} {'ratio':>6} {'RSS MB before':>13} {'after':>6}")
+          f"{'during':>7} {'ratio':>6} {'hog ratio':>9} {'RSS MB before':>13} {'after':>6}")
     for i, f in enumerate(fl, 1):
         print(f"{i:>5} {f.payloads:>9} {f.seconds:>6.2f} {f.busy:>7.2f} {f.dropped:>8} {f.before:>12.0f} "
-              f"{f.during:>7.0f} {f.ratio:>6.2f} {f.rss_before:>13.1f} {f.rss_after:>6.1f}")
+              f"{f.during:>7.0f} {f.ratio:>6.2f} {f.hog_ratio:>9.2f} {f.rss_before:>13.1f} {f.rss_after:>6.1f}")
     if fl:
         worst = min(f.ratio for f in fl)
-        print(f"worst ratio {worst:.2f} (target >= 0.80); RSS {fl[0].rss_before:.1f} -> {fl[-1].rss_after:.1f} MB")
+        ratios = sorted(f.ratio for f in fl)
+        hogs = sorted(f.hog_ratio for f in fl)
+        print(f"worst ratio {worst:.2f}, median {ratios[len(ratios) // 2]:.2f} (target >= 0.80); a CPU hog as long: "
+              f"median {hogs[len(hogs) // 2]:.2f}; RSS {fl[0].rss_before:.1f} -> {fl[-1].rss_after:.1f} MB")
 
 
 def run_case(case: str, episodes: int, base: Path, outage: float, window: float, n_floods: int,
@@ -470,6 +509,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--flood-child"]:   # the flooder's own process (flood_child)
         return flood_child(argv[1], argv[2], int(argv[3]), argv[4] if len(argv) > 4 else None)
+    if argv[:1] == ["--hog-child"]:     # the reference: a process that only spins (hog_child)
+        return hog_child(float(argv[1]))
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=120, help="episodes per case (default 120)")
     p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated, of {', '.join(CASES)}")

@@ -170,6 +170,12 @@ def _sends(keys: Keys, role: str) -> dict[str, list[str]]:
             "liveliness_token": [keys.alive(role)]}
 
 
+def _sends_cmds(role: str) -> bool:
+    """Whether ``role`` puts cmds (the trainer, a player, a linked router), so must know the server's
+    cmd subscriber."""
+    return role in (TRAINER, UPLINK) or bool(PLAYER_ID.match(role))
+
+
 def acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
     """The ``access_control`` section (default deny) for the ``<run>.<role>`` users of ``users``.
 
@@ -188,11 +194,17 @@ def acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
         rules.append(_rule(f"{run}:receive", MESSAGES, ["egress"], [f"{keys.root}/**"]))
         rules.append(_rule(f"{run}:read", READ_MESSAGES, ["ingress"], [f"{keys.root}/**"]))
         rules.append(_rule(f"{run}:ask", ["query"], ["ingress"], [keys.init, keys.status, keys.recent]))
+        # the server's cmd subscriber is made known only to those who send cmds: a zenoh publisher that
+        # knows no subscriber drops its puts in its own process, so a flood by any other user of the run
+        # (the observer) never leaves the flooder (a deny wins within a policy; any allow wins across a
+        # link's subjects, so the senders' own allow below lifts "everyone"'s deny)
+        rules.append(_rule(f"{run}:no-cmd-subscriber", ["declare_subscriber"], ["egress"], [keys.cmd_every], "deny"))
+        rules.append(_rule(f"{run}:cmd-subscriber", ["declare_subscriber"], ["egress"], [keys.cmd_every]))
         for user, role in members:
             sends = _sends(keys, role)
             if not sends:
                 continue
-            ids = []
+            ids = [f"{run}:cmd-subscriber"] if _sends_cmds(role) else []
             for message, exprs in sorted(sends.items()):
                 ids.append(f"{user}:{message}")
                 rules.append(_rule(ids[-1], [message], ["ingress"], exprs))
@@ -208,7 +220,8 @@ def acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
     subjects.append({"id": "everyone"})
     policies.append({"id": "everyone", "subjects": ["everyone"],
                      "rules": ["discover:trainers",
-                               *(f"{run}:{what}" for run in sorted(by_run) for what in ("receive", "read", "ask"))]})
+                               *(f"{run}:{what}" for run in sorted(by_run)
+                                 for what in ("receive", "read", "ask", "no-cmd-subscriber"))]})
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
             "policies": policies}
 

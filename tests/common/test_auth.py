@@ -107,7 +107,12 @@ def test_acl_is_default_deny_and_grants_each_role_its_own_keys():
     acl = acl_for([f"{RUN}.{r}" for r in RUN_ROLES])
     assert acl["enabled"] and acl["default_permission"] == "deny"
     rules = {r["id"]: r for r in acl["rules"]}
-    assert all(r["permission"] == "allow" for r in acl["rules"])
+    # one deny: the server's cmd subscriber is made known to the senders of cmds only
+    assert [r["id"] for r in acl["rules"] if r["permission"] != "allow"] == [f"{RUN}:no-cmd-subscriber"]
+    policies = {p["id"]: p["rules"] for p in acl["policies"]}
+    assert f"{RUN}:no-cmd-subscriber" in policies["everyone"]
+    assert [u for u, ids in policies.items() if f"{RUN}:cmd-subscriber" in ids] == \
+        sorted(f"{RUN}.{r}" for r in RUN_ROLES if r not in ("server", "observer"))
 
     def puts(role):
         return rules[f"{RUN}.{role}:put"]["key_exprs"]
@@ -232,6 +237,39 @@ def test_each_role_is_delivered_its_own_keys(secured_router, store):
     finally:
         inbox.close()
         for s in (*senders.values(), watcher):
+            close_quietly(s)
+
+
+def test_only_the_senders_of_cmds_learn_of_the_servers_cmd_subscriber(secured_router, store):
+    """A zenoh publisher that knows no subscriber drops its puts in its own process: the observer's
+    flood on the cmd keys never reaches the router (no CPU of the run's spent on it)."""
+    server = session_as(store, secured_router, "server")
+    heard: list[str] = []
+    sub = server.declare_subscriber(KEYS.cmd_every, lambda sample: heard.append(str(sample.key_expr)))
+    l1, trainer, observer = (session_as(store, secured_router, r) for r in ("l1", "trainer", "observer"))
+    try:
+        mine = [l1.declare_publisher(KEYS.cmd("l1")), trainer.declare_publisher(KEYS.trainer_cmd)]
+        theirs = [observer.declare_publisher(KEYS.cmd("l1")), observer.declare_publisher(KEYS.trainer_cmd),
+                  observer.declare_publisher(KEYS.batch_cmd("l1"))]
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not all(p.matching_status.matching for p in mine):
+            time.sleep(0.05)
+        assert all(p.matching_status.matching for p in mine)
+        time.sleep(0.3)
+        assert not any(p.matching_status.matching for p in theirs)
+        for n in range(3000):
+            theirs[n % 3].put(b"\xc1")
+        mine[0].put(b"c")
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and not heard:
+            time.sleep(0.02)
+        time.sleep(0.2)
+        assert heard == [KEYS.cmd("l1")]
+        for p in mine + theirs:
+            p.undeclare()
+    finally:
+        sub.undeclare()
+        for s in (l1, trainer, observer, server):
             close_quietly(s)
 
 
