@@ -5,8 +5,7 @@ alternately in one invocation.
     python benchmarks/auth.py [--topologies embedded,router,peer] [--modes open,usrpwd,tls]
                               [--episodes 200] [--rounds 3] [--cpu N]
 
-Each round runs every mode once per topology (``tls`` in the embedded and router topologies only:
-``freekick train --tls`` has no peer topology), the order rotated by one mode a round (open, usrpwd,
+Each round runs every mode once per topology, the order rotated by one mode a round (open, usrpwd,
 tls; then usrpwd, tls, open; ...), so that a drift of the machine's load falls on every mode alike.
 Two figures per run: the trainer's ``cycles_per_s`` of ``summary.json`` (cycles of the run over its
 wall time), and the CPU time of all the run's processes per cycle (their rusage), which a busy
@@ -32,8 +31,6 @@ from services.run_config import RunConfig  # noqa: E402
 from services.study.launcher import TOPOLOGIES, LaunchError, TrainingConfig, run_training  # noqa: E402
 
 MODES = ("open", "usrpwd", "tls")
-#: the topologies freekick train --tls runs in
-TLS_TOPOLOGIES = ("embedded", "router")
 
 
 def _children_cpu() -> float:
@@ -70,17 +67,13 @@ def main(argv: list[str] | None = None) -> int:
               "--episodes and --rounds >= 1", file=sys.stderr)
         return 2
 
-    def modes_of(topology: str) -> list[str]:
-        return [m for m in modes if m != "tls" or topology in TLS_TOPOLOGIES]
-
-    rates: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in modes_of(t)}
-    cpus: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in modes_of(t)}
+    rates: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in modes}
+    cpus: dict[tuple[str, str], list[float]] = {(t, m): [] for t in topologies for m in modes}
     failures = 0
     with tempfile.TemporaryDirectory(prefix="fk-bench-auth-") as tmp:
         for r in range(ns.rounds):
             for topology in topologies:
-                mine = modes_of(topology)
-                for mode in mine[r % len(mine):] + mine[:r % len(mine)]:   # rotated by one mode a round
+                for mode in modes[r % len(modes):] + modes[:r % len(modes)]:   # rotated by one mode a round
                     try:
                         rate, cpu_ms = one_run(topology, mode, ns.episodes, Path(tmp) / f"{topology}-{mode}", ns.cpu)
                     except LaunchError as exc:   # counted, not fatal: the medians are over the runs that ran
@@ -94,13 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{ns.episodes} episodes a run, {ns.rounds} runs per topology and mode; medians, ratio to the open bus:")
     worst = float("inf")
     for topology in topologies:
-        mine = modes_of(topology)
-        if not all(rates[(topology, m)] for m in mine):
+        if not all(rates[(topology, m)] for m in modes):
             print(f"  {topology:8s} no result in one of the modes")
             continue
-        med = {m: statistics.median(rates[(topology, m)]) for m in mine}
-        cpu = {m: statistics.median(cpus[(topology, m)]) for m in mine}
-        for m in mine:
+        med = {m: statistics.median(rates[(topology, m)]) for m in modes}
+        cpu = {m: statistics.median(cpus[(topology, m)]) for m in modes}
+        for m in modes:
             ratio = med[m] / med["open"] if med["open"] > 0 else float("nan")
             if m != "open":
                 worst = min(worst, ratio)

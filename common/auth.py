@@ -24,7 +24,8 @@ on its own clients already.
 A peer that *connects* cannot name the peer it connected to (usrpwd authenticates the connecting side
 only), so a listening peer that also connects out (the trainer of the peer topology) uses
 :func:`peer_acl_for`: default allow, with the run's players denied everything the trainer reads
-unless it is theirs.  Peers do not route for each other, so that covers what reaches it.
+unless it is theirs.  Peers do not route for each other, so that covers what reaches it.  Mutual TLS
+(:mod:`common.tls`) takes the same rules with the certificates' common names as subjects.
 """
 
 from __future__ import annotations
@@ -213,11 +214,12 @@ def acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
             "policies": policies}
 
 
-def peer_acl_for(users: Iterable[str]) -> dict:
+def peer_acl_for(users: Iterable[str], subject: str = "usernames") -> dict:
     """The ACL of a listening peer that also connects out (default allow, see the module docstring).
 
     The run's players may not put on the trainer's keys or on another player's, nor declare another
-    participant's liveliness token; the peer it connected to (no user name) is not restricted.
+    participant's liveliness token; the peer it connected to is not restricted.  ``subject``: as
+    :func:`acl_for`.
     """
     rules: list[dict] = []
     subjects: list[dict] = []
@@ -236,7 +238,7 @@ def peer_acl_for(users: Iterable[str]) -> dict:
         rules.append(_rule(f"{user}:no-put", ["put", "delete"], ["ingress"], foreign, "deny"))
         rules.append(_rule(f"{user}:no-token", ["liveliness_token"], ["ingress"], tokens, "deny"))
         rules.append(_rule(f"{user}:no-serve", ["declare_queryable", "reply"], ["ingress"], [f"{keys.root}/**"], "deny"))
-        subjects.append({"id": user, "usernames": [user]})
+        subjects.append({"id": user, subject: [user]})
         policies.append({"id": user, "rules": [f"{user}:no-put", f"{user}:no-token", f"{user}:no-serve"],
                          "subjects": [user]})
     return {"enabled": True, "default_permission": "allow", "rules": rules, "subjects": subjects,

@@ -12,9 +12,10 @@ admit only those users and enforce the run's ACL.  ``--insecure-bus`` says expli
 uses an open bus (it ignores ``FK_AUTH_FILE``/``FK_AUTH_USERS``; ``FK_INSECURE_BUS=1`` does the same).
 
 Mutual TLS (:mod:`common.tls`, the multi-machine alternative): ``--tls-dir DIR`` is this process's
-certificate bundle (CN ``<run>.<role>``), presented when it connects over ``tls/``; a router's bundle
-(it holds ``clients.txt``) makes the process listen with ``enable_mtls`` and enforce the same ACL by
-certificate common names.
+certificate bundle (CN ``<run>.<role>``), presented when it connects over ``tls/``; a process that
+listens (on ``tls/`` only) presents the same certificate, requires ``enable_mtls`` of the others and
+enforces the ACL of its bundle's ``clients.txt`` by certificate common names (the peer ACL for a peer
+that also connects out, as with ``--auth-users``).
 
 ``--bus-config FILE`` (or ``ZENOH_CONFIG``): a zenoh configuration (JSON5) as the base.  The project's
 settings are applied on top of it, so they win: the mode, scouting, retry, open timeout, gossip (peer
@@ -122,7 +123,7 @@ class BusConfig:
     auth : BusAuth or None
         usrpwd credentials and, for a process that accepts connections, its users and ACL.
     tls : BusTls or None
-        mutual TLS: the certificate this process presents and, for a listener, the CNs it admits.
+        mutual TLS: the certificate this process presents and the CNs it admits when it listens.
     shared_memory : bool
         zenoh's shared-memory transport (off unless asked for: each sending process otherwise maps a
         16 MB segment that its receivers lock and never free, and payloads over 3 kB bypass the
@@ -147,15 +148,14 @@ class BusConfig:
         self.listen = _split_endpoints(self.listen)
         if self.mode == "client" and not self.connect and not self.base_config:
             raise BusError("client mode needs --connect ENDPOINT (or ZENOH_CONNECT)")
-        if self.tls is not None and self.tls.listens:
+        if self.tls is not None and self.listen:
             # a tcp/ endpoint beside the tls/ one would let a client in with no certificate
             plain = [e for e in self.listen if not e.startswith("tls/")]
-            if plain or not self.listen:
-                raise BusError(f"a TLS router bundle (--tls-dir) listens on tls/ endpoints only, got "
-                               f"{', '.join(plain) or 'none'}")
+            if plain:
+                raise BusError(f"a process with --tls-dir listens on tls/ endpoints only, got {', '.join(plain)}")
             if self.auth is not None and self.auth.users_file is not None:
-                raise BusError("--tls-dir with a router bundle and --auth-users: choose one way to admit clients")
-        elif self.tls is not None and self.connect and not any(e.startswith("tls/") for e in self.connect):
+                raise BusError("--tls-dir with a listener and --auth-users: choose one way to admit clients")
+        if self.tls is not None and self.connect and not any(e.startswith("tls/") for e in self.connect):
             # the certificate would never be presented: a TLS router has no tcp/ port to reach
             raise BusError(f"--tls-dir presents its certificate over tls/ endpoints only, got --connect "
                            f"{', '.join(self.connect)} (ZENOH_CONNECT=tls/HOST:PORT)")
@@ -201,7 +201,11 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
         for key, value in settings.items():
             put(key, value)
     if cfg.tls is not None:
-        for key, value in cfg.tls.zenoh_settings().items():
+        try:
+            settings = cfg.tls.zenoh_settings(listens=bool(cfg.listen))
+        except AuthError as exc:
+            raise BusError(str(exc)) from None
+        for key, value in settings.items():
             put(key, value)
     return zc
 
@@ -325,7 +329,7 @@ def bus_auth_from_args(ns: argparse.Namespace, peer_acl: bool = False) -> BusAut
         raise BusError(str(exc)) from None
 
 
-def bus_tls_from_args(ns: argparse.Namespace) -> BusTls | None:
+def bus_tls_from_args(ns: argparse.Namespace, peer_acl: bool = False) -> BusTls | None:
     """The :class:`BusTls` of ``--tls-dir`` (or ``FK_TLS_DIR``); None without one or with ``--insecure-bus``."""
     tls_dir = getattr(ns, "tls_dir", None)
     if insecure_from_args(ns):
@@ -333,7 +337,7 @@ def bus_tls_from_args(ns: argparse.Namespace) -> BusTls | None:
             raise BusError("--insecure-bus (or FK_INSECURE_BUS=1) contradicts --tls-dir")
         return None
     try:
-        return load_bus_tls(tls_dir or os.environ.get("FK_TLS_DIR") or None)
+        return load_bus_tls(tls_dir or os.environ.get("FK_TLS_DIR") or None, peer_acl)
     except AuthError as exc:
         raise BusError(str(exc)) from None
 
@@ -356,7 +360,7 @@ def bus_config_from_args(ns: argparse.Namespace) -> BusConfig:
     return BusConfig(mode=ns.mode, connect=connect, listen=listen, multicast=ns.multicast_scouting,
                      lowlatency=getattr(ns, "lowlatency", False), lease_ms=getattr(ns, "lease_ms", None),
                      base_config=base_config_from_args(ns), auth=bus_auth_from_args(ns, peer_acl),
-                     shared_memory=getattr(ns, "shared_memory", False), tls=bus_tls_from_args(ns))
+                     shared_memory=getattr(ns, "shared_memory", False), tls=bus_tls_from_args(ns, peer_acl))
 
 
 def _env_list(name: str) -> list[str]:

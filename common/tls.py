@@ -1,4 +1,4 @@
-"""Mutual TLS on the bus: a per-run CA, a router certificate and one client certificate per role.
+"""Mutual TLS on the bus: a per-run CA, a router certificate and one certificate per role.
 
 The multi-machine alternative to usrpwd (:mod:`common.auth`): every process proves who it is with a
 certificate whose common name (CN) is its user name ``<run>.<role>`` (:func:`common.auth.username`),
@@ -8,13 +8,18 @@ the same ACL as usrpwd, with ``cert_common_names`` as subjects (:func:`common.au
 A *TLS store* (:class:`TlsStore`, mode 0700, keys 0600) holds::
 
     ca.pem  ca.key                       the CA (keep ca.key where certificates are made, not on a router)
-    router/ ca.pem cert.pem key.pem clients.txt    the router's bundle; clients.txt: the CNs it admits
-    <run>.<role>/ ca.pem cert.pem key.pem          one bundle per process
+    router/ ca.pem cert.pem key.pem clients.txt          the router's bundle
+    <run>.<role>/ ca.pem cert.pem key.pem clients.txt    one bundle per process
+
+``clients.txt``: the CNs a listener of that bundle admits.  Every certificate is good for both ends
+of a link (EKU server and client, SAN 127.0.0.1 plus the store's hosts): a role's own certificate
+also serves a peer that listens (the sim server and the trainer of the peer topology).
 
 A bundle is what one machine needs: a process is given its own with ``--tls-dir DIR``
-(:class:`BusTls`).  A bundle holding ``clients.txt`` makes its process a TLS *listener* (every listen
-endpoint must be ``tls/``): it presents ``cert.pem`` to the clients, requires theirs, and enforces the
-ACL of ``clients.txt``; any other bundle is presented when the process connects.
+(:class:`BusTls`).  It presents ``cert.pem`` when it connects; a process that *listens* (every listen
+endpoint must be ``tls/``) presents it to the peers or clients that connect, requires theirs, and
+enforces the ACL of ``clients.txt`` on them: :func:`common.auth.acl_for`, or for a peer that also
+connects out :func:`common.auth.peer_acl_for` (as usrpwd does).
 """
 
 from __future__ import annotations
@@ -29,14 +34,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from common.auth import AuthError, _write_private, acl_for, parse_username, store_cli, username
+from common.auth import AuthError, _write_private, acl_for, parse_username, peer_acl_for, store_cli, username
 
 CA_CERT, CA_KEY, CERT, KEY, CLIENTS = "ca.pem", "ca.key", "cert.pem", "key.pem", "clients.txt"
 ROUTER = "router"
 
 if TYPE_CHECKING:   # cryptography is imported where certificates are made, not by every process on the bus
     from cryptography import x509
-#: the router certificate's names when none are given: the project's processes share a machine
+#: the certificates' names (SAN) when none are given: the project's processes share a machine
 DEFAULT_HOSTS = ("127.0.0.1",)
 VALID_DAYS = 365
 #: X.509's upper bound on a common name (RFC 5280 ub-common-name)
@@ -125,7 +130,7 @@ class TlsStore:
     @classmethod
     def create(cls, root: str | os.PathLike, runs: Mapping[str, Iterable[str]],
                hosts: Iterable[str] = ()) -> TlsStore:
-        """A fresh CA, the router's bundle (SAN 127.0.0.1 plus ``hosts``) and one bundle per ``run -> roles``.
+        """A fresh CA, the router's bundle and one bundle per ``run -> roles`` (SAN 127.0.0.1 plus ``hosts``).
 
         Replaces whatever certificates the store held: a new CA invalidates every old bundle.
         """
@@ -146,15 +151,12 @@ class TlsStore:
             ca = _issue(ca_cn, ca_key, ca_name, ca_key, ca=True)
             _write_private(store.root / CA_KEY, _key_pem(ca_key))
             _write_private(store.root / CA_CERT, _cert_pem(ca))
-            router_key = _new_key()
-            # the router serves its clients and may link to another router as a client of it
-            router = _issue("freekick-router", router_key, ca_name, ca_key, usage=("server", "client"),
-                            hosts=names)
-            store._bundle(ROUTER, ca, router, router_key, clients=users)
-            for user in users:
+            # every certificate serves both ends: the router links to another router as its client, a
+            # role's process may listen as a peer (the peer topology's server and trainer)
+            for cn, name in (("freekick-router", ROUTER), *((u, u) for u in users)):
                 key = _new_key()
-                store._bundle(user, ca, _issue(user, key, ca_name, ca_key, usage=("client",)),
-                              key)
+                cert = _issue(cn, key, ca_name, ca_key, usage=("server", "client"), hosts=names)
+                store._bundle(name, ca, cert, key, clients=users)
         except OSError as exc:
             raise AuthError(f"cannot write certificates to {store.root}: {exc.strerror or exc}") from None
         return store
@@ -164,17 +166,13 @@ class TlsStore:
         path.mkdir(parents=True, exist_ok=True)
         os.chmod(path, 0o700)
 
-    def _bundle(self, name: str, ca: x509.Certificate, cert: x509.Certificate, key,
-                clients: list[str] | None = None) -> None:
+    def _bundle(self, name: str, ca: x509.Certificate, cert: x509.Certificate, key, clients: list[str]) -> None:
         d = self.root / name
         self._mkdir(d)
         _write_private(d / CA_CERT, _cert_pem(ca))
         _write_private(d / CERT, _cert_pem(cert))
         _write_private(d / KEY, _key_pem(key))
-        if clients is not None:
-            _write_private(d / CLIENTS, "".join(f"{c}\n" for c in clients))
-        else:
-            (d / CLIENTS).unlink(missing_ok=True)
+        _write_private(d / CLIENTS, "".join(f"{c}\n" for c in clients))
 
     @property
     def router_dir(self) -> Path:
@@ -210,33 +208,41 @@ def read_clients(path: str | os.PathLike) -> list[str]:
 
 @dataclass(frozen=True, slots=True)
 class BusTls:
-    """One process's TLS bundle (``--tls-dir``): the CA, its certificate and key, and, for a listener,
-    the common names it admits (``clients``)."""
+    """One process's TLS bundle (``--tls-dir``): the CA, its certificate and key, and the common names a
+    listener of it admits (``clients``; empty: the bundle cannot listen).
+
+    ``peer_acl``: the process connects out as a peer as well as listening (:func:`common.auth.peer_acl_for`).
+    """
 
     ca: Path
     cert: Path
     key: Path
     clients: tuple[str, ...] = ()
+    peer_acl: bool = False
 
-    @property
-    def listens(self) -> bool:
-        return bool(self.clients)
-
-    def zenoh_settings(self) -> dict[str, object]:
-        """Config key -> value (``transport/link/tls``, and for a listener ``access_control``) for zenoh."""
+    def zenoh_settings(self, listens: bool = False) -> dict[str, object]:
+        """Config key -> value (``transport/link/tls``, and when the process ``listens`` its
+        ``access_control``) for zenoh; AuthError for a listener with no ``clients``."""
         # enable_mtls on a client too: without it zenoh does not send the client certificate
         tls: dict[str, object] = {"root_ca_certificate": str(self.ca), "connect_certificate": str(self.cert),
                                   "connect_private_key": str(self.key), "enable_mtls": True}
         out: dict[str, object] = {}
-        if self.listens:
+        if listens:
+            if not self.clients:
+                raise AuthError(f"--tls-dir {self.cert.parent}: no {CLIENTS}, the common names a TLS listener "
+                                "admits")
+            # the same key pair at both ends of a link: zenoh reads listen_* for the links it accepts
             tls.update(listen_certificate=str(self.cert), listen_private_key=str(self.key))
-            out["access_control"] = acl_for(self.clients, subject="cert_common_names")
+            acl = peer_acl_for if self.peer_acl else acl_for
+            out["access_control"] = acl(self.clients, subject="cert_common_names")
         out["transport/link/tls"] = tls
         return out
 
 
-def load_bus_tls(tls_dir: str | os.PathLike | None) -> BusTls | None:
-    """The :class:`BusTls` of a ``--tls-dir`` bundle (None when not given); AuthError naming what is missing."""
+def load_bus_tls(tls_dir: str | os.PathLike | None, peer_acl: bool = False) -> BusTls | None:
+    """The :class:`BusTls` of a ``--tls-dir`` bundle (None when not given); AuthError naming what is missing.
+
+    ``peer_acl``: as :class:`BusTls`."""
     if not tls_dir:
         return None
     d = Path(tls_dir)
@@ -244,7 +250,7 @@ def load_bus_tls(tls_dir: str | os.PathLike | None) -> BusTls | None:
         raise AuthError(f"--tls-dir {d}: no such directory")
     clients = tuple(read_clients(d / CLIENTS)) if (d / CLIENTS).exists() else ()
     return BusTls(_need(d / CA_CERT, "CA certificate"), _need(d / CERT, "certificate"), _need(d / KEY, "private key"),
-                  clients)
+                  clients, peer_acl)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -252,9 +258,10 @@ def main(argv: list[str] | None = None) -> int:
     from common.runtime import UsageError, run_cli
 
     ap, c = store_cli("python -m common.tls", "Write per-run bus certificates (common.tls).",
-                      "a CA, a router certificate and one client certificate per role")
+                      "a CA, a router certificate and one certificate per role")
     c.add_argument("--host", action="append", default=[], metavar="NAME",
-                   help="a DNS name or IP address clients reach the router by (repeatable; 127.0.0.1 always)")
+                   help="a DNS name or IP address others reach a listener by, the router or a listening peer "
+                        "(repeatable; 127.0.0.1 always)")
 
     def run() -> int:
         ns = ap.parse_args(argv)

@@ -32,8 +32,10 @@ Credentials (common.auth, docs/deployment.md): a run that hosts its bus writes f
 users and passwords, one 0600 file per role, into DIR/auth and hands each child its file's path
 (``--auth-file``; ``--auth-users`` to the process that admits the others, with the ACL).  ``--auth-dir D``
 uses an existing store (how ``freekick reproduce`` runs its trials); ``--insecure-bus`` an open bus.
-``--tls`` (embedded and router topologies): mutual TLS per role instead (common.tls): fresh certificates
-in DIR/tls, the bus on ``tls/127.0.0.1``, each child given its own bundle with ``--tls-dir``.
+``--tls`` (every topology; not with ``--connect``): mutual TLS per role instead (common.tls): fresh
+certificates in DIR/tls, the bus on ``tls/127.0.0.1``, each child given its own bundle with ``--tls-dir``
+(the router's bundle to the process hosting a router; the peer topology's listening server and trainer
+present their own role's certificate and admit the others by theirs).
 
 ``--cpu N`` pins the launcher and every process of the run to CPU N (docs/reproduce.md: a run on
 one CPU costs about a quarter less CPU per cycle on a small VM).  Every child gets the lean zenoh
@@ -148,7 +150,7 @@ class TrainingConfig:
     #                                       out/auth, or none with --connect (that router's business)
     insecure_bus: bool = False            # an open bus: no credentials, no ACL
     tls: bool = False                     # mutual TLS per role (common.tls) instead of usrpwd: fresh
-    #                                       certificates in out/tls, the bus on tls/ (embedded or router topology)
+    #                                       certificates in out/tls, the bus on tls/ (any topology, no --connect)
     bus_config: str | None = None         # a zenoh config file every process starts from (common.bus)
     max_restarts: int = MAX_RESTARTS      # restarts per player role (a player that dies or exits early)
     server_args: tuple[str, ...] = ()
@@ -173,9 +175,9 @@ class TrainingConfig:
                     raise ConfigError(f"{flag}: {exc}") from None
         if self.uplink is not None and (self.connect is not None or self.topology != "embedded"):
             raise ConfigError("--uplink needs the embedded topology (the run hosts its router) and no --connect")
-        if self.tls and (self.topology == "peer" or self.connect is not None or self.uplink is not None
-                         or self.insecure_bus or self.auth_dir is not None):
-            raise ConfigError("--tls needs the embedded or router topology, and no --connect, --uplink, "
+        if self.tls and (self.connect is not None or self.uplink is not None or self.insecure_bus
+                         or self.auth_dir is not None):
+            raise ConfigError("--tls hosts the run's own bus: it does not go with --connect, --uplink, "
                               "--insecure-bus or --auth-dir")
         if self.cpu is not None and self.cpu not in available_cpus():
             raise ConfigError(f"--cpu {self.cpu}: this process may run on CPUs {sorted(available_cpus())} only")
@@ -451,7 +453,7 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         # peers do not route for each other: the learners' reports need a direct link to the trainer
         server_bus = ["--mode", "peer", "--listen", endpoint]
         bus = ["--mode", "peer", "--connect", endpoint]
-        trainer_ep = trainer_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"
+        trainer_ep = trainer_endpoint or f"{endpoint.split('/', 1)[0]}/127.0.0.1:{free_tcp_port()}"
         trainer_bus = [*bus, "--listen", trainer_ep]
         learner_bus = [*bus, "--connect", trainer_ep]
     else:
@@ -471,7 +473,7 @@ def commands(cfg: TrainingConfig, endpoint: str, trainer_endpoint: str | None = 
         trainer_bus += auth.flags(run, "trainer", serve=cfg.topology == "peer" and cfg.connect is None)
     pauth = {pid: auth.flags(run, pid) if auth is not None else [] for pid in ("l1", "l2", "r1", "r2")}
     if tls is not None:   # the embedded server is the router: it takes the router's bundle
-        server_bus += tls_flags(tls, run, None if hosts else "server")
+        server_bus += tls_flags(tls, run, None if cfg.topology == "embedded" else "server")
         trainer_bus += tls_flags(tls, run, "trainer")
         pauth = {pid: tls_flags(tls, run, pid) for pid in pauth}
     games = play_games(cfg)
@@ -732,7 +734,7 @@ def parser() -> ArgumentParser:
                    help="open bus: no credentials, no access control (also FK_INSECURE_BUS=1)")
     p.add_argument("--tls", action="store_true",
                    help="mutual TLS per role instead of passwords: fresh certificates in DIR/tls, the bus on "
-                        "tls/ (embedded and router topologies; docs/deployment.md)")
+                        "tls/ (every topology, not with --connect; docs/deployment.md)")
     p.add_argument("--bus-config", default=os.environ.get("ZENOH_CONFIG"), metavar="FILE",
                    help="zenoh config (JSON5) every process starts from; the project's settings win "
                         "(default $ZENOH_CONFIG)")

@@ -88,7 +88,7 @@ SUBCOMMANDS: dict[str, dict[str, list[list[str]]]] = {
                   ["--opponents", "planner", "--goalie-arg=--dash-power=50"],
                   ["--goalie-strength", "nan"], ["--topology", "mesh"], ["--setup-cycles", "0"], ["--games", "0"],
                   ["--games", "x"], ["--game-out", "a"], ["--games", "2", "--game-out", "a"],
-                  ["--games", "2", "--game-run-id", "a", "--game-run-id", "b c"], ["--tls", "--topology", "peer"]],
+                  ["--games", "2", "--game-run-id", "a", "--game-run-id", "b c"], ["--tls", "--connect", "tls/127.0.0.1:1"]],
         "reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"],
                       ["--out", "OUT", "--defender-strength", "2"], ["--out", "OUT", "--trials", "0"],
                       ["--out", "OUT", "--scheduler", "local:0"], ["--out", "OUT", "--scheduler", "local:x"],
