@@ -303,8 +303,8 @@ def add_auth_arguments(g) -> None:
                    help="accept only these users (user:password lines) and enforce the run's ACL "
                         "(default $FK_AUTH_USERS)")
     g.add_argument("--tls-dir", default=None, metavar="DIR",
-                   help="this process's mutual-TLS bundle from python -m common.tls (ca.pem, cert.pem, key.pem; "
-                        "a router's also clients.txt) (default $FK_TLS_DIR)")
+                   help="this process's mutual-TLS bundle from python -m common.tls (ca.pem, cert.pem, key.pem, and "
+                        "clients.txt, whom it admits when it listens) (default $FK_TLS_DIR)")
     g.add_argument("--insecure-bus", action="store_true",
                    help="use the bus without credentials, even if FK_AUTH_FILE/FK_AUTH_USERS/FK_TLS_DIR are set "
                         "(also FK_INSECURE_BUS=1)")
