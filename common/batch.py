@@ -31,6 +31,14 @@ def pack_batch(parts: list[bytes]) -> bytes:
     return msgpack.packb(parts, use_bin_type=True)
 
 
+def encode_batch(msgs: list) -> bytes:
+    """``pack_batch([encode(m) for m in msgs])``, byte for byte (common.protocol.encode: a message
+    dataclass or a plain dict), through one Packer for the batch: ``msgpack.packb`` sets up a
+    Packer per call, which is most of the cost of packing a small cmd."""
+    pack = msgpack.Packer(use_bin_type=True).pack
+    return pack([pack(m if isinstance(m, dict) else m.to_wire()) for m in msgs])
+
+
 def unpack_batch(data: bytes, games: int) -> list[bytes] | DecodeError:
     """The N single-game payloads of a batch payload, or why it is none (never raises)."""
     try:

@@ -54,16 +54,21 @@ def decode_batch(data: bytes, games: int, decode_one: Callable[[bytes], Any]) ->
     parts = unpack_batch(data, games)
     if isinstance(parts, DecodeError):
         return parts
+    # equal bytes decode to equal cmds: many games send the same one in a cycle ({"cycle": t}, "done";
+    # the trainer's empty cmd), decoded once and shared (nothing downstream changes a cmd)
+    decoded: dict[bytes, Any] = {}
     cmds = []
     for k, part in enumerate(parts):
-        msg = decode_one(part)
-        if isinstance(msg, DecodeError):
-            return DecodeError(f"game {k}: {msg.reason}")
+        msg = decoded.get(part)
+        if msg is None:
+            msg = decoded[part] = decode_one(part)
+            if isinstance(msg, DecodeError):
+                return DecodeError(f"game {k}: {msg.reason}")
         cmds.append(msg)
-    cycle = cmds[0].cycle
-    if any(c.cycle != cycle for c in cmds):
-        return DecodeError(f"batch: the games' cmds are for different cycles {sorted({c.cycle for c in cmds})}")
-    return BatchCmd(cycle, tuple(cmds))
+    cycles = {c.cycle for c in cmds}
+    if len(cycles) > 1:
+        return DecodeError(f"batch: the games' cmds are for different cycles {sorted(cycles)}")
+    return BatchCmd(cmds[0].cycle, tuple(cmds))
 
 
 class BatchSim:

@@ -31,7 +31,7 @@ from sim_server.physics import Player, World
 
 _RAD = 180.0 / math.pi
 _EPS = 1e-10
-_hypot, _atan2, _log, _exp = math.hypot, math.atan2, math.log, math.exp
+_hypot, _atan2, _log, _exp, _fmod = math.hypot, math.atan2, math.log, math.exp, math.fmod
 
 
 def quantize_dist(d: float, qstep: float) -> float:
@@ -70,6 +70,10 @@ class Perception:
         self._see = (params.visible_distance, params.max_observation_length, params.quantize_step,
                      params.ball_vel_far_length, params.ball_vel_too_far_length, params.team_far_length,
                      params.team_too_far_length, params.unum_far_length, params.unum_too_far_length)
+        #: the denominators of fade_probability, (too_far - far), for see_wire's inlined copy
+        self._spans = (params.ball_vel_too_far_length - params.ball_vel_far_length,
+                       params.team_too_far_length - params.team_far_length,
+                       params.unum_too_far_length - params.unum_far_length)
         #: quantize_dist(d) is a function of m = round(ln(d + eps) / quantize_step) alone: m -> result
         #: (a few hundred entries at most; the chain of exp and two rounds is the dearest part of a see)
         self._qdist: dict[int, float] = {}
@@ -108,13 +112,16 @@ class Perception:
         """The ball (or None) and the players this player sees now.
 
         Runs for every seeing player every cycle on the lockstep's critical path, so
-        :func:`quantize_dist`, :func:`_shown` and the usual case of :func:`_rel_dir` are written out
-        inline (same operations, same random draws in the same order)."""
+        :func:`quantize_dist`, :func:`_shown`, :func:`fade_probability` and :func:`_rel_dir` are
+        written out inline (same operations, same random draws in the same order).  The fade is
+        only drawn for d > far, where fade_probability is 1.0 for d >= too_far (too_far <= far
+        included) and (d - far) / (too_far - far) otherwise."""
         rand = self.rng.random
         close, far_max, qstep, bv_far, bv_too, team_far, team_too, unum_far, unum_too = self._see
+        bv_span, team_span, unum_span = self._spans
         head = pl.body + pl.neck
         half_cone = self._half_cone[pl.view]
-        hypot, atan2, log, exp = _hypot, _atan2, _log, _exp
+        hypot, atan2, log, exp, fmod = _hypot, _atan2, _log, _exp, _fmod
         qcache = self._qdist
         px, py = pl.x, pl.y
         b = w.ball
@@ -123,8 +130,10 @@ class Perception:
         d = hypot(dx, dy)
         if d <= far_max:
             rel = atan2(dy, dx) * _RAD - head
-            if not -180.0 < rel <= 180.0:
-                rel = _rel_dir(rel)
+            if rel > 180.0:   # _rel_dir
+                rel = fmod(rel + 180.0, 360.0) - 180.0
+            elif rel <= -180.0:
+                rel = 180.0 - fmod(180.0 - rel, 360.0)
             in_cone = abs(rel) <= half_cone
             if in_cone or d <= close:
                 m = round(log(d + _EPS) / qstep)  # quantize_dist, whose result depends on m only
@@ -132,7 +141,7 @@ class Perception:
                 if qd is None:
                     qd = qcache[m] = round(round(exp(m * qstep) / 0.1) * 0.1, 1)
                 ball = {"dist": qd, "dir": round(rel)}
-                if in_cone and d > 0.0 and (d <= bv_far or rand() >= fade_probability(d, bv_far, bv_too)):
+                if in_cone and d > 0.0 and (d <= bv_far or rand() >= (1.0 if d >= bv_too else (d - bv_far) / bv_span)):
                     rvx, rvy = b.vx - pl.vx, b.vy - pl.vy
                     ex, ey = dx / d, dy / d
                     ball["dist_chg"] = qd * (round((rvx * ex + rvy * ey) / d / 0.02) * 0.02)
@@ -146,8 +155,10 @@ class Perception:
             if d > far_max:
                 continue
             rel = atan2(dy, dx) * _RAD - head
-            if not -180.0 < rel <= 180.0:
-                rel = _rel_dir(rel)
+            if rel > 180.0:   # _rel_dir
+                rel = fmod(rel + 180.0, 360.0) - 180.0
+            elif rel <= -180.0:
+                rel = 180.0 - fmod(180.0 - rel, 360.0)
             in_cone = abs(rel) <= half_cone
             if not in_cone and d > close:
                 continue
@@ -156,11 +167,13 @@ class Perception:
             if qd is None:
                 qd = qcache[m] = round(round(exp(m * qstep) / 0.1) * 0.1, 1)
             # one literal per outcome, keys in the order of the fading: goalie, dist, dir, side, unum, body
-            if in_cone and (d <= team_far or rand() >= fade_probability(d, team_far, team_too)):
-                if d <= unum_far or rand() >= fade_probability(d, unum_far, unum_too):
+            if in_cone and (d <= team_far or rand() >= (1.0 if d >= team_too else (d - team_far) / team_span)):
+                if d <= unum_far or rand() >= (1.0 if d >= unum_too else (d - unum_far) / unum_span):
                     rel_body = o.body - head
-                    if not -180.0 < rel_body <= 180.0:
-                        rel_body = _rel_dir(rel_body)
+                    if rel_body > 180.0:   # _rel_dir
+                        rel_body = fmod(rel_body + 180.0, 360.0) - 180.0
+                    elif rel_body <= -180.0:
+                        rel_body = 180.0 - fmod(180.0 - rel_body, 360.0)
                     entry = {"goalie": o.goalie, "dist": qd, "dir": round(rel), "side": o.side, "unum": o.unum,
                              "body": round(rel_body)}
                 else:

@@ -189,8 +189,10 @@ def turn(w: World, pl: Player, moment: float) -> None:
 
 def turn_neck(w: World, pl: Player, moment: float) -> None:
     p = w.params
-    moment = clamp(moment, p.minneckmoment, p.maxneckmoment)
-    pl.neck = clamp(pl.neck + moment, p.minneckang, p.maxneckang)
+    lo, hi = p.minneckmoment, p.maxneckmoment   # clamp() written out (most players turn the neck every cycle)
+    moment = lo if moment < lo else hi if moment > hi else moment
+    neck, lo, hi = pl.neck + moment, p.minneckang, p.maxneckang
+    pl.neck = lo if neck < lo else hi if neck > hi else neck
 
 
 def dash(w: World, pl: Player, power: float, direction: float = 0.0) -> None:
@@ -414,6 +416,7 @@ def _collisions(w: World) -> None:
     players = list(w.players.values())
     size = p.player_size
     reach_b = size + p.ball_size
+    reach = 2.0 * size
     free_ball = b.holder is None
     for i, pl in enumerate(players):
         if free_ball:
@@ -431,7 +434,6 @@ def _collisions(w: World) -> None:
                     w.events.append(("collision", pl.id))
         for other in players[i + 1:]:
             dx, dy = other.x - pl.x, other.y - pl.y
-            reach = 2.0 * size
             if -reach < dx < reach and -reach < dy < reach:
                 d = math.hypot(dx, dy)
                 if d < reach:
@@ -456,17 +458,26 @@ def update_stamina(w: World) -> None:
     rec_thr, eff_dec_thr, eff_inc_thr = p.recover_dec_thr * smax, p.effort_dec_thr * smax, p.effort_inc_thr * smax
     rec_min, rec_dec, inc_max = p.recover_min, p.recover_dec, p.stamina_inc_max
     eff_min, eff_max, eff_dec, eff_inc = p.effort_min, p.effort_max, p.effort_dec, p.effort_inc
+    # min(a, b) and max(a, b) written out as ``b if b < a else a`` and ``b if b > a else a`` (what
+    # the builtins return, without their calls: this runs for every player every cycle)
     for pl in w.players.values():
         stamina = pl.stamina
         if stamina <= rec_thr and pl.recovery > rec_min:
-            pl.recovery = max(rec_min, pl.recovery - rec_dec)
+            v = pl.recovery - rec_dec
+            pl.recovery = v if v > rec_min else rec_min
         if stamina <= eff_dec_thr and pl.effort > eff_min:
-            pl.effort = max(eff_min, pl.effort - eff_dec)
+            v = pl.effort - eff_dec
+            pl.effort = v if v > eff_min else eff_min
         if stamina >= eff_inc_thr and pl.effort < eff_max:
-            pl.effort = min(eff_max, pl.effort + eff_inc)
-        inc = min(pl.recovery * inc_max, smax - stamina)
-        if pl.capacity >= 0.0:
-            inc = min(inc, pl.capacity)
-            pl.capacity -= inc
+            v = pl.effort + eff_inc
+            pl.effort = v if v < eff_max else eff_max
+        inc, room = pl.recovery * inc_max, smax - stamina
+        if room < inc:
+            inc = room
+        capacity = pl.capacity
+        if capacity >= 0.0:
+            if capacity < inc:
+                inc = capacity
+            pl.capacity = capacity - inc
         if inc > 0.0:
             pl.stamina = stamina + inc

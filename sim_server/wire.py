@@ -42,6 +42,8 @@ def _fast_player_cmd(obj: object) -> PlayerCmd | None:
     cycle = obj.get("cycle")
     if type(cycle) is not int or not -_MAX_INT <= cycle <= _MAX_INT:
         return None
+    if len(obj) == 1:   # {"cycle": c}: "done", the most frequent cmd
+        return PlayerCmd(cycle)
     body = obj.get("body")
     if body is not None:
         if type(body) is not list or not body:
@@ -220,15 +222,15 @@ class SenseEncoder:
         spack = self._self_struct.pack
         kx, ky, kb, kn, ks, ke, ksp, ksd = self._self_fields
         players_key, ball_key, hear_key = self._players_key, self._ball_key, self._hear_key
-        view_of = self._view
+        view_of, views = self._view, self._views
         out = []
         for pid in pids:
             pl = players[pid]
-            x, y, body, speed, sdir = self_state(pl)
+            x, y, body, speed, sdir = self_state(pl)   # speed and sdir are always floats (hypot, atan2)
             neck, st, eff = pl.neck, pl.stamina, pl.effort
-            if type(x) is type(y) is type(body) is type(neck) is type(st) is type(eff) is type(speed) is type(sdir) \
-                    is _F:
-                selfb = spack(kx, x, ky, y, kb, body, kn, neck, ks, st, ke, eff, ksp, speed, ksd, sdir) + view_of(pl.view)
+            if type(x) is type(y) is type(body) is type(neck) is type(st) is type(eff) is _F:
+                selfb = spack(kx, x, ky, y, kb, body, kn, neck, ks, st, ke, eff, ksp, speed, ksd, sdir) + (
+                    views.get(pl.view) or view_of(pl.view))
             else:
                 selfb = pack({"x": x, "y": y, "body": body, "neck": neck, "stamina": st, "effort": eff,
                               "speed": speed, "speed_dir": sdir, "view": pl.view})[1:]  # header in _self_key

@@ -44,7 +44,7 @@ from typing import Any
 
 import zenoh
 
-from common.batch import decode_batch_of, pack_batch, pack_one, unpack_one
+from common.batch import decode_batch_of, encode_batch, pack_one, unpack_one
 from common.bus import (
     BusError,
     add_bus_arguments,
@@ -335,9 +335,9 @@ class BatchPlayerLink:
                     log.exception("%s: game %d's agent failed on cycle %d (%d failures)", self.pid, k, sense.cycle,
                                   self.failures)
                 cmd = PlayerCmd(sense.cycle)
-            cmds.append(encode(cmd))
+            cmds.append(cmd.to_wire())   # packed below, in one go
         try:
-            self.cmd.put(pack_batch(cmds))
+            self.cmd.put(encode_batch(cmds))
         except zenoh.ZError:   # the session is closing under an in-flight callback
             return
         if all(getattr(a, "done", False) for a in self.agents):

@@ -63,7 +63,7 @@ import numpy as np
 import zenoh
 
 from common import outlock
-from common.batch import decode_batch_of, pack_batch, unpack_one
+from common.batch import decode_batch_of, encode_batch, unpack_one
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
 from common.cmd_token import CmdPublisher
 from common.keys import id_from_batch_key, id_from_key
@@ -705,9 +705,9 @@ class BatchTrainerLink:
                 self.failures += 1
                 log.exception("game %d's trainer failed on cycle %d", k, look.cycle)
                 cmds = []
-            out.append(encode(TrainerCmd(look.cycle, cmds)))
+            out.append(TrainerCmd(look.cycle, cmds).to_wire())   # packed below, in one go
         try:
-            self.cmd.put(pack_batch(out))
+            self.cmd.put(encode_batch(out))
         except zenoh.ZError:
             return
         if all(t.state == Trainer.DONE for t in self.trainers):

@@ -16,9 +16,9 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from common.batch import pack_batch, pack_one, unpack_batch, unpack_one
+from common.batch import encode_batch, pack_batch, pack_one, unpack_batch, unpack_one
 from common.keys import Keys, id_from_batch_key
-from common.protocol import DecodeError, InitRequest, decode, encode
+from common.protocol import DecodeError, InitRequest, PlayerCmd, decode, encode
 from services.run_config import ConfigError, RunConfig
 from services.study.launcher import TrainingConfig, commands
 from sim_server.batch import decode_batch
@@ -88,6 +88,12 @@ def test_a_batch_payload_is_every_games_single_payload():
     for bad in (b"\xc1", msgpack.packb(cmds[:3]), msgpack.packb({"cycle": 3}), msgpack.packb(["x"] * 4),
                 pack_batch([*cmds[:3], b"junk"]), pack_batch([*cmds[:3], encode({"cycle": 4})])):
         assert isinstance(decode_batch(bad, 4, decode_player_cmd), DecodeError)
+    same = [encode({"cycle": 3})] * 3 + [b"junk"]   # equal parts are decoded once: the same cmds, the same error
+    assert [c.body for c in decode_batch(pack_batch(same[:3] + cmds[:1]), 4, decode_player_cmd).games] == \
+        [None, None, None, ["dash", 0.0]]
+    assert decode_batch(pack_batch(same), 4, decode_player_cmd).reason.startswith("game 3: ")
+    msgs = [PlayerCmd(3, ["dash", 1.5], 10.0, "wide", "hi").to_wire(), PlayerCmd(3), {"cycle": 3, "cmds": []}]
+    assert encode_batch(msgs) == pack_batch([encode(m) for m in msgs])
     assert unpack_one(pack_one(2, b"x"), 4) == (2, b"x")
     assert isinstance(unpack_one(pack_one(4, b"x"), 4), DecodeError)
     keys = Keys("r")
