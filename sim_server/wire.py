@@ -54,13 +54,14 @@ def _fast_player_cmd(obj: object) -> PlayerCmd | None:
             return None
         out = [name]
         for a in body[1:]:
-            v = _arg(a)
-            if v is None:
-                return None
-            out.append(v)
+            if type(a) is not float or a - a != 0.0:   # _arg, but for its usual case (a finite float)
+                a = _arg(a)
+                if a is None:
+                    return None
+            out.append(a)
         body = out
     neck = obj.get("neck")
-    if neck is not None:
+    if neck is not None and (type(neck) is not float or neck - neck != 0.0):
         neck = _arg(neck)
         if neck is None:
             return None
