@@ -107,7 +107,9 @@ def test_replay_controls_seek_step_play(browser, spawn, tmp_path):
     box.send_keys("37")
     browser.find_element("id", "seek-go").click()
     _wait("seek to cycle 37 shows cycle 37", lambda: _text(browser, "cycle") == "37", 10)
-    assert browser.find_element("id", "pitch").get_attribute("data-cycle") == "37"
+    # the canvas draws it at the browser's next animation frame
+    _wait("the canvas drawing cycle 37", lambda: browser.find_element("id", "pitch").get_attribute("data-cycle") == "37",
+          10)
     browser.find_element("id", "fwd").click()
     _wait("a step on shows cycle 38", lambda: _text(browser, "cycle") == "38", 10)
     browser.find_element("id", "back").click()
