@@ -65,7 +65,7 @@ CASES = ("kill-kicker", "kill-receiver", "kill-defender", "kill-goalie", "kill-t
          "router-outage", "server-restart", "flood", "flood-observer")
 SETUP_CYCLES = 2
 MAX_CYCLES = 50
-FLOOD_EPISODES = 1500   # the flood case's episodes at least (8 floods and their windows take about 40 s)
+FLOOD_EPISODES = 4000   # the flood case's episodes at least (8 floods, their hogs and windows: about 60 s)
 
 
 # ------------------------------------------------------------------------------------ the log
@@ -382,6 +382,9 @@ def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) ->
     status.start()
     done: list[Flood] = []
     try:
+        deadline = time.monotonic() + 30
+        while not status.samples and time.monotonic() < deadline:   # the first window before has samples
+            time.sleep(0.05)
         for _ in range(count):
             time.sleep(window)
             rss0 = rss_mb(server)
@@ -396,6 +399,7 @@ def floods(run: Run, endpoint: str, count: int, payloads: int, window: float) ->
             time.sleep(window)
             spawned = time.monotonic()
             h0, h1 = _child("--hog-child", f"{t_end - t0:.6f}")
+            time.sleep(0.5)   # a status sample after it
             flood.hog_before, flood.hog_during = status.rate(spawned - window, spawned), status.rate(h0, h1)
             done.append(flood)
     finally:
