@@ -10,8 +10,9 @@
   PROTOCOL.md offers, until a query is answered: ``fk/{run}/monitor`` and ``fk/{run}/trainer/cmd``
   are subscribed, into zenoh ring channels (the newest :data:`RING` samples kept on zenoh's side, no
   Python callback per cycle) drained by each poll.
-* ``fk/{run}/player/*/report`` (the learners' per-episode reports) and the run's liveliness tokens
-  ``fk/{run}/alive/*`` are subscribed all along (a few messages per episode).
+* ``fk/{run}/player/*/report`` (the learners' per-episode reports; game 0's on
+  ``fk/{run}/batch/player/*/report`` in a batched run) and the run's liveliness tokens ``fk/{run}/alive/*``
+  are subscribed all along (a few messages per episode).
 
 Of each record only the ball's position is read (for the trail) and the newest one is decoded (and
 the one of each episode say, for the positions of the policy).  A slow viewer or browser loses
@@ -34,7 +35,8 @@ from typing import Any
 import msgpack
 import zenoh
 
-from common.keys import RUN_ID, Keys, id_from_key
+from common.batch import unpack_one
+from common.keys import RUN_ID, Keys, id_from_batch_key, id_from_key
 from services.viewer.episodes import EpisodeTracker, trainer_says
 from services.viewer.frames import Trail, frame
 from sim_server.recent import decode_reply
@@ -193,6 +195,15 @@ class LiveSource:
         if isinstance(msg, dict) and pid is not None:
             self.episodes.on_report(pid, msg)
 
+    def _on_batch_report(self, sample: zenoh.Sample) -> None:
+        """A learner's report in a batched run (``[game, report]``): game 0's, the game the records show."""
+        one = unpack_one(sample.payload.to_bytes(), 1)   # games=1: anything but game 0 is refused
+        pid = id_from_batch_key(str(sample.key_expr))
+        if isinstance(one, tuple) and pid is not None:
+            msg = _unpack(one[1])
+            if isinstance(msg, dict):
+                self.episodes.on_report(pid, msg)
+
     def _on_alive(self, sample: zenoh.Sample) -> None:
         pid = id_from_key(str(sample.key_expr))
         if pid is None:
@@ -240,6 +251,7 @@ class LiveSource:
             return
         k = Keys(run)
         self._run_subs += [self.session.declare_subscriber(k.report_all, self._on_report),
+                           self.session.declare_subscriber(k.batch_report_all, self._on_batch_report),
                            self.session.liveliness().declare_subscriber(k.alive_all, self._on_alive, history=True)]
         if self._watching:
             self._declare_watch()
