@@ -83,6 +83,30 @@ def test_reports_that_come_before_their_episodes_says_still_give_its_cells_and_p
     assert len(tr._by_ep["l1"]) == KEEP
 
 
+def test_a_batched_runs_panel_takes_game_0s_reports_only():
+    from types import SimpleNamespace
+
+    from common.batch import pack_one
+    from common.protocol import encode
+    from services.viewer.live import LiveSource
+    from tests.stand_in import StandInSession
+
+    source = LiveSource(StandInSession(), "tcp/127.0.0.1:1", run="batched")
+    source.episodes.on_say({"ev": "setup", "ep": 3, "exp": 1, "trial": 0}, {})
+
+    def report(game: int, pid: str, cell: int):
+        payload = SimpleNamespace(to_bytes=lambda: pack_one(game, encode({"ep": 3, "cell": cell, "weights": [1.0] * 5})))
+        return SimpleNamespace(payload=payload, key_expr=f"fk/batched/batch/player/{pid}/report")
+
+    source._on_batch_report(report(1, "l1", 30))   # game 1's: not the game shown
+    source._on_batch_report(report(0, "l1", 12))
+    source._on_batch_report(report(0, "l2", 7))
+    source._on_batch_report(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: b"\xc1"),
+                                            key_expr="fk/batched/batch/player/l2/report"))
+    assert source.episodes.snapshot()["current"]["cells"] == {"kicker": 12, "receiver": 7}
+    source.close()
+
+
 def test_trainer_says_are_picked_from_a_trainer_cmd():
     cmd = {"cycle": 9, "cmds": [["move", "ball", 1.0, 2.0], ["say", {"ev": "go", "ep": 3}], ["say", "text"]]}
     assert trainer_says(cmd) == [{"ev": "go", "ep": 3}]
