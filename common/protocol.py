@@ -20,6 +20,7 @@ rcssserver does.  Structural problems are.
 from __future__ import annotations
 
 import re
+import struct
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -744,7 +745,20 @@ def unpack_map(data: bytes | bytearray | memoryview) -> dict | DecodeError:
 
 
 def decode(data: bytes | bytearray | memoryview, kind: type[T]) -> T | DecodeError:
-    """Decode untrusted bytes as a message of class ``kind``; never raises."""
+    """Decode untrusted bytes as a message of class ``kind``; never raises.
+
+    A sense or a look in the server's own byte layout is read by :func:`_sense_layout` /
+    :func:`_look_layout`; any other bytes (and every malformed payload) by msgpack and ``from_wire``."""
+    layout = _LAYOUTS.get(kind)
+    if layout is not None:
+        msg = layout(data if type(data) is bytes else bytes(data))
+        if msg is not None:
+            return msg
+    return _decode_wire(data, kind)
+
+
+def _decode_wire(data: bytes | bytearray | memoryview, kind: type[T]) -> T | DecodeError:
+    """:func:`decode` by msgpack and ``kind.from_wire`` alone (the general path)."""
     obj = unpack_map(data)
     if isinstance(obj, DecodeError):
         return obj
@@ -754,3 +768,241 @@ def decode(data: bytes | bytearray | memoryview, kind: type[T]) -> T | DecodeErr
         return DecodeError(str(exc))
     except Exception as exc:  # defensive: a validator bug must not kill a receive loop
         return DecodeError(f"invalid {kind.__name__}: {type(exc).__name__}")
+
+
+# --------------------------------------------------------------------------------------
+# The fast path: a sense or a look in the exact byte layout of the server's encoders
+# --------------------------------------------------------------------------------------
+# sim_server/wire.py's SenseEncoder and LookEncoder pack known keys in a fixed order, every float as a
+# float64.  _sense_layout and _look_layout read those bytes directly (struct over the fixed runs of
+# ``key, 0xcb, double``) and build the same dataclasses as msgpack + from_wire would, with the same
+# checks: every value's type and range, every number finite, every string one from_wire accepts.  They
+# accept only bytes that are that layout exactly (each map's header and key sequence, the end of the
+# payload) and give None for anything else, malformed payloads included, which then take the general
+# path: its result and its error reasons are the codec's.  tests/common/test_layout.py checks both paths
+# agree on the server's payloads and on mutations of them.
+class _NotLayout(Exception):
+    pass
+
+
+def _key(k: str) -> bytes:
+    """A short key as msgpack packs it (fixstr)."""
+    b = k.encode()
+    return bytes([0xA0 | len(b)]) + b
+
+
+def _floats_struct(keys: tuple[str, ...]) -> tuple[struct.Struct, tuple[bytes, ...]]:
+    """A Struct reading ``key: float64`` pairs as msgpack packs them, and the key fields it must find."""
+    fields = tuple(_key(k) + b"\xcb" for k in keys)
+    return struct.Struct(">" + "".join(f"{len(f)}sd" for f in fields)), fields
+
+
+_SELF_S, _SELF_K = _floats_struct(("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir"))
+_BALL_S, _BALL_K = _floats_struct(("x", "y", "vx", "vy"))
+_PLAYER_S, _PLAYER_K = _floats_struct(("x", "y", "vx", "vy", "body", "neck", "stamina"))
+#: a seen player's header byte, then goalie (key, bool byte), dist (key with 0xcb, double) and dir's key
+_SEEN_S = struct.Struct(">B7sB6sd4s")
+_SEEN_K = (_key("goalie"), _key("dist") + b"\xcb", _key("dir"))
+#: the ball's header byte, dist (key with 0xcb, double) and dir's key
+_SEEN_BALL_S = struct.Struct(">B6sd4s")
+_BALL_CHG_S, _BALL_CHG_K = _floats_struct(("dist_chg", "dir_chg"))
+_DOUBLE = struct.Struct(">d")
+_INTS = {0xCC: struct.Struct(">B"), 0xCD: struct.Struct(">H"), 0xCE: struct.Struct(">I"),
+         0xD0: struct.Struct(">b"), 0xD1: struct.Struct(">h"), 0xD2: struct.Struct(">i")}
+_SIDE_OF = {ord(s): s for s in SIDES}
+_BOOL_OF = {0xC2: False, 0xC3: True}
+_K_CYCLE, _K_MODE, _K_SELF, _K_VIEW = _key("cycle"), _key("mode"), _key("self") + b"\x89", _key("view")
+_K_PLAYERS, _K_BALL, _K_HEAR = _key("players"), _key("ball"), _key("hear")
+_K_SIDE, _K_UNUM, _K_BODY = _key("side") + b"\xa1", _key("unum"), _key("body")
+_K_SCORE, _K_R, _K_EVENTS = _key("score") + b"\x82" + _key("l"), _key("r"), _key("events")
+_K_LOOK_BALL, _K_STATIC = _key("ball") + b"\x84", (b"\x8c" + _key("id"), _key("side"), _key("unum"),
+                                                   _key("role"), _key("goalie"))
+_unpackb = msgpack.unpackb
+
+
+def _int_at(data: bytes, i: int) -> tuple[int, int]:
+    """The msgpack integer at ``i`` (up to 32 bits: within _MAX_INT) and the offset after it."""
+    c = data[i]
+    if c < 0x80:
+        return c, i + 1
+    if c >= 0xE0:
+        return c - 0x100, i + 1
+    s = _INTS.get(c)
+    if s is None:
+        raise _NotLayout
+    return s.unpack_from(data, i + 1)[0], i + 1 + s.size
+
+
+def _fixstr_at(data: bytes, i: int) -> tuple[str, int]:
+    """The short (fixstr) UTF-8 string at ``i`` and the offset after it."""
+    n = data[i] - 0xA0
+    if not 0 <= n < 32 or len(data) < i + 1 + n:
+        raise _NotLayout
+    return data[i + 1:i + 1 + n].decode("utf-8"), i + 1 + n   # strict, as msgpack's raw=False
+
+
+def _rest(data: bytes, i: int, cls: type) -> list:
+    """The last value of the payload, from ``i`` to its end: a list of ``cls`` maps (hear, events)."""
+    if data[i] == 0x90 and len(data) == i + 1:
+        return []
+    v = _unpackb(data[i:], raw=False, strict_map_key=True)   # ExtraData if anything follows
+    if type(v) is not list:
+        raise _NotLayout
+    return [cls.from_wire(x) for x in v]
+
+
+def _sense_layout(data: bytes) -> Sense | None:
+    """``decode(data, Sense)`` for SenseEncoder's layout without ``full``; None for any other bytes."""
+    try:
+        n = data[0]
+        if (n != 0x85 and n != 0x86) or not data.startswith(_K_CYCLE, 1):
+            return None
+        cycle, i = _int_at(data, 7)
+        if not data.startswith(_K_MODE, i):
+            return None
+        mode, i = _fixstr_at(data, i + 5)
+        if not data.startswith(_K_SELF, i):
+            return None
+        v = _SELF_S.unpack_from(data, i + 6)
+        f = v[1::2]
+        s = sum(f)
+        i += 6 + _SELF_S.size
+        if v[0::2] != _SELF_K or s - s != 0.0 or not data.startswith(_K_VIEW, i):
+            return None
+        view, i = _fixstr_at(data, i + 5)
+        if view not in VIEW_WIDTHS or not data.startswith(_K_PLAYERS, i):
+            return None
+        c = data[i + 8] - 0x90
+        if not 0 <= c < 16:
+            return None
+        i += 9
+        players = []
+        for _ in range(c):
+            h, kg, g, kd, dist, kr = _SEEN_S.unpack_from(data, i)
+            goalie = _BOOL_OF[g]
+            if (kg, kd, kr) != _SEEN_K or dist - dist != 0.0:
+                return None
+            dr, i = _int_at(data, i + _SEEN_S.size)
+            if h == 0x83:
+                players.append(SeenPlayer(goalie, dist, float(dr)))
+                continue
+            if not data.startswith(_K_SIDE, i):
+                return None
+            side = _SIDE_OF[data[i + 6]]
+            i += 7
+            if h == 0x84:
+                players.append(SeenPlayer(goalie, dist, float(dr), side))
+                continue
+            if h != 0x86 or not data.startswith(_K_UNUM, i):
+                return None
+            unum, i = _int_at(data, i + 5)
+            if not data.startswith(_K_BODY, i):
+                return None
+            body, i = _int_at(data, i + 5)
+            players.append(SeenPlayer(goalie, dist, float(dr), side, unum, float(body)))
+        ball = None
+        if data.startswith(_K_BALL, i):
+            if n != 0x86:
+                return None
+            h, kd, dist, kr = _SEEN_BALL_S.unpack_from(data, i + 5)
+            if (kd, kr) != _SEEN_K[1:] or dist - dist != 0.0:
+                return None
+            dr, i = _int_at(data, i + 5 + _SEEN_BALL_S.size)
+            if h == 0x82:
+                ball = SeenBall(dist, float(dr))
+            elif h == 0x84:
+                kc, dc, kt, dt = _BALL_CHG_S.unpack_from(data, i)
+                if (kc, kt) != _BALL_CHG_K or dc - dc != 0.0 or dt - dt != 0.0:
+                    return None
+                ball = SeenBall(dist, float(dr), dc, dt)
+                i += _BALL_CHG_S.size
+            else:
+                return None
+        elif n != 0x85:
+            return None
+        if not data.startswith(_K_HEAR, i):
+            return None
+        return Sense(cycle, mode, SelfState(*f, view), ball, players, _rest(data, i + 5, Heard))
+    except Exception:   # not the layout (or malformed): the general path decides
+        return None
+
+
+#: per position in a look's players: the bytes of the last static part seen there and its fields
+_look_static: dict[int, tuple[bytes, tuple]] = {}
+
+
+def _player_static(data: bytes, i: int) -> tuple[tuple, int]:
+    """A look player's static fields (id, side, unum, role, goalie) as LookEncoder packs them, checked
+    as PlayerState.from_wire checks them, and the offset after them."""
+    k_id, k_side, k_unum, k_role, k_goalie = _K_STATIC
+    if not data.startswith(k_id, i):
+        raise _NotLayout
+    pid, i = _fixstr_at(data, i + len(k_id))
+    if not data.startswith(k_side, i):
+        raise _NotLayout
+    side, i = _fixstr_at(data, i + 5)
+    if side not in SIDES or not data.startswith(k_unum, i):
+        raise _NotLayout
+    unum, i = _int_at(data, i + 5)
+    if not data.startswith(k_role, i):
+        raise _NotLayout
+    role, i = _fixstr_at(data, i + 5)
+    if not data.startswith(k_goalie, i):
+        raise _NotLayout
+    return (pid, side, unum, role, _BOOL_OF[data[i + 7]]), i + 8
+
+
+def _look_layout(data: bytes) -> Look | None:
+    """``decode(data, Look)`` for LookEncoder's layout; None for any other bytes."""
+    try:
+        if data[0] != 0x86 or not data.startswith(_K_CYCLE, 1):
+            return None
+        cycle, i = _int_at(data, 7)
+        if not data.startswith(_K_MODE, i):
+            return None
+        mode, i = _fixstr_at(data, i + 5)
+        if not data.startswith(_K_SCORE, i):
+            return None
+        sl, i = _int_at(data, i + 9)
+        if not data.startswith(_K_R, i):
+            return None
+        sr, i = _int_at(data, i + 2)
+        if not data.startswith(_K_LOOK_BALL, i):
+            return None
+        v = _BALL_S.unpack_from(data, i + 6)
+        f = v[1::2]
+        s = sum(f)
+        if v[0::2] != _BALL_K or s - s != 0.0:
+            return None
+        i += 6 + _BALL_S.size
+        if not data.startswith(_K_PLAYERS, i):
+            return None
+        c = data[i + 8] - 0x90
+        if not 0 <= c < 16:
+            return None
+        i += 9
+        players = []
+        for k in range(c):
+            cached = _look_static.get(k)
+            if cached is not None and data.startswith(cached[0], i):
+                static = cached[1]
+                i += len(cached[0])
+            else:
+                static, j = _player_static(data, i)
+                _look_static[k] = (data[i:j], static)
+                i = j
+            v = _PLAYER_S.unpack_from(data, i)
+            pf = v[1::2]
+            s = sum(pf)
+            if v[0::2] != _PLAYER_K or s - s != 0.0:
+                return None
+            players.append(PlayerState(*static, *pf))
+            i += _PLAYER_S.size
+        if not data.startswith(_K_EVENTS, i):
+            return None
+        return Look(cycle, mode, {"l": sl, "r": sr}, BallState(*f), players, _rest(data, i + 7, Event))
+    except Exception:   # not the layout (or malformed): the general path decides
+        return None
+
+
+_LAYOUTS: dict[type, Any] = {Sense: _sense_layout, Look: _look_layout}
