@@ -774,233 +774,211 @@ def _decode_wire(data: bytes | bytearray | memoryview, kind: type[T]) -> T | Dec
 # The fast path: a sense or a look in the exact byte layout of the server's encoders
 # --------------------------------------------------------------------------------------
 # sim_server/wire.py's SenseEncoder and LookEncoder pack known keys in a fixed order, every float as a
-# float64.  _sense_layout and _look_layout read those bytes directly (struct over the fixed runs of
-# ``key, 0xcb, double``) and build the same dataclasses as msgpack + from_wire would, with the same
-# checks: every value's type and range, every number finite, every string one from_wire accepts.  They
-# accept only bytes that are that layout exactly (each map's header and key sequence, the end of the
-# payload) and give None for anything else, malformed payloads included, which then take the general
-# path: its result and its error reasons are the codec's.  tests/common/test_layout.py checks both paths
-# agree on the server's payloads and on mutations of them.
-class _NotLayout(Exception):
-    pass
-
-
+# float64.  _sense_layout and _look_layout check the whole payload against that layout with one regex
+# (each map's header and key sequence, each value's msgpack type, the end of the payload), read the
+# floats with struct, and build the same dataclasses as msgpack + from_wire would, with the same checks:
+# every value's type and range, every number finite, every string one from_wire accepts.  They give None
+# for any other bytes, malformed payloads included, which then take the general path: its result and
+# its error reasons are the codec's.  tests/common/test_layout.py checks both paths agree on the
+# server's payloads and on every one-byte mutation of them.
 def _key(k: str) -> bytes:
-    """A short key as msgpack packs it (fixstr)."""
+    """A short string as msgpack packs it (fixstr)."""
     b = k.encode()
     return bytes([0xA0 | len(b)]) + b
 
 
-def _floats_struct(keys: tuple[str, ...]) -> tuple[struct.Struct, tuple[bytes, ...]]:
-    """A Struct reading ``key: float64`` pairs as msgpack packs them, and the key fields it must find."""
-    fields = tuple(_key(k) + b"\xcb" for k in keys)
-    return struct.Struct(">" + "".join(f"{len(f)}sd" for f in fields)), fields
+def _rx(*parts: bytes | str) -> bytes:
+    """A regex of literal keys (a str: its packed bytes) and regex parts (bytes)."""
+    return b"".join(re.escape(_key(p)) if isinstance(p, str) else p for p in parts)
 
 
-_SELF_S, _SELF_K = _floats_struct(("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir"))
-_BALL_S, _BALL_K = _floats_struct(("x", "y", "vx", "vy"))
-_PLAYER_S, _PLAYER_K = _floats_struct(("x", "y", "vx", "vy", "body", "neck", "stamina"))
-#: a seen player's header byte, then goalie (key, bool byte), dist (key with 0xcb, double) and dir's key
-_SEEN_S = struct.Struct(">B7sB6sd4s")
-_SEEN_K = (_key("goalie"), _key("dist") + b"\xcb", _key("dir"))
-#: the ball's header byte, dist (key with 0xcb, double) and dir's key
-_SEEN_BALL_S = struct.Struct(">B6sd4s")
-_BALL_CHG_S, _BALL_CHG_K = _floats_struct(("dist_chg", "dir_chg"))
-_DOUBLE = struct.Struct(">d")
+def _rx_floats(keys: tuple[str, ...]) -> bytes:
+    """The regex of ``key: float64`` pairs as msgpack packs them."""
+    return _rx(*(x for k in keys for x in (k, rb"\xcb.{8}")))
+
+
+def _pad_struct(skip: int, keys: tuple[str, ...]) -> struct.Struct:
+    """A Struct reading the doubles of :func:`_rx_floats` ``keys`` after ``skip`` bytes, skipping the keys."""
+    return struct.Struct(f">{skip}x" + "".join(f"{len(_key(k)) + 1}xd" for k in keys))
+
+
+def _no_groups(rx: bytes) -> bytes:
+    return re.sub(rb"\((?!\?)", b"(?:", rx)
+
+
+_SELF_KEYS = ("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir")
+_BALL_KEYS = ("x", "y", "vx", "vy")
+_PLAYER_KEYS = ("x", "y", "vx", "vy", "body", "neck", "stamina")
+#: an integer of up to 32 bits (within _MAX_INT); a short string (fixstr) of printable ASCII, whose length
+#: the regex does not check (:func:`_str_of` does; every key after a string starts with a byte >= 0xa0)
+_RX_INT = rb"(?:[\x00-\x7f\xe0-\xff]|[\xcc\xd0].|[\xcd\xd1].{2}|[\xce\xd2].{4})"
+_RX_STR = rb"[\xa0-\xbf][\x20-\x7e]{0,31}"
+#: one seen player (groups: header, goalie, dist, dir, side, unum, body)
+_RX_SEEN = _rx(rb"([\x83\x84\x86])", "goalie", rb"([\xc2\xc3])", "dist", rb"\xcb(.{8})", "dir", b"(", _RX_INT, b")",
+               b"(?:", "side", rb"\xa1([lr])(?:", "unum", b"(", _RX_INT, b")", "body", b"(", _RX_INT, b"))?)?")
+_SEEN_RE = re.compile(_RX_SEEN, re.S)
+#: SenseEncoder's layout without ``full`` (groups: map header, cycle, mode, view, the players' array header,
+#: the seen players, the ball's map header, dist, dir, dist_chg, dir_chg, the hear list); self's floats
+#: follow the mode
+_SENSE_RE = re.compile(_rx(
+    rb"([\x85\x86])", "cycle", b"(", _RX_INT, b")", "mode", b"(", _RX_STR, b")", "self", b"\x89",
+    _rx_floats(_SELF_KEYS), "view", b"(", _RX_STR, b")", "players", rb"([\x90-\x9f])((?:", _no_groups(_RX_SEEN),
+    b")*)(?:", "ball", rb"([\x82\x84])", "dist", rb"\xcb(.{8})", "dir", b"(", _RX_INT, b")(?:", "dist_chg",
+    rb"\xcb(.{8})", "dir_chg", rb"\xcb(.{8}))?)?", "hear", b"(.+)"), re.S)
+_SELF_PAD = _pad_struct(6, _SELF_KEYS)   # after the mode: "self" and the map header
+#: one look player (groups: the static part id, side, unum, role, goalie; the floats)
+_RX_PLAYER = _rx(b"(\x8c", "id", _RX_STR, "side", rb"\xa1[lr]", "unum", _RX_INT, "role", _RX_STR, "goalie",
+                 rb"[\xc2\xc3])(", _rx_floats(_PLAYER_KEYS), b")")
+_PLAYER_RE = re.compile(_RX_PLAYER, re.S)
+_PLAYER_PAD = _pad_struct(0, _PLAYER_KEYS)
+#: LookEncoder's layout (groups: cycle, mode, score l, score r, the players' array header, the players, the
+#: events list); the ball's floats follow score r
+#: (the players are checked by _PLAYER_RE, and their bytes to be exactly the players: then "events" there is the
+#: key, not bytes inside a float)
+_LOOK_RE = re.compile(_rx(
+    b"\x86", "cycle", b"(", _RX_INT, b")", "mode", b"(", _RX_STR, b")", "score", b"\x82", "l", b"(", _RX_INT, b")",
+    "r", b"(", _RX_INT, b")", "ball", b"\x84", _rx_floats(_BALL_KEYS), "players", rb"([\x90-\x9f])(.*)", "events",
+    b"(.+)"), re.S)
+_BALL_PAD = _pad_struct(6, _BALL_KEYS)   # after score r: "ball" and the map header
+_double = struct.Struct(">d").unpack
 _INTS = {0xCC: struct.Struct(">B"), 0xCD: struct.Struct(">H"), 0xCE: struct.Struct(">I"),
          0xD0: struct.Struct(">b"), 0xD1: struct.Struct(">h"), 0xD2: struct.Struct(">i")}
-_SIDE_OF = {ord(s): s for s in SIDES}
-_BOOL_OF = {0xC2: False, 0xC3: True}
-_K_CYCLE, _K_MODE, _K_SELF, _K_VIEW = _key("cycle"), _key("mode"), _key("self") + b"\x89", _key("view")
-_K_PLAYERS, _K_BALL, _K_HEAR = _key("players"), _key("ball"), _key("hear")
-_K_SIDE, _K_UNUM, _K_BODY = _key("side") + b"\xa1", _key("unum"), _key("body")
-_K_SCORE, _K_R, _K_EVENTS = _key("score") + b"\x82" + _key("l"), _key("r"), _key("events")
-_K_LOOK_BALL, _K_STATIC = _key("ball") + b"\x84", (b"\x8c" + _key("id"), _key("side"), _key("unum"),
-                                                   _key("role"), _key("goalie"))
+#: the msgpack bytes of the small integers (a seen object's dir, body, unum; the score; early cycles)
+_SMALL_INT = {msgpack.packb(v): v for v in range(-1024, 1024)}
+_STR_OF = {_key(v): v for v in PLAY_MODES}
+_VIEW_OF = {_key(v): v for v in VIEW_WIDTHS}
+_SIDE_OF = {s.encode(): s for s in SIDES}
 _unpackb = msgpack.unpackb
 
 
-def _int_at(data: bytes, i: int) -> tuple[int, int]:
-    """The msgpack integer at ``i`` (up to 32 bits: within _MAX_INT) and the offset after it."""
-    c = data[i]
-    if c < 0x80:
-        return c, i + 1
-    if c >= 0xE0:
-        return c - 0x100, i + 1
-    s = _INTS.get(c)
-    if s is None:
-        raise _NotLayout
-    return s.unpack_from(data, i + 1)[0], i + 1 + s.size
+def _int_of(b: bytes) -> int:
+    """The value of one msgpack integer's bytes (as _RX_INT matches them)."""
+    v = _SMALL_INT.get(b)
+    if v is None:
+        c = b[0]
+        v = c - 0x100 if c >= 0xE0 else _INTS[c].unpack_from(b, 1)[0]
+    return v
 
 
-def _fixstr_at(data: bytes, i: int) -> tuple[str, int]:
-    """The short (fixstr) UTF-8 string at ``i`` and the offset after it."""
-    n = data[i] - 0xA0
-    if not 0 <= n < 32 or len(data) < i + 1 + n:
-        raise _NotLayout
-    return data[i + 1:i + 1 + n].decode("utf-8"), i + 1 + n   # strict, as msgpack's raw=False
+def _str_of(b: bytes) -> str:
+    """The string of one fixstr's bytes as _RX_STR matches them; ValueError when its length is not the
+    header's (then the bytes are not the layout)."""
+    v = _STR_OF.get(b)
+    if v is None:
+        if len(b) != b[0] - 0x9F:
+            raise ValueError("not a fixstr")
+        v = b[1:].decode("ascii")
+    return v
 
 
-def _rest(data: bytes, i: int, cls: type) -> list:
-    """The last value of the payload, from ``i`` to its end: a list of ``cls`` maps (hear, events)."""
-    if data[i] == 0x90 and len(data) == i + 1:
+def _last_list(b: bytes, cls: type) -> list:
+    """The payload's last value, ``b`` (hear, events): a list of ``cls`` maps; ValueError if not a list or
+    anything follows it."""
+    if b == b"\x90":
         return []
-    v = _unpackb(data[i:], raw=False, strict_map_key=True)   # ExtraData if anything follows
+    v = _unpackb(b, raw=False, strict_map_key=True)   # ExtraData if anything follows
     if type(v) is not list:
-        raise _NotLayout
+        raise ValueError("not a list")
     return [cls.from_wire(x) for x in v]
 
 
 def _sense_layout(data: bytes) -> Sense | None:
     """``decode(data, Sense)`` for SenseEncoder's layout without ``full``; None for any other bytes."""
     try:
-        n = data[0]
-        if (n != 0x85 and n != 0x86) or not data.startswith(_K_CYCLE, 1):
+        m = _SENSE_RE.fullmatch(data)
+        if m is None:
             return None
-        cycle, i = _int_at(data, 7)
-        if not data.startswith(_K_MODE, i):
+        n, cb, mode, view, count, seen, bh, bd, bdir, bdc, bdd, hear = m.groups()
+        me = _SELF_PAD.unpack_from(data, m.end(3))
+        s = sum(me)
+        if s - s != 0.0:   # inf - inf and nan - nan are nan: some float is not finite
             return None
-        mode, i = _fixstr_at(data, i + 5)
-        if not data.startswith(_K_SELF, i):
-            return None
-        v = _SELF_S.unpack_from(data, i + 6)
-        f = v[1::2]
-        s = sum(f)
-        i += 6 + _SELF_S.size
-        if v[0::2] != _SELF_K or s - s != 0.0 or not data.startswith(_K_VIEW, i):
-            return None
-        view, i = _fixstr_at(data, i + 5)
-        if view not in VIEW_WIDTHS or not data.startswith(_K_PLAYERS, i):
-            return None
-        c = data[i + 8] - 0x90
-        if not 0 <= c < 16:
-            return None
-        i += 9
+        small, side_of = _SMALL_INT, _SIDE_OF
         players = []
-        for _ in range(c):
-            h, kg, g, kd, dist, kr = _SEEN_S.unpack_from(data, i)
-            goalie = _BOOL_OF[g]
-            if (kg, kd, kr) != _SEEN_K or dist - dist != 0.0:
+        for h, g, d8, dr, side, unum, body in _SEEN_RE.findall(seen):
+            dist = _double(d8)[0]
+            if dist - dist != 0.0:
                 return None
-            dr, i = _int_at(data, i + _SEEN_S.size)
-            if h == 0x83:
-                players.append(SeenPlayer(goalie, dist, float(dr)))
-                continue
-            if not data.startswith(_K_SIDE, i):
-                return None
-            side = _SIDE_OF[data[i + 6]]
-            i += 7
-            if h == 0x84:
-                players.append(SeenPlayer(goalie, dist, float(dr), side))
-                continue
-            if h != 0x86 or not data.startswith(_K_UNUM, i):
-                return None
-            unum, i = _int_at(data, i + 5)
-            if not data.startswith(_K_BODY, i):
-                return None
-            body, i = _int_at(data, i + 5)
-            players.append(SeenPlayer(goalie, dist, float(dr), side, unum, float(body)))
-        ball = None
-        if data.startswith(_K_BALL, i):
-            if n != 0x86:
-                return None
-            h, kd, dist, kr = _SEEN_BALL_S.unpack_from(data, i + 5)
-            if (kd, kr) != _SEEN_K[1:] or dist - dist != 0.0:
-                return None
-            dr, i = _int_at(data, i + 5 + _SEEN_BALL_S.size)
-            if h == 0x82:
-                ball = SeenBall(dist, float(dr))
-            elif h == 0x84:
-                kc, dc, kt, dt = _BALL_CHG_S.unpack_from(data, i)
-                if (kc, kt) != _BALL_CHG_K or dc - dc != 0.0 or dt - dt != 0.0:
+            if h == b"\x86":
+                if not body:
                     return None
-                ball = SeenBall(dist, float(dr), dc, dt)
-                i += _BALL_CHG_S.size
-            else:
+                players.append(SeenPlayer(g == b"\xc3", dist, float(small[dr]), side_of[side], small[unum],
+                                          float(small[body])))
+            elif h == b"\x84":
+                if not side or unum:
+                    return None
+                players.append(SeenPlayer(g == b"\xc3", dist, float(small[dr]), side_of[side]))
+            elif side:
                 return None
-        elif n != 0x85:
+            else:
+                players.append(SeenPlayer(g == b"\xc3", dist, float(small[dr])))
+        if len(players) != count[0] - 0x90:
             return None
-        if not data.startswith(_K_HEAR, i):
+        ball = None
+        if bh is not None:
+            dist = _double(bd)[0]
+            if n != b"\x86" or dist - dist != 0.0 or (bh == b"\x84") != (bdc is not None):
+                return None
+            if bdc is None:
+                ball = SeenBall(dist, float(small[bdir]))
+            else:
+                dc, dd = _double(bdc)[0], _double(bdd)[0]
+                if dc - dc != 0.0 or dd - dd != 0.0:
+                    return None
+                ball = SeenBall(dist, float(small[bdir]), dc, dd)
+        elif n != b"\x85":
             return None
-        return Sense(cycle, mode, SelfState(*f, view), ball, players, _rest(data, i + 5, Heard))
+        return Sense(_int_of(cb), _str_of(mode), SelfState(*me, _VIEW_OF[view]), ball, players,
+                     _last_list(hear, Heard))
     except Exception:   # not the layout (or malformed): the general path decides
         return None
 
 
-#: per position in a look's players: the bytes of the last static part seen there and its fields
-_look_static: dict[int, tuple[bytes, tuple]] = {}
+#: a look player's static part (id, side, unum, role, goalie) by its bytes: they change only on a rejoin
+_static_of: dict[bytes, tuple] = {}
 
 
-def _player_static(data: bytes, i: int) -> tuple[tuple, int]:
-    """A look player's static fields (id, side, unum, role, goalie) as LookEncoder packs them, checked
-    as PlayerState.from_wire checks them, and the offset after them."""
-    k_id, k_side, k_unum, k_role, k_goalie = _K_STATIC
-    if not data.startswith(k_id, i):
-        raise _NotLayout
-    pid, i = _fixstr_at(data, i + len(k_id))
-    if not data.startswith(k_side, i):
-        raise _NotLayout
-    side, i = _fixstr_at(data, i + 5)
-    if side not in SIDES or not data.startswith(k_unum, i):
-        raise _NotLayout
-    unum, i = _int_at(data, i + 5)
-    if not data.startswith(k_role, i):
-        raise _NotLayout
-    role, i = _fixstr_at(data, i + 5)
-    if not data.startswith(k_goalie, i):
-        raise _NotLayout
-    return (pid, side, unum, role, _BOOL_OF[data[i + 7]]), i + 8
+def _player_static(b: bytes) -> tuple:
+    """The static fields of a look player's bytes (as _RX_PLAYER's first group matches them)."""
+    v = _static_of.get(b)
+    if v is None:
+        j = b.index(b"\xa4side")   # after the id: printable ASCII, no 0xa4
+        pid = _str_of(b[4:j])   # after the map header and "id"
+        side = _SIDE_OF[b[j + 6:j + 7]]
+        k = b.index(b"\xa4role", j + 12)   # after unum's integer (the key cannot overlap itself)
+        unum = _int_of(b[j + 12:k])
+        role = _str_of(b[k + 5:-8])   # up to "goalie" and its value
+        v = (pid, side, unum, role, b[-1] == 0xC3)
+        if len(_static_of) > 256:
+            _static_of.clear()
+        _static_of[b] = v
+    return v
 
 
 def _look_layout(data: bytes) -> Look | None:
     """``decode(data, Look)`` for LookEncoder's layout; None for any other bytes."""
     try:
-        if data[0] != 0x86 or not data.startswith(_K_CYCLE, 1):
+        m = _LOOK_RE.fullmatch(data)
+        if m is None:
             return None
-        cycle, i = _int_at(data, 7)
-        if not data.startswith(_K_MODE, i):
+        cb, mode, sl, sr, count, pls, events = m.groups()
+        ball = _BALL_PAD.unpack_from(data, m.end(4))
+        s = sum(ball)
+        if s - s != 0.0:
             return None
-        mode, i = _fixstr_at(data, i + 5)
-        if not data.startswith(_K_SCORE, i):
-            return None
-        sl, i = _int_at(data, i + 9)
-        if not data.startswith(_K_R, i):
-            return None
-        sr, i = _int_at(data, i + 2)
-        if not data.startswith(_K_LOOK_BALL, i):
-            return None
-        v = _BALL_S.unpack_from(data, i + 6)
-        f = v[1::2]
-        s = sum(f)
-        if v[0::2] != _BALL_K or s - s != 0.0:
-            return None
-        i += 6 + _BALL_S.size
-        if not data.startswith(_K_PLAYERS, i):
-            return None
-        c = data[i + 8] - 0x90
-        if not 0 <= c < 16:
-            return None
-        i += 9
         players = []
-        for k in range(c):
-            cached = _look_static.get(k)
-            if cached is not None and data.startswith(cached[0], i):
-                static = cached[1]
-                i += len(cached[0])
-            else:
-                static, j = _player_static(data, i)
-                _look_static[k] = (data[i:j], static)
-                i = j
-            v = _PLAYER_S.unpack_from(data, i)
-            pf = v[1::2]
-            s = sum(pf)
-            if v[0::2] != _PLAYER_K or s - s != 0.0:
+        size = 0
+        for sb, fb in _PLAYER_RE.findall(pls):
+            f = _PLAYER_PAD.unpack(fb)
+            s = sum(f)
+            if s - s != 0.0:
                 return None
-            players.append(PlayerState(*static, *pf))
-            i += _PLAYER_S.size
-        if not data.startswith(_K_EVENTS, i):
+            players.append(PlayerState(*_player_static(sb), *f))
+            size += len(sb) + len(fb)
+        if len(players) != count[0] - 0x90 or size != len(pls):   # exactly the players, no bytes between
             return None
-        return Look(cycle, mode, {"l": sl, "r": sr}, BallState(*f), players, _rest(data, i + 7, Event))
+        return Look(_int_of(cb), _str_of(mode), {"l": _int_of(sl), "r": _int_of(sr)}, BallState(*ball), players,
+                    _last_list(events, Event))
     except Exception:   # not the layout (or malformed): the general path decides
         return None
 

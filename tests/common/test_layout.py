@@ -5,6 +5,9 @@ message or the same DecodeError."""
 
 from __future__ import annotations
 
+import math
+import struct
+
 import pytest
 
 import services.study.offline_game as offline_game
@@ -84,3 +87,18 @@ def test_every_mutation_decodes_the_same_as_the_general_path(payloads, kind) -> 
         _same(data + b"\x00", kind)
         _same(bytearray(data), kind)
         _same(memoryview(data), kind)
+
+
+@pytest.mark.parametrize("kind", [Sense, Look])
+def test_a_float_that_is_not_finite_is_refused_as_the_general_path_refuses_it(payloads, kind) -> None:
+    for data in payloads[kind][::25]:
+        at = [i for i in range(len(data) - 8) if data[i] == 0xCB]
+        assert at
+        for i in at:
+            for bad in (math.nan, math.inf, -math.inf, 1e308):
+                mutated = data[:i + 1] + struct.pack(">d", bad) + data[i + 9:]
+                _same(mutated, kind)
+        first = at[0]   # self.x in a sense, ball.x in a look: the first float64 of the payload
+        for bad in (math.nan, math.inf, -math.inf):
+            msg = decode(data[:first + 1] + struct.pack(">d", bad) + data[first + 9:], kind)
+            assert not msg and "must be finite" in msg.reason
