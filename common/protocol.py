@@ -2,7 +2,10 @@
 
 Every payload is a msgpack map with string keys.  Each message is a small typed dataclass with
 ``to_wire()`` (a plain dict ready for msgpack) and ``from_wire(dict)`` (validating).  The codec
-functions :func:`encode` and :func:`decode` are the only place that calls msgpack.
+functions :func:`encode` and :func:`decode` are the only place that calls msgpack.  A sense or a look
+in the exact byte layout of the server's encoders is decoded by a fast path that reads those bytes
+directly with the same checks (the last section below); any other bytes go through msgpack and
+``from_wire``.
 
 ``decode`` never raises: untrusted bytes give either the message or a :class:`DecodeError`
 naming the first problem found (not msgpack, not a map, missing field, wrong type, NaN or
@@ -889,6 +892,8 @@ def _sense_layout(data: bytes) -> Sense | None:
         if m is None:
             return None
         n, cb, mode, view, count, seen, bh, bd, bdir, bdc, bdd, hear = m.groups()
+        if n != (b"\x85" if bh is None else b"\x86"):   # 5 keys, 6 with the ball (more: ``full``)
+            return None
         me = _SELF_PAD.unpack_from(data, m.end(3))
         s = sum(me)
         if s - s != 0.0:   # inf - inf and nan - nan are nan: some float is not finite
@@ -917,7 +922,7 @@ def _sense_layout(data: bytes) -> Sense | None:
         ball = None
         if bh is not None:
             dist = _double(bd)[0]
-            if n != b"\x86" or dist - dist != 0.0 or (bh == b"\x84") != (bdc is not None):
+            if dist - dist != 0.0 or (bh == b"\x84") != (bdc is not None):
                 return None
             if bdc is None:
                 ball = SeenBall(dist, float(small[bdir]))
@@ -926,8 +931,6 @@ def _sense_layout(data: bytes) -> Sense | None:
                 if dc - dc != 0.0 or dd - dd != 0.0:
                     return None
                 ball = SeenBall(dist, float(small[bdir]), dc, dd)
-        elif n != b"\x85":
-            return None
         return Sense(_int_of(cb), _str_of(mode), SelfState(*me, _VIEW_OF[view]), ball, players,
                      _last_list(hear, Heard))
     except Exception:   # not the layout (or malformed): the general path decides
