@@ -11,7 +11,6 @@ game of ``decode_batch_of`` over batches of ``--games`` payloads (``--games 1``:
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import services.study.offline_game as offline_game  # noqa: E402
 from common.batch import decode_batch_of, pack_batch  # noqa: E402
 from common.protocol import Look, Sense, decode, unpack_map  # noqa: E402
+from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
 
 
 def collect(episodes: int) -> dict[type, list[bytes]]:
@@ -52,25 +52,21 @@ def per_message(fn, items: list, repeat: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="benchmarks/decode.py", description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(prog="benchmarks/decode.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=40)
     ap.add_argument("--games", type=int, default=40)
     ap.add_argument("--repeat", type=int, default=5)
     ns = ap.parse_args(argv)
     if ns.episodes < 1 or ns.repeat < 1 or ns.games < 1:
-        ap.error("--episodes, --games and --repeat must be at least 1")
+        raise UsageError("--episodes, --games and --repeat must be at least 1")
     payloads = collect(ns.episodes)
     for kind, items in payloads.items():
-        for data in items:   # the benchmark times valid payloads only
-            if not decode(data, kind):
-                print(f"error: a {kind.__name__} payload of the game does not decode", file=sys.stderr)
-                return 2
         size = sum(map(len, items)) / len(items)
         unpack = per_message(unpack_map, items, ns.repeat)
         whole = per_message(lambda d, k=kind: decode(d, k), items, ns.repeat)
         line = (f"{kind.__name__:5s} {len(items):6d} payloads, {size:5.0f} B: unpack_map {unpack:5.2f} us, "
                 f"decode {whole:5.2f} us / message")
-        if ns.games > 1:
+        if ns.games > 1 and len(items) >= ns.games:
             batches = [pack_batch(items[i:i + ns.games]) for i in range(0, len(items) - ns.games + 1, ns.games)]
             batch = per_message(lambda b, k=kind: decode_batch_of(b, ns.games, k), batches, ns.repeat) / ns.games
             line += f", decode_batch_of({ns.games}) {batch:5.2f} us / game"
@@ -79,4 +75,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_cli("benchmarks/decode.py", main))

@@ -35,3 +35,13 @@ def test_agents_benchmark_prints_every_role() -> None:
     out = _run(["benchmarks/agents.py", "--episodes", "10", "--repeat", "1"], 120)
     for role in ("trainer", "kicker", "receiver", "defender", "goalie", "total"):
         assert re.search(rf"^  {role}\s+\d+\.\d$", out, re.M), (role, out)
+
+
+def test_decode_benchmark_prints_both_messages() -> None:
+    out = _run(["benchmarks/decode.py", "--episodes", "3", "--repeat", "1", "--games", "4"], 120)
+    for kind in ("Sense", "Look"):
+        assert re.search(rf"^{kind}\s+\d+ payloads, .* decode\s+\d+\.\d\d us / message, decode_batch_of\(4\)", out,
+                         re.M), (kind, out)
+    p = subprocess.run([sys.executable, "benchmarks/decode.py", "--repeat", "0"], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "at least 1" in p.stderr
