@@ -900,6 +900,9 @@ def _sense_layout(data: bytes) -> Sense | None:
             return None
         small, side_of = _SMALL_INT, _SIDE_OF
         players = []
+        # findall splits the seen players as the regex above matched them, back to back: an entry's optional
+        # parts start with the key "side" or "unum", which is neither the next entry's header (0x83-0x86)
+        # nor the key "ball" or "hear" after the last one, so no shorter entry could have matched instead
         for h, g, d8, dr, side, unum, body in _SEEN_RE.findall(seen):
             dist = _double(d8)[0]
             if dist - dist != 0.0:
