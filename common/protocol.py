@@ -2,7 +2,10 @@
 
 Every payload is a msgpack map with string keys.  Each message is a small typed dataclass with
 ``to_wire()`` (a plain dict ready for msgpack) and ``from_wire(dict)`` (validating).  The codec
-functions :func:`encode` and :func:`decode` are the only place that calls msgpack.
+functions :func:`encode` and :func:`decode` are the only place that calls msgpack.  A sense or a look
+in the exact byte layout of the server's encoders is decoded by a fast path that reads those bytes
+directly with the same checks (the last section below); any other bytes go through msgpack and
+``from_wire``.
 
 ``decode`` never raises: untrusted bytes give either the message or a :class:`DecodeError`
 naming the first problem found (not msgpack, not a map, missing field, wrong type, NaN or
@@ -20,6 +23,7 @@ rcssserver does.  Structural problems are.
 from __future__ import annotations
 
 import re
+import struct
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -744,7 +748,20 @@ def unpack_map(data: bytes | bytearray | memoryview) -> dict | DecodeError:
 
 
 def decode(data: bytes | bytearray | memoryview, kind: type[T]) -> T | DecodeError:
-    """Decode untrusted bytes as a message of class ``kind``; never raises."""
+    """Decode untrusted bytes as a message of class ``kind``; never raises.
+
+    A sense or a look in the server's own byte layout is read by :func:`_sense_layout` /
+    :func:`_look_layout`; any other bytes (and every malformed payload) by msgpack and ``from_wire``."""
+    layout = _LAYOUTS.get(kind)
+    if layout is not None:
+        msg = layout(data if type(data) is bytes else bytes(data))
+        if msg is not None:
+            return msg
+    return _decode_wire(data, kind)
+
+
+def _decode_wire(data: bytes | bytearray | memoryview, kind: type[T]) -> T | DecodeError:
+    """:func:`decode` by msgpack and ``kind.from_wire`` alone (the general path)."""
     obj = unpack_map(data)
     if isinstance(obj, DecodeError):
         return obj
@@ -754,3 +771,222 @@ def decode(data: bytes | bytearray | memoryview, kind: type[T]) -> T | DecodeErr
         return DecodeError(str(exc))
     except Exception as exc:  # defensive: a validator bug must not kill a receive loop
         return DecodeError(f"invalid {kind.__name__}: {type(exc).__name__}")
+
+
+# --------------------------------------------------------------------------------------
+# The fast path: a sense or a look in the exact byte layout of the server's encoders
+# --------------------------------------------------------------------------------------
+# sim_server/wire.py's SenseEncoder and LookEncoder pack known keys in a fixed order, every float as a
+# float64.  _sense_layout and _look_layout check the whole payload against that layout with one regex
+# (each map's header and key sequence, each value's msgpack type, the end of the payload), read the
+# floats with struct, and build the same dataclasses as msgpack + from_wire would, with the same checks:
+# every value's type and range, every number finite, every string one from_wire accepts.  They give None
+# for any other bytes, malformed payloads included, which then take the general path: its result and
+# its error reasons are the codec's.  tests/common/test_layout.py checks both paths agree on the
+# server's payloads and on every one-byte mutation of them.
+def _key(k: str) -> bytes:
+    """A short string as msgpack packs it (fixstr)."""
+    b = k.encode()
+    return bytes([0xA0 | len(b)]) + b
+
+
+def _rx(*parts: bytes | str) -> bytes:
+    """A regex of literal keys (a str: its packed bytes) and regex parts (bytes)."""
+    return b"".join(re.escape(_key(p)) if isinstance(p, str) else p for p in parts)
+
+
+def _rx_floats(keys: tuple[str, ...]) -> bytes:
+    """The regex of ``key: float64`` pairs as msgpack packs them."""
+    return _rx(*(x for k in keys for x in (k, rb"\xcb.{8}")))
+
+
+def _pad_struct(skip: int, keys: tuple[str, ...]) -> struct.Struct:
+    """A Struct reading the doubles of :func:`_rx_floats` ``keys`` after ``skip`` bytes, skipping the keys."""
+    return struct.Struct(f">{skip}x" + "".join(f"{len(_key(k)) + 1}xd" for k in keys))
+
+
+def _no_groups(rx: bytes) -> bytes:
+    return re.sub(rb"\((?!\?)", b"(?:", rx)
+
+
+_SELF_KEYS = ("x", "y", "body", "neck", "stamina", "effort", "speed", "speed_dir")
+_BALL_KEYS = ("x", "y", "vx", "vy")
+_PLAYER_KEYS = ("x", "y", "vx", "vy", "body", "neck", "stamina")
+#: an integer of up to 32 bits (within _MAX_INT); a short string (fixstr) of printable ASCII, whose length
+#: the regex does not check (:func:`_str_of` does; every key after a string starts with a byte >= 0xa0)
+_RX_INT = rb"(?:[\x00-\x7f\xe0-\xff]|[\xcc\xd0].|[\xcd\xd1].{2}|[\xce\xd2].{4})"
+_RX_STR = rb"[\xa0-\xbf][\x20-\x7e]{0,31}"
+#: one seen player (groups: header, goalie, dist, dir, side, unum, body)
+_RX_SEEN = _rx(rb"([\x83\x84\x86])", "goalie", rb"([\xc2\xc3])", "dist", rb"\xcb(.{8})", "dir", b"(", _RX_INT, b")",
+               b"(?:", "side", rb"\xa1([lr])(?:", "unum", b"(", _RX_INT, b")", "body", b"(", _RX_INT, b"))?)?")
+_SEEN_RE = re.compile(_RX_SEEN, re.S)
+#: SenseEncoder's layout without ``full`` (groups: map header, cycle, mode, view, the players' array header,
+#: the seen players, the ball's map header, dist, dir, dist_chg, dir_chg, the hear list); self's floats
+#: follow the mode
+_SENSE_RE = re.compile(_rx(
+    rb"([\x85\x86])", "cycle", b"(", _RX_INT, b")", "mode", b"(", _RX_STR, b")", "self", b"\x89",
+    _rx_floats(_SELF_KEYS), "view", b"(", _RX_STR, b")", "players", rb"([\x90-\x9f])((?:", _no_groups(_RX_SEEN),
+    b")*)(?:", "ball", rb"([\x82\x84])", "dist", rb"\xcb(.{8})", "dir", b"(", _RX_INT, b")(?:", "dist_chg",
+    rb"\xcb(.{8})", "dir_chg", rb"\xcb(.{8}))?)?", "hear", b"(.+)"), re.S)
+_SELF_PAD = _pad_struct(6, _SELF_KEYS)   # after the mode: "self" and the map header
+#: one look player (groups: the static part id, side, unum, role, goalie; the floats)
+_RX_PLAYER = _rx(b"(\x8c", "id", _RX_STR, "side", rb"\xa1[lr]", "unum", _RX_INT, "role", _RX_STR, "goalie",
+                 rb"[\xc2\xc3])(", _rx_floats(_PLAYER_KEYS), b")")
+_PLAYER_RE = re.compile(_RX_PLAYER, re.S)
+_PLAYER_PAD = _pad_struct(0, _PLAYER_KEYS)
+#: LookEncoder's layout (groups: cycle, mode, score l, score r, the players' array header, the players, the
+#: events list); the ball's floats follow score r
+#: (the players are checked by _PLAYER_RE, and their bytes to be exactly the players: then "events" there is the
+#: key, not bytes inside a float)
+_LOOK_RE = re.compile(_rx(
+    b"\x86", "cycle", b"(", _RX_INT, b")", "mode", b"(", _RX_STR, b")", "score", b"\x82", "l", b"(", _RX_INT, b")",
+    "r", b"(", _RX_INT, b")", "ball", b"\x84", _rx_floats(_BALL_KEYS), "players", rb"([\x90-\x9f])(.*)", "events",
+    b"(.+)"), re.S)
+_BALL_PAD = _pad_struct(6, _BALL_KEYS)   # after score r: "ball" and the map header
+_double = struct.Struct(">d").unpack
+_INTS = {0xCC: struct.Struct(">B"), 0xCD: struct.Struct(">H"), 0xCE: struct.Struct(">I"),
+         0xD0: struct.Struct(">b"), 0xD1: struct.Struct(">h"), 0xD2: struct.Struct(">i")}
+#: the msgpack bytes of the small integers (a seen object's dir, body, unum; the score; early cycles)
+_SMALL_INT = {msgpack.packb(v): v for v in range(-1024, 1024)}
+_STR_OF = {_key(v): v for v in PLAY_MODES}
+_VIEW_OF = {_key(v): v for v in VIEW_WIDTHS}
+_SIDE_OF = {s.encode(): s for s in SIDES}
+_unpackb = msgpack.unpackb
+
+
+def _int_of(b: bytes) -> int:
+    """The value of one msgpack integer's bytes (as _RX_INT matches them)."""
+    v = _SMALL_INT.get(b)
+    if v is None:
+        c = b[0]
+        v = c - 0x100 if c >= 0xE0 else _INTS[c].unpack_from(b, 1)[0]
+    return v
+
+
+def _str_of(b: bytes) -> str:
+    """The string of one fixstr's bytes as _RX_STR matches them; ValueError when its length is not the
+    header's (then the bytes are not the layout)."""
+    v = _STR_OF.get(b)
+    if v is None:
+        if len(b) != b[0] - 0x9F:
+            raise ValueError("not a fixstr")
+        v = b[1:].decode("ascii")
+    return v
+
+
+def _last_list(b: bytes, cls: type) -> list:
+    """The payload's last value, ``b`` (hear, events): a list of ``cls`` maps; ValueError if not a list or
+    anything follows it."""
+    if b == b"\x90":
+        return []
+    v = _unpackb(b, raw=False, strict_map_key=True)   # ExtraData if anything follows
+    if type(v) is not list:
+        raise ValueError("not a list")
+    return [cls.from_wire(x) for x in v]
+
+
+def _sense_layout(data: bytes) -> Sense | None:
+    """``decode(data, Sense)`` for SenseEncoder's layout without ``full``; None for any other bytes."""
+    try:
+        m = _SENSE_RE.fullmatch(data)
+        if m is None:
+            return None
+        n, cb, mode, view, count, seen, bh, bd, bdir, bdc, bdd, hear = m.groups()
+        if n != (b"\x85" if bh is None else b"\x86"):   # 5 keys, 6 with the ball (more: ``full``)
+            return None
+        me = _SELF_PAD.unpack_from(data, m.end(3))
+        s = sum(me)
+        if s - s != 0.0:   # inf - inf and nan - nan are nan: some float is not finite
+            return None
+        small, side_of = _SMALL_INT, _SIDE_OF
+        players = []
+        # findall splits the seen players as the regex above matched them, back to back: an entry's optional
+        # parts start with the key "side" or "unum", which is neither the next entry's header (0x83-0x86)
+        # nor the key "ball" or "hear" after the last one, so no shorter entry could have matched instead
+        for h, g, d8, dr, side, unum, body in _SEEN_RE.findall(seen):
+            dist = _double(d8)[0]
+            if dist - dist != 0.0:
+                return None
+            if h == b"\x86":
+                if not body:
+                    return None
+                players.append(SeenPlayer(g == b"\xc3", dist, float(small[dr]), side_of[side], small[unum],
+                                          float(small[body])))
+            elif h == b"\x84":
+                if not side or unum:
+                    return None
+                players.append(SeenPlayer(g == b"\xc3", dist, float(small[dr]), side_of[side]))
+            elif side:
+                return None
+            else:
+                players.append(SeenPlayer(g == b"\xc3", dist, float(small[dr])))
+        if len(players) != count[0] - 0x90:
+            return None
+        ball = None
+        if bh is not None:
+            dist = _double(bd)[0]
+            if dist - dist != 0.0 or (bh == b"\x84") != (bdc is not None):
+                return None
+            if bdc is None:
+                ball = SeenBall(dist, float(small[bdir]))
+            else:
+                dc, dd = _double(bdc)[0], _double(bdd)[0]
+                if dc - dc != 0.0 or dd - dd != 0.0:
+                    return None
+                ball = SeenBall(dist, float(small[bdir]), dc, dd)
+        return Sense(_int_of(cb), _str_of(mode), SelfState(*me, _VIEW_OF[view]), ball, players,
+                     _last_list(hear, Heard))
+    except Exception:   # not the layout (or malformed): the general path decides
+        return None
+
+
+#: a look player's static part (id, side, unum, role, goalie) by its bytes: they change only on a rejoin
+_static_of: dict[bytes, tuple] = {}
+
+
+def _player_static(b: bytes) -> tuple:
+    """The static fields of a look player's bytes (as _RX_PLAYER's first group matches them)."""
+    v = _static_of.get(b)
+    if v is None:
+        j = b.index(b"\xa4side")   # after the id: printable ASCII, no 0xa4
+        pid = _str_of(b[4:j])   # after the map header and "id"
+        side = _SIDE_OF[b[j + 6:j + 7]]
+        k = b.index(b"\xa4role", j + 12)   # after unum's integer (the key cannot overlap itself)
+        unum = _int_of(b[j + 12:k])
+        role = _str_of(b[k + 5:-8])   # up to "goalie" and its value
+        v = (pid, side, unum, role, b[-1] == 0xC3)
+        if len(_static_of) > 256:
+            _static_of.clear()
+        _static_of[b] = v
+    return v
+
+
+def _look_layout(data: bytes) -> Look | None:
+    """``decode(data, Look)`` for LookEncoder's layout; None for any other bytes."""
+    try:
+        m = _LOOK_RE.fullmatch(data)
+        if m is None:
+            return None
+        cb, mode, sl, sr, count, pls, events = m.groups()
+        ball = _BALL_PAD.unpack_from(data, m.end(4))
+        s = sum(ball)
+        if s - s != 0.0:
+            return None
+        players = []
+        size = 0
+        for sb, fb in _PLAYER_RE.findall(pls):
+            f = _PLAYER_PAD.unpack(fb)
+            s = sum(f)
+            if s - s != 0.0:
+                return None
+            players.append(PlayerState(*_player_static(sb), *f))
+            size += len(sb) + len(fb)
+        if len(players) != count[0] - 0x90 or size != len(pls):   # exactly the players, no bytes between
+            return None
+        return Look(_int_of(cb), _str_of(mode), {"l": _int_of(sl), "r": _int_of(sr)}, BallState(*ball), players,
+                    _last_list(events, Event))
+    except Exception:   # not the layout (or malformed): the general path decides
+        return None
+
+
+_LAYOUTS: dict[type, Any] = {Sense: _sense_layout, Look: _look_layout}
