@@ -107,8 +107,7 @@ class LiveHub:
         self.clients: dict[web.WebSocketResponse, asyncio.Event] = {}
         self.latest: dict[str, tuple[int, dict]] = {}   # the newest frame / episode / status, numbered
         self._n = 0
-        self._episode: dict | None = None   # the newest panel not sent yet (PANEL_S)
-        self._episode_at = 0.0
+        self._episode_at = 0.0   # when the panel was last sent (PANEL_S)
 
     def _set(self, name: str, msg: dict) -> None:
         self._n += 1
@@ -117,17 +116,15 @@ class LiveHub:
     async def run(self) -> None:
         while True:
             self.source.watch(bool(self.clients))
-            p = self.source.poll()
+            now = time.monotonic()
+            p = self.source.poll(panel=now - self._episode_at >= PANEL_S)
             changed = False
             if p.frame is not None:
                 self._set("frame", p.frame)
                 changed = True
             if p.episode is not None:
-                self._episode = p.episode
-            now = time.monotonic()
-            if self._episode is not None and now - self._episode_at >= PANEL_S:
-                self._set("episode", self._episode)
-                self._episode, self._episode_at = None, now
+                self._set("episode", p.episode)
+                self._episode_at = now
                 changed = True
             status = {"t": "status", "text": p.status, "run": p.run}
             if status != self.latest.get("status", (0, None))[1]:

@@ -290,8 +290,10 @@ class LiveSource:
         return (f"run {self.run} has not shown up on {self.endpoint} after {now - self._t0:.0f} s ({there}): "
                 f"check --run and --connect")
 
-    def poll(self) -> Poll:
-        """The newest state; ``frame`` and ``episode`` are None when unchanged since the last poll."""
+    def poll(self, panel: bool = True) -> Poll:
+        """The newest state; ``frame`` and ``episode`` are None when unchanged since the last poll
+        (``episode`` also when ``panel`` is False: its snapshot, and the policies in it, are computed
+        only when the panel is to be sent)."""
         if self.prefix is not None:
             with self._lock:
                 runs = sorted(self._trainers)
@@ -306,7 +308,7 @@ class LiveSource:
             if out_frame is not None:
                 out_frame["trail"] = self._trail.points()
         episode = None
-        if self.episodes.version != self._ep_version:
+        if panel and self.episodes.version != self._ep_version:
             self._ep_version = self.episodes.version
             episode = self.episodes.snapshot()
         return Poll(out_frame, episode, self._status(now), self.run)
