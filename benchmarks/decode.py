@@ -19,25 +19,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import services.study.offline_game as offline_game  # noqa: E402
 from common.batch import decode_batch_of, pack_batch  # noqa: E402
-from common.protocol import Look, Sense, decode, unpack_map  # noqa: E402
+from common.protocol import decode, unpack_map  # noqa: E402
 from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
 
 
 def collect(episodes: int) -> dict[type, list[bytes]]:
     """The sense and look payloads of an in-process game of ``episodes`` episodes, in decoding order."""
-    seen: dict[type, list[bytes]] = {Sense: [], Look: []}
-
-    def keep(data: bytes, kind: type):
-        if kind in seen:
-            seen[kind].append(data)
-        return decode(data, kind)
-
-    offline_game.decode = keep   # the game decodes through this module's name
-    try:
-        offline_game.play_game(episodes=episodes, experiment=1, seed=0)
-    finally:
-        offline_game.decode = decode
-    return seen
+    return offline_game.received_payloads(episodes, experiment=1, seed=0)
 
 
 def per_message(fn, items: list, repeat: int) -> float:

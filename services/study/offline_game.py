@@ -137,3 +137,24 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
         for line in log:   # the game's columns: the policy-concentration ones follow from the weights
             h.update(",".join(line.split(",")[:len(DIGEST_COLUMNS)]).encode())
     return GameResult(cycles=cycles, episodes=len(log), digest=h.hexdigest(), seconds=spent, rows=log)
+
+
+def received_payloads(episodes: int, experiment: int = 1, seed: int = 0,
+                      fullstate: bool = False) -> dict[type, list[bytes]]:
+    """The sense and look payloads of an in-process game, as the roles receive them, in decoding order
+    (benchmarks/decode.py times the codec on them; tests/common/test_layout.py checks its fast path)."""
+    global decode
+    seen: dict[type, list[bytes]] = {Sense: [], Look: []}
+    plain = decode
+
+    def keep(data: bytes, kind: type):
+        if kind in seen:
+            seen[kind].append(data)
+        return plain(data, kind)
+
+    decode = keep   # play_game decodes through this module's name
+    try:
+        play_game(episodes=episodes, experiment=experiment, seed=seed, fullstate=fullstate)
+    finally:
+        decode = plain
+    return seen

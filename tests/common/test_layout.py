@@ -18,20 +18,7 @@ LAYOUT = {Sense: _sense_layout, Look: _look_layout}
 
 def _payloads(fullstate: bool) -> dict[type, list[bytes]]:
     """The sense and look payloads of a short in-process game, as the roles receive them."""
-    seen: dict[type, list[bytes]] = {Sense: [], Look: []}
-
-    def keep(data: bytes, kind: type):
-        if kind in seen:
-            seen[kind].append(data)
-        return decode(data, kind)
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(offline_game, "decode", keep)
-    try:
-        offline_game.play_game(episodes=15, experiment=1, seed=3, fullstate=fullstate)
-    finally:
-        mp.undo()
-    return seen
+    return offline_game.received_payloads(15, experiment=1, seed=3, fullstate=fullstate)
 
 
 @pytest.fixture(scope="module")
