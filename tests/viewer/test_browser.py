@@ -17,13 +17,14 @@ from tests.viewer.conftest import start_viewer
 LIVE_WAIT_S = 60.0
 
 
-def counters(session, run: str) -> dict[str, int] | None:
-    """The server's counters (one server/status query)."""
-    for reply in session.get(Keys(run).status, timeout=5.0):
-        st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
-        if st:
-            return st.counters
-    return None
+def counters(session, run: str, tries: int = 3) -> dict[str, int]:
+    """The server's counters (a server/status query, asked again if a reply does not come)."""
+    for _ in range(tries):
+        for reply in session.get(Keys(run).status, timeout=5.0):
+            st = decode(reply.ok.payload.to_bytes(), StatusReply) if reply.ok is not None else None
+            if st:
+                return st.counters
+    raise AssertionError(f"the server of run {run} did not answer its status {tries} times")
 
 
 def _text(driver, element_id: str) -> str:
