@@ -21,6 +21,7 @@ everything when that lapses.  docs/protocol-extensions.md describes it.
 from __future__ import annotations
 
 import math
+import re
 import threading
 import time
 from collections import deque
@@ -34,6 +35,7 @@ from sim_server.wire import look_ball_xy, look_cycle
 KEEP = 256      # records kept (about a quarter of a second of the lockstep; a viewer asks 5 times a second)
 KEEP_SAYS = 64  # trainer says with an "ev" kept (three per episode)
 WATCH_S = 2.0   # the store keeps records this long after the last query
+_SINCE = re.compile(r"[0-9]{1,12}")
 MAX_RECORDS = 24       # whole records in one reply
 REPLY_MAX = 60_000     # bytes of one reply (a lowlatency link's batch is 65,535 and is not fragmented)
 
@@ -159,6 +161,7 @@ def parse_since(parameters: Any) -> int | None:
         raw = parameters.get("since")
     except Exception:
         return None
-    if raw is None or not str(raw).isdigit() or len(str(raw)) > 12:
+    raw = None if raw is None else str(raw)
+    if raw is None or not _SINCE.fullmatch(raw):   # ASCII digits only ("²".isdigit() is True, int() refuses it)
         return None
     return int(raw)

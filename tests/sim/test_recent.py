@@ -101,7 +101,7 @@ def test_malformed_replies_and_parameters_are_refused():
         pass
 
     assert parse_since(Params(since="17")) == 17
-    for bad in ("", "-1", "1e3", "9" * 13, None):
+    for bad in ("", "-1", "1e3", "9" * 13, None, "\u00b2", "\u0663", " 7", "7\n"):
         assert parse_since(Params(since=bad)) is None
     assert parse_since(object()) is None
 
