@@ -29,6 +29,7 @@ from common.auth import (
 )
 from common.bus import BusConfig, BusError, close_quietly, free_tcp_port, open_session
 from common.keys import Keys
+from tests.common.inbox import Inbox
 from tests.conftest import wait_ready
 
 RUN, OTHER = "acl1", "acl2"
@@ -53,41 +54,6 @@ def session_as(store: CredentialStore, endpoint: str, role: str, run: str = RUN,
     """A session connected to ``endpoint`` as ``run``'s ``role``."""
     cred = load_credential(store.auth_file(run, role))
     return open_session(BusConfig(mode=mode, connect=[endpoint], auth=BusAuth(credential=cred)), wait_s=5.0)
-
-
-class Inbox:
-    """Everything a session receives under ``fk/<run>/**``, puts and liveliness tokens."""
-
-    def __init__(self, session, run: str = RUN) -> None:
-        self.keys: list[str] = []
-        self.tokens: set[str] = set()
-        self._lock = threading.Condition()
-        self._subs = [session.declare_subscriber(f"fk/{run}/**", self._put),
-                      session.liveliness().declare_subscriber(f"fk/{run}/alive/*", self._token, history=True)]
-
-    def _put(self, sample) -> None:
-        with self._lock:
-            self.keys.append(str(sample.key_expr))
-            self._lock.notify_all()
-
-    def _token(self, sample) -> None:
-        with self._lock:
-            (self.tokens.add if str(sample.kind).endswith("PUT") else self.tokens.discard)(str(sample.key_expr))
-            self._lock.notify_all()
-
-    def wait(self, predicate, timeout: float = 5.0) -> bool:
-        deadline = time.monotonic() + timeout
-        with self._lock:
-            while not predicate(self):
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._lock.wait(left)
-            return True
-
-    def close(self) -> None:
-        for s in self._subs:
-            s.undeclare()
 
 
 def test_store_files_are_private_and_name_each_role(store):
@@ -185,7 +151,7 @@ def test_a_role_cannot_put_on_another_roles_keys_nor_forge_its_token(secured_rou
     watcher = session_as(store, secured_router, "server")
     l2 = session_as(store, secured_router, "l2")
     stranger = session_as(store, secured_router, "l2", run=OTHER)     # a user of another run
-    inbox = Inbox(watcher)
+    inbox = Inbox(watcher, RUN)
     try:
         time.sleep(0.5)   # declarations propagate
         forged = [KEYS.cmd("l1"), KEYS.report("l1"), KEYS.trainer_cmd, KEYS.sense("l1"), KEYS.look,
@@ -205,7 +171,7 @@ def test_a_role_cannot_put_on_another_roles_keys_nor_forge_its_token(secured_rou
 def test_each_role_is_delivered_its_own_keys(secured_router, store):
     watcher = session_as(store, secured_router, "observer")
     senders = {role: session_as(store, secured_router, role) for role in ("server", "trainer", "l1", "r2", "observer")}
-    inbox = Inbox(watcher)
+    inbox = Inbox(watcher, RUN)
     try:
         time.sleep(0.5)
         senders["server"].put(KEYS.sense("l1"), b"s")
@@ -278,7 +244,7 @@ def test_a_listening_peer_enforces_the_acl_on_its_ingress(store):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     server = open_session(BusConfig(mode="peer", listen=[endpoint], auth=BusAuth(users_file=store.users_file)),
                           wait_s=0)
-    inbox = Inbox(server)
+    inbox = Inbox(server, RUN)
     l2 = session_as(store, endpoint, "l2", mode="peer")
     anonymous = open_session(BusConfig(mode="peer", connect=[endpoint]), wait_s=0)   # a peer opens, unlinked
     try:
@@ -304,7 +270,7 @@ def test_the_peer_trainer_admits_only_a_players_own_messages(store):
     trainer = open_session(BusConfig(mode="peer", listen=[trainer_ep], connect=[server_ep],
                                      auth=BusAuth(load_credential(store.auth_file(RUN, "trainer")),
                                                   store.users_file, peer_acl=True)), wait_s=0)
-    inbox = Inbox(trainer)
+    inbox = Inbox(trainer, RUN)
     l2 = session_as(store, trainer_ep, "l2", mode="peer")
     try:
         time.sleep(0.6)

@@ -7,7 +7,6 @@ be dropped is followed by one on the sender's own key, and the subscriber sees t
 from __future__ import annotations
 
 import stat
-import threading
 import time
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from common.auth import RUN_ROLES, AuthError, BusAuth, CredentialStore, load_cre
 from common.bus import BusConfig, BusError, close_quietly, free_tcp_port, open_session
 from common.keys import Keys
 from common.tls import CLIENTS, BusTls, TlsStore, load_bus_tls
+from tests.common.inbox import Inbox
 from tests.conftest import wait_ready
 
 RUN = "tls1"
@@ -39,31 +39,6 @@ def tls_router(spawn, store) -> str:
 
 def session_as(store: TlsStore, endpoint: str, role: str, wait_s: float = 5.0):
     return open_session(BusConfig(connect=[endpoint], tls=load_bus_tls(store.tls_dir(RUN, role))), wait_s=wait_s)
-
-
-class Inbox:
-    def __init__(self, session) -> None:
-        self.keys: list[str] = []
-        self._cond = threading.Condition()
-        self._sub = session.declare_subscriber(f"{KEYS.root}/**", self._put)
-
-    def _put(self, sample) -> None:
-        with self._cond:
-            self.keys.append(str(sample.key_expr))
-            self._cond.notify_all()
-
-    def wait_for(self, key: str, timeout: float = 5.0) -> bool:
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while key not in self.keys:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._cond.wait(left)
-            return True
-
-    def close(self) -> None:
-        self._sub.undeclare()
 
 
 def _cn(path: Path) -> str:
@@ -94,7 +69,7 @@ def test_mtls_router_admits_each_role_on_its_own_keys_only(store, tls_router):
     watcher = session_as(store, tls_router, "server")
     l1 = session_as(store, tls_router, "l1")
     l2 = session_as(store, tls_router, "l2")
-    inbox = Inbox(watcher)
+    inbox = Inbox(watcher, RUN)
     try:
         time.sleep(0.3)   # let the subscription reach the router
         l1.put(KEYS.cmd("l1"), b"own")
@@ -244,7 +219,7 @@ def test_peer_topology_on_tls_admits_each_role_by_its_own_certificate(store):
                           wait_s=0)
     trainer = open_session(BusConfig(mode="peer", listen=[trainer_ep], connect=[server_ep],
                                      tls=load_bus_tls(store.tls_dir(RUN, "trainer"), peer_acl=True)), wait_s=0)
-    at_server, at_trainer = Inbox(server), Inbox(trainer)
+    at_server, at_trainer = Inbox(server, RUN), Inbox(trainer, RUN)
     peers = []
     try:
         l2 = open_session(BusConfig(mode="peer", connect=[server_ep, trainer_ep],
