@@ -9,10 +9,10 @@ the browser tests) opens the page and leaves it (about:blank) in turn, ``--phase
 (``server/status``, queried only at the phase boundaries) over the phase's wall time.  Prints each
 phase (with the CPU seconds per second that the run's processes, the viewer and the browser used,
 and the run's CPU per cycle), the mean of each condition and the ratio (target: a browser costs at
-most 5%).  The run's CPU per cycle is what the monitor stream costs the lockstep itself; on a busy
-machine the cycles/s also lose what the viewer and the browser take from the shared CPUs.  Without a
-browser the viewer subscribes to nothing per cycle (the server's monitor stream is off); with one
-the server publishes the monitor every cycle and the viewer pushes at most ``--fps`` frames/s (default 5, the viewer's).  On the
+most 5%).  The run's CPU per cycle is what watching costs the lockstep itself; the cycles/s also lose
+what the viewer and the browser take from the shared CPUs.  Without a browser the viewer asks and
+subscribes to nothing per cycle; with one it asks the server for its recent records (server/recent)
+once per frame and pushes at most ``--fps`` frames/s (default 5, the viewer's).  On the
 shared 2-core machine the browser's own rendering competes with the run's six processes for the
 CPUs, which is part of what is measured.
 """
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
                 driver.get(url)
             else:
                 driver.get("about:blank")
-            time.sleep(1.0)   # settle: the page connects (or leaves) and the monitor stream follows
+            time.sleep(1.0)   # settle: the page connects (or leaves) and the viewer's questions follow
             roots = (train.pid, viewer.pid, driver.service.process.pid)
             cpu0 = [tree_cpu(r) for r in roots]
             c0, t0 = cycle(), time.monotonic()

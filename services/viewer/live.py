@@ -4,10 +4,10 @@
   monitor records and the trainer's episode says (``fk/{run}/server/recent?since=N``,
   sim_server.recent) once per poll, at the web server's pace (:meth:`LiveSource.poll`): one query
   and one reply a poll instead of two messages every cycle, so nothing is put, forwarded or
-  received per cycle for the viewer and the server's monitor stream stays off.  While
-  :data:`ASK_MISSES` queries in a row find nobody to answer (a log played back by ``freekick replay``
-  on ``fk/{run}/monitor``, an older server, a server not up yet), the run is also watched the way
-  PROTOCOL.md offers, until a query is answered: ``fk/{run}/monitor`` and ``fk/{run}/trainer/cmd``
+  received per cycle for the viewer and the server's monitor stream stays off.  Once
+  :data:`ASK_MISSES` queries in a row have found nobody to answer (a log played back by ``freekick
+  replay`` on ``fk/{run}/monitor``, an older server, a server not up yet), the run is also watched the
+  way PROTOCOL.md offers, until a query is answered again: ``fk/{run}/monitor`` and ``fk/{run}/trainer/cmd``
   are subscribed, into zenoh ring channels (the newest :data:`RING` samples kept on zenoh's side, no
   Python callback per cycle) drained by each poll.
 * ``fk/{run}/player/*/report`` (the learners' per-episode reports; game 0's on
