@@ -2,7 +2,9 @@
 
 * per cycle (sense, cmd, look, trainer cmd): a msgpack array of N binaries, binary k being exactly
   game k's single-game payload (:func:`pack_batch`, :func:`unpack_batch`), so each game's payload
-  goes through the single-game codec of common.protocol and its validation unchanged;
+  goes through the single-game codec of common.protocol and its validation unchanged; an element
+  is nil instead for a game the server has retired (its trainer said stop: nothing more is
+  simulated, sent or answered for it);
 * one game's occasional message (an error, a learner's report): ``[k, payload]``
   (:func:`pack_one`, :func:`unpack_one`).
 """
@@ -26,21 +28,23 @@ def check_games(n: Any, flag: str = "--games") -> int:
     return n
 
 
-def pack_batch(parts: list[bytes]) -> bytes:
-    """The batch payload of N single-game payloads: a msgpack array of N binaries."""
+def pack_batch(parts: list[bytes | None]) -> bytes:
+    """The batch payload of N single-game payloads: a msgpack array of N binaries (None: nil, a
+    retired game's slot)."""
     return msgpack.packb(parts, use_bin_type=True)
 
 
 def encode_batch(msgs: list) -> bytes:
     """``pack_batch([encode(m) for m in msgs])``, byte for byte (common.protocol.encode: a message
-    dataclass or a plain dict), through one Packer for the batch: ``msgpack.packb`` sets up a
-    Packer per call, which is most of the cost of packing a small cmd."""
+    dataclass or a plain dict; None: a retired game's nil slot), through one Packer for the batch:
+    ``msgpack.packb`` sets up a Packer per call, which is most of the cost of packing a small cmd."""
     pack = msgpack.Packer(use_bin_type=True).pack
-    return pack([pack(m if isinstance(m, dict) else m.to_wire()) for m in msgs])
+    return pack([None if m is None else pack(m if isinstance(m, dict) else m.to_wire()) for m in msgs])
 
 
-def unpack_batch(data: bytes, games: int) -> list[bytes] | DecodeError:
-    """The N single-game payloads of a batch payload, or why it is none (never raises)."""
+def unpack_batch(data: bytes, games: int) -> list[bytes | None] | DecodeError:
+    """The N single-game payloads of a batch payload (None for a retired game's nil slot), or why
+    it is none (never raises)."""
     try:
         obj = msgpack.unpackb(data, raw=False)
     except Exception as exc:
@@ -49,20 +53,21 @@ def unpack_batch(data: bytes, games: int) -> list[bytes] | DecodeError:
         n = len(obj) if type(obj) is list else type(obj).__name__
         return DecodeError(f"batch: expected an array of {games} game payloads, got {n}")
     for k, part in enumerate(obj):
-        if type(part) is not bytes:
-            return DecodeError(f"batch: game {k}'s payload must be binary, got {type(part).__name__}")
+        if type(part) is not bytes and part is not None:
+            return DecodeError(f"batch: game {k}'s payload must be binary or nil, got {type(part).__name__}")
     return obj
 
 
 def decode_batch_of(data: bytes, games: int, cls: type) -> list | DecodeError:
-    """The N decoded messages of type ``cls`` (a common.protocol message) of a batch payload, or why
-    they are none: the batch's own shape, or the first game whose payload is not a valid ``cls``."""
+    """The N decoded messages of type ``cls`` (a common.protocol message; None for a retired game)
+    of a batch payload, or why they are none: the batch's own shape, or the first game whose payload
+    is not a valid ``cls``."""
     parts = unpack_batch(data, games)
     if not isinstance(parts, list):
         return parts
-    msgs = [decode(part, cls) for part in parts]
+    msgs = [None if part is None else decode(part, cls) for part in parts]
     for k, msg in enumerate(msgs):
-        if not msg:
+        if isinstance(msg, DecodeError):
             return DecodeError(f"game {k}: {msg.reason}")
     return msgs
 

@@ -322,6 +322,7 @@ class SimServer:
             return StatusReply(run=self.keys.run, cycle=self.cycle, mode=self.sim.referee.mode, synch=self.synch,
                                participants=[p for p in self.joined if p in self.alive],
                                counters={**self.counters, "refused": self.counters["refused"] + self.sim.refused,
+                                         **({} if self.games is None else {"retired": self.sim.retired}),
                                          **self.timing})
 
     def _on_status(self, query: zenoh.Query) -> None:

@@ -327,6 +327,10 @@ class BatchPlayerLink:
         self.senses += 1
         cmds = []
         for k, (agent, sense) in enumerate(zip(self.agents, senses, strict=True)):
+            if sense is None:   # the server retired game k (its trainer said stop): nothing to play
+                agent.done = True
+                cmds.append(None)
+                continue
             try:
                 cmd = agent.act(sense)
             except Exception:  # an agent bug must not stall the lockstep: answer "nothing" this cycle

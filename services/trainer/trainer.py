@@ -699,6 +699,9 @@ class BatchTrainerLink:
             return
         out = []
         for k, (trainer, look) in enumerate(zip(self.trainers, looks, strict=True)):
+            if look is None:   # the server retired game k (after this trainer's stop)
+                out.append(None)
+                continue
             try:
                 cmds = trainer.on_look(look)
             except Exception:

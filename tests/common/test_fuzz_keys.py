@@ -315,6 +315,57 @@ def test_server_survives_the_reported_move() -> None:
         _step_and_check(srv, session)
 
 
+@settings(FUZZ, max_examples=max(20, FUZZ.max_examples // 3))   # each example steps a 3-game server
+@given(data=st.data())
+def test_batched_server_cmds(data) -> None:
+    """A batched server's cmd keys (``--games``): arrays of game payloads, nil slots (a retired game's)
+    and garbage among them, the trainer's stop say retiring games; every put after a step is a valid
+    batch of senses or looks (nil for a retired game)."""
+    from common.batch import decode_batch_of
+    from common.protocol import InitRequest
+
+    games = 3
+    session = _Session()
+    srv = SimServer(session, RUN, ServerParams({"half_time": -1}), game_seeds=[1, 2, 3])
+    with srv.sim_lock, srv.lock:
+        assert srv._join(InitRequest(1, "trainer", games=games)).ok
+        for side, unum, role, goalie in PLAYERS:
+            assert srv._join(InitRequest(1, "player", side, unum, role, goalie, games=games)).ok
+        srv.alive.update([TRAINER, *PIDS])
+        srv._running = True
+    with srv.sim_lock:
+        srv._publish()
+    stop = msgpack.packb({"cycle": 0, "cmds": [["say", {"ev": "stop"}]]})
+    for _ in range(data.draw(st.integers(1, 6))):
+        def part(wire):
+            return st.one_of(st.none(), payloads(wire), st.integers(-2**63, 2**64 - 1), st.text(max_size=3))
+        pid = data.draw(st.sampled_from([*PIDS, TRAINER]))
+        wire = trainer_cmd_wire(srv.cycle) if pid == TRAINER else player_cmd_wire(srv.cycle)
+        parts = data.draw(st.lists(part(wire), min_size=games - 1, max_size=games + 1))
+        if pid == TRAINER and data.draw(st.booleans()):
+            parts = [msgpack.packb({"cycle": srv.cycle, "cmds": [["say", {"ev": "stop"}]]}) if p else p
+                     for p in parts] or [stop]
+        key = KEYS.batch_trainer_cmd if pid == TRAINER else KEYS.batch_cmd(pid)
+        srv._on_cmd(_sample(key, msgpack.packb(parts, use_bin_type=True)))
+        session.log.clear()
+        with srv.lock:
+            claim = srv._phase != STEPPING
+            if claim:
+                srv._phase = STEPPING
+        if claim:
+            srv._advance()
+        for g, live in zip(srv.sim.games, srv.sim.live, strict=True):
+            if live:
+                assert all(math.isfinite(v) for v in (g.world.ball.x, g.world.ball.y))
+        for key, payload in session.log:
+            kind = {"sense": Sense, "look": Look}.get(key.rsplit("/", 1)[1])
+            if kind is not None:
+                msgs = decode_batch_of(payload, games, kind)
+                assert isinstance(msgs, list), (key, msgs)
+                assert [m is None for m in msgs] == [not live for live in srv.sim.live]
+    assert srv._failure is None
+
+
 @FUZZ
 @given(data=st.data())
 def test_server_init_queries(data) -> None:

@@ -135,3 +135,40 @@ def test_a_study_packs_consecutive_trials_of_an_experiment():
         ["S/runs/exp1_trial00", "S/runs/exp1_trial01", "S/runs/exp1_trial02"]
     assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-run-id"] == ["s11-e1t0", "s11-e1t1", "s11-e1t2"]
     assert "--games" not in unit_flags(units[1][:1], Path("S/runs"), str)
+
+
+def test_a_game_retires_two_cycles_after_its_trainers_stop():
+    from sim_server.batch import RETIRE_AFTER, BatchSim, batch_transport
+
+    params = ServerParams({"half_time": -1})
+    bsim = BatchSim(params, [1, 2, 3])
+    for side, unum in (("l", 1), ("r", 1)):
+        bsim.join(side, unum)
+    t = batch_transport(Keys("g"), msgpack.Packer(use_bin_type=True), 3)
+    stop_cycle = 4
+    for _ in range(stop_cycle):
+        bsim.begin_step()
+        bsim.end_step()
+    bsim.begin_step()
+    assert bsim.trainer_cmds([[], [["say", {"ev": "stop"}]], [["say", {"ev": "go", "ep": 1}]]]) == []
+    bsim.end_step()
+    assert bsim.live == [True, True, True]   # the players hear the stop in this cycle's sense
+    bsim.begin_step()
+    bsim.end_step()
+    assert bsim.cycle == stop_cycle + RETIRE_AFTER and bsim.live == [True, False, True] and bsim.retired == 1
+    frozen = bsim.games[1].cycle
+    senses = t.encode_senses(bsim, ["l1", "r1"])
+    assert [unpack_batch(s, 3)[1] for s in senses] == [None, None]
+    assert unpack_batch(t.encode_look(bsim), 3)[1] is None
+    parts = [encode({"cycle": bsim.cycle, "body": ["dash", 50.0]}), None, encode({"cycle": bsim.cycle})]
+    got = decode_batch(pack_batch(parts), 3, decode_player_cmd)
+    assert got.cycle == bsim.cycle and got.games[1] is None
+    bsim.begin_step()
+    assert bsim.player_cmd("l1", got) == []
+    # a non-nil cmd for a retired game is ignored, and so is its trainer's
+    bsim.player_cmd("r1", decode_batch(pack_batch([parts[2], parts[0], parts[2]]), 3, decode_player_cmd))
+    bsim.trainer_cmds([[], [["move", "ball", 0.0, 0.0]], []])
+    bsim.end_step()
+    assert bsim.games[1].cycle == frozen and bsim.games[0].cycle == bsim.cycle
+    assert isinstance(decode_batch(pack_batch([None, None, None]), 3, decode_player_cmd), DecodeError)
+    assert encode_batch([PlayerCmd(3), None]) == pack_batch([encode(PlayerCmd(3)), None])
