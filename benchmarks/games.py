@@ -13,7 +13,7 @@ memory is the six processes' RSS sampled during play (DIR/logs/pids.json), per g
 cost per added game against N = 1.
 
 The study line runs ``--study-jobs`` process sets at once (one per CPU) at the study's packing
-(services.study.reproduce.DEFAULT_GAMES games each) and projects the full default study (4 experiments
+(its default: the 40 trials spread over the jobs, StudyConfig.packing_games) and projects the full default study (4 experiments
 x 10 trials x 2000 episodes) from the aggregate rate and the measured cycles per episode, plus the
 measured start-up of a run per wave of runs.  The cost model of docs/benchmarks.md:
 CPU per game-cycle = (per-message cost) / N + per-game Python.
@@ -37,8 +37,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from common.runtime import ArgumentParser, UsageError, print_error  # noqa: E402
+from services.run_config import StudyConfig  # noqa: E402
 from services.study.launcher import available_cpus  # noqa: E402
-from services.study.reproduce import DEFAULT_GAMES  # noqa: E402
 
 CYCLES_PER_EPISODE = 25   # a first guess, to size the runs; the projection uses the measured value
 STUDY_EPISODES = 4 * 10 * 2000
@@ -237,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"cost model (least squares over the points): CPU per game-cycle = {a:.0f} us / N + {b:.0f} us; "
                   f"one CPU's limit {1e6 / b:.0f} game-cycles/s as N grows")
         if not ns.no_study_check:
-            n, jobs = DEFAULT_GAMES, ns.study_jobs
+            jobs = ns.study_jobs
+            n = StudyConfig(out=root, jobs=jobs, games=None).packing_games(4 * 10)
             p = run_point(n, ns.game_cycles * jobs, jobs, root)
             per_episode = p.game_cycles / p.episodes
             startup = max(0.0, p.total_s - p.play_s)

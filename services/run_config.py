@@ -10,6 +10,10 @@ through a trial to each process's command line.
 * :class:`StudyConfig`: the paper's study, experiments x trials of one RunConfig.
 * :func:`check_strength`, :func:`check_experiment`, :func:`check_at_least`: the checks, also
   used where a process takes one such value by itself (an opponent's ``--strength``).
+* :func:`game_runs`: what each game of a batched run (``--games N``) plays, game k either
+  :func:`game_run` ``(run, k)`` or its ``--game-run EXPERIMENT:TRIAL:SEED`` (:class:`GameSpec`,
+  :func:`add_game_run_argument`, :func:`game_run_flags`): the launcher, the trainer and the
+  players all read it here.
 
 Every check raises :class:`ConfigError`, a :class:`common.runtime.UsageError`: the command prints
 it as one line ``prog: error: message`` and exits with code 2.  Messages name the flag.
@@ -19,7 +23,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -81,6 +85,83 @@ def game_run(run: RunConfig, k: int) -> RunConfig:
     very run ``freekick train --trial T+k --seed S+k`` plays alone (and a study's consecutive trials
     of one experiment: their seeds are base + 1000 x experiment + trial)."""
     return replace(run, trial=run.trial + k, seed=run.seed + k)
+
+
+#: the flag of one game's run in a batched run: ``--game-run EXPERIMENT:TRIAL:SEED``, once per game
+GAME_RUN_FLAG = "--game-run"
+
+
+@dataclass(frozen=True)
+class GameSpec:
+    """What one game of a batched run plays, when it is not ``game_run(run, k)``: its experiment,
+    trial and seed (``--game-run EXPERIMENT:TRIAL:SEED``), the rest shared with the run."""
+
+    experiment: int
+    trial: int
+    seed: int
+
+    def __post_init__(self) -> None:
+        check_experiment(self.experiment, f"{GAME_RUN_FLAG} EXPERIMENT")
+        check_at_least(self.trial, f"{GAME_RUN_FLAG} TRIAL", 0)
+        check_at_least(self.seed, f"{GAME_RUN_FLAG} SEED", 0)
+
+    @classmethod
+    def of(cls, run: RunConfig) -> GameSpec:
+        return cls(run.experiment, run.trial, run.seed)
+
+    @property
+    def text(self) -> str:
+        """The flag's value: ``EXPERIMENT:TRIAL:SEED``."""
+        return f"{self.experiment}:{self.trial}:{self.seed}"
+
+
+def parse_game_spec(text: str) -> GameSpec:
+    """An argparse ``type=`` of ``--game-run``: ``EXPERIMENT:TRIAL:SEED`` (ConfigError otherwise)."""
+    parts = text.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        values = [int(p) for p in parts]
+    except ValueError:
+        raise ConfigError(f"{GAME_RUN_FLAG} must be EXPERIMENT:TRIAL:SEED (three integers), got {text!r}") from None
+    return GameSpec(*values)
+
+
+parse_game_spec.__name__ = "game run"
+
+
+def add_game_run_argument(parser) -> None:
+    """Declare ``--game-run EXPERIMENT:TRIAL:SEED`` (repeatable; parsed into ``ns.game_run``)."""
+    parser.add_argument(GAME_RUN_FLAG, dest="game_run", action="append", default=[], type=parse_game_spec,
+                        metavar="E:T:S",
+                        help="with --games: game k's experiment, trial and seed, once per game (default: "
+                             "--trial + k, --seed + k of --experiment)")
+
+
+def game_runs(run: RunConfig, games: int | None, specs: Sequence[GameSpec] = ()) -> list[RunConfig]:
+    """What each game of a run plays: ``[run]`` for one game (``games`` None), else game k is
+    ``specs[k]`` (with the rest of ``run``) or, without specs, :func:`game_run` ``(run, k)``.
+    ConfigError when specs are given without ``games`` or not once per game."""
+    specs = check_game_specs(games, specs)
+    if games is None:
+        return [run]
+    if not specs:
+        return [game_run(run, k) for k in range(games)]
+    return [replace(run, experiment=s.experiment, trial=s.trial, seed=s.seed) for s in specs]
+
+
+def check_game_specs(games: int | None, specs: Sequence[GameSpec]) -> tuple[GameSpec, ...]:
+    """``specs`` (``--game-run``) as a tuple: none, or one per game of ``--games`` (ConfigError otherwise)."""
+    if specs and games is None:
+        raise ConfigError(f"{GAME_RUN_FLAG} needs --games")
+    if specs and len(specs) != games:
+        raise ConfigError(f"{GAME_RUN_FLAG} must be given once per game ({games}), got {len(specs)}")
+    return tuple(specs)
+
+
+def game_run_flags(runs: Sequence[RunConfig]) -> list[str]:
+    """The ``--game-run`` flags that make a batched run's games play ``runs`` (:func:`game_runs`)."""
+    return [a for r in runs for a in (GAME_RUN_FLAG, GameSpec.of(r).text)]
 
 
 def flag_type(flag: str, kind: type, check: Callable[[Any, str], Any] | None = None) -> Callable[[str], Any]:
@@ -210,7 +291,7 @@ def run_config_from_args(ns, **values: Any) -> RunConfig:
 @dataclass(frozen=True)
 class StudyConfig:
     """The paper's study: ``trials`` runs of each of ``experiments``, ``jobs`` at once, up to ``games``
-    consecutive trials of an experiment batched in one run (services.study.packing).
+    trials batched in one run (services.study.packing; None: :meth:`packing_games`).
 
     ``run`` holds what every trial shares (episodes, the opponents, perception, frozen, and the
     base seed); each trial takes its experiment and trial number from the study and the seed
@@ -221,7 +302,7 @@ class StudyConfig:
     experiments: tuple[int, ...] = (1, 2, 3, 4)
     trials: int = 10
     jobs: int = 1
-    games: int = 1
+    games: int | None = 1    # trials per batched run; None: as many as spread the pending ones over the jobs
     run: RunConfig = field(default_factory=RunConfig)
     bus: str = "linked"      # "linked": each run hosts its router, linked to the study's; "shared": all on it
     pin: bool = True         # each run's processes on one CPU (runs spread over the CPUs)
@@ -236,11 +317,19 @@ class StudyConfig:
             check_experiment(e, "--experiments")
         check_at_least(self.trials, "--trials", 1)
         check_at_least(self.jobs, "--jobs", 1)
-        check_games(self.games)
+        if self.games is not None:
+            check_games(self.games)
         if self.bus not in BUSES:
             raise ConfigError(f"--bus must be one of {', '.join(BUSES)}, got {self.bus!r}")
         if self.tls and self.bus != "linked":
             raise ConfigError("--tls runs every trial on a bus of its own: it does not go with --bus shared")
+
+    def packing_games(self, pending: int) -> int:
+        """Trials per batched run for ``pending`` trials to run: ``games``, or by default (None) one
+        unit per job, ``ceil(pending / jobs)``, at most common.batch.MAX_GAMES."""
+        if self.games is not None:
+            return self.games
+        return max(1, min(batch.MAX_GAMES, -(-pending // self.jobs)))
 
     def trial_runs(self) -> list[RunConfig]:
         """Every trial's RunConfig, experiment by experiment."""

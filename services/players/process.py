@@ -23,7 +23,8 @@ A player process is ``run_player(AgentClass, argv, prog)``.  It
 
 With ``--games N`` the process hosts its role in N games of one batched server (sim_server.batch,
 docs/protocol-extensions.md): N agents, agent k built from the flags with ``--seed`` + k and
-``--trial`` + k (its learner state file the k-th ``--game-state``), all answered from one batch sense
+``--trial`` + k, or with the k-th ``--game-run E:T:S``'s experiment, trial and seed (its learner state
+file the k-th ``--game-state``), all answered from one batch sense
 per cycle with one batch cmd (:class:`BatchPlayerLink`); it exits when every game's agent is done.
 
 An agent is any object with ``act(sense) -> PlayerCmd``, ``done: bool``, optionally
@@ -67,7 +68,7 @@ from common.protocol import (
     encode,
 )
 from common.runtime import ArgumentParser, UsageError, print_error, run_cli, setup_logging, stop_event
-from services.run_config import check_games, flag_type
+from services.run_config import add_game_run_argument, check_game_specs, check_games, flag_type
 
 log = logging.getLogger("services.player")
 
@@ -364,12 +365,21 @@ class BatchPlayerLink:
 
 
 def game_namespace(ns: argparse.Namespace, k: int, state: str | None) -> argparse.Namespace:
-    """The parsed flags of game k of ``--games``: ``--seed`` + k, ``--trial`` + k (ints, or the
-    text of one, as the agent's parser keeps them), the learner's state file ``state``."""
+    """The parsed flags of game k of ``--games``: the k-th ``--game-run``'s experiment, trial and seed
+    (those the role takes), else ``--seed`` + k, ``--trial`` + k (ints, or the text of one, as the
+    agent's parser keeps them; services.run_config.game_runs), and the learner's state file ``state``."""
     game = argparse.Namespace(**vars(ns))
-    for name in ("seed", "trial"):
+    specs = check_game_specs(ns.games, getattr(ns, "game_run", []))
+    for name in ("experiment", "trial", "seed"):
         value = getattr(ns, name, None)
-        if isinstance(value, int) and not isinstance(value, bool):
+        if value is None:
+            continue   # a flag this role does not take
+        if specs:
+            given = getattr(specs[k], name)
+            setattr(game, name, str(given) if isinstance(value, str) else given)
+        elif name == "experiment":
+            continue   # game_run: every game plays the run's experiment
+        elif isinstance(value, int) and not isinstance(value, bool):
             setattr(game, name, value + k)
         elif isinstance(value, str):
             try:
@@ -382,9 +392,12 @@ def game_namespace(ns: argparse.Namespace, k: int, state: str | None) -> argpars
 
 
 def add_games_arguments(parser: argparse.ArgumentParser, state: bool) -> None:
-    """``--games N`` (and, for a learner, ``--game-state FILE`` once per game)."""
+    """``--games N``, for a role that plays a run's experiment, trial or seed ``--game-run E:T:S``
+    once per game, and for a learner ``--game-state FILE`` once per game."""
     parser.add_argument("--games", type=flag_type("--games", int, check_games), default=None, metavar="N",
                         help="host this role in N games of a batched server (game k: --seed + k, --trial + k)")
+    if any(a.dest in ("experiment", "trial", "seed") for a in parser._actions):
+        add_game_run_argument(parser)
     if state:
         parser.add_argument("--game-state", action="append", default=[], metavar="FILE",
                             help="with --games: game k's state file (give it once per game, or never)")
@@ -433,6 +446,7 @@ def run_player(agent_cls: Any, argv: list[str] | None, prog: str, description: s
             pid = player_id(ns.side, ns.unum)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+        check_game_specs(ns.games, getattr(ns, "game_run", []))
         try:
             if ns.games is None:
                 agent = agent_cls.from_args(ns)   # validates the agent's own flags

@@ -54,8 +54,10 @@ gets ``restarts`` ({role: n}); DIR/logs/pids.json lists the running processes.
 
 Batched games (``--games N``, docs/protocol-extensions.md): one server process simulates N
 independent games in lockstep and each role process hosts its agent in all N, one message per role
-and cycle for all of them.  Game k plays trial ``--trial`` + k with seed ``--seed`` + k: the very game
-``freekick train --trial T+k --seed S+k`` plays alone, row for row.  Its output goes to DIR/game-k (or
+and cycle for all of them.  Game k plays trial ``--trial`` + k with seed ``--seed`` + k, or, with
+``--game-run E:T:S`` given once per game, the k-th one's experiment, trial and seed (how a study packs
+any of its trials into one run): the very game ``freekick train --experiment E --trial T --seed S``
+plays alone, row for row.  Its output goes to DIR/game-k (or
 the k-th ``--game-out``), its run column is what that run alone would log (``--run-id``, else
 e<exp>t<T+k>s<S+k>; or the k-th ``--game-run-id``).  DIR/logs holds the processes' logs.
 
@@ -86,12 +88,15 @@ from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli,
 from common.tls import TlsStore
 from services.run_config import (
     ConfigError,
+    GameSpec,
     RunConfig,
+    add_game_run_argument,
     add_run_arguments,
     check_at_least,
     check_games,
     flag_type,
-    game_run,
+    game_run_flags,
+    game_runs,
     run_config_from_args,
 )
 
@@ -159,6 +164,7 @@ class TrainingConfig:
     games: int | None = None              # N games batched in one set of processes (None: one game)
     game_outs: tuple[str, ...] = ()       # each game's output directory (default out/game-k)
     game_run_ids: tuple[str, ...] = ()    # the run id each game logs (default: its own run's)
+    game_specs: tuple[GameSpec, ...] = ()  # what each game plays (--game-run; default game_run(run, k))
 
     def __post_init__(self) -> None:
         try:
@@ -188,11 +194,13 @@ class TrainingConfig:
         check_at_least(self.max_restarts, "--max-restarts", 0)
         object.__setattr__(self, "game_outs", tuple(str(d) for d in self.game_outs))
         object.__setattr__(self, "game_run_ids", tuple(self.game_run_ids))
+        object.__setattr__(self, "game_specs", tuple(self.game_specs))
         if self.games is None:
-            if self.game_outs or self.game_run_ids:
-                raise ConfigError("--game-out and --game-run-id need --games")
+            if self.game_outs or self.game_run_ids or self.game_specs:
+                raise ConfigError("--game-out, --game-run-id and --game-run need --games")
             return
         check_games(self.games)
+        self.game_runs()   # --game-run once per game
         for flag, given in (("--game-out", self.game_outs), ("--game-run-id", self.game_run_ids)):
             if given and len(given) != self.games:
                 raise ConfigError(f"{flag} must be given once per game ({self.games}), got {len(given)}")
@@ -209,8 +217,8 @@ class TrainingConfig:
         return self.run_id or f"e{r.experiment}t{r.trial}s{r.seed}"
 
     def game_runs(self) -> list[RunConfig]:
-        """What each game plays: the run itself, or game k of ``--games`` (services.run_config.game_run)."""
-        return [self.run] if self.games is None else [game_run(self.run, k) for k in range(self.games)]
+        """What each game plays: the run itself, or game k of ``--games`` (services.run_config.game_runs)."""
+        return game_runs(self.run, self.games, self.game_specs)
 
     def game_dirs(self) -> list[Path]:
         """Each game's output directory (episodes.csv, summary.json, the learners' states)."""
@@ -520,14 +528,17 @@ def play_games(cfg: TrainingConfig) -> dict[str, list[str]]:
         return {"server": [], "trainer": [], "defender": [], "goalie": [],
                 "kicker": ["--state", str(dirs[0] / "state_kicker.jsonl")],
                 "receiver": ["--state", str(dirs[0] / "state_receiver.jsonl")]}
-    n = ["--games", str(cfg.games)]
     seeds = ",".join(str(r.seed * 1000 + r.trial) for r in cfg.game_runs())   # the launcher's one-game rule
+    n = ["--games", str(cfg.games)]
+    # each game's experiment, trial and seed, to every process that plays them (not the planner opponents)
+    specs = game_run_flags(cfg.game_runs()) if cfg.game_specs else []
+    opponents = [*n, *specs] if cfg.run.opponents == "trilearn" else n
     return {"server": [*n, "--game-seeds", seeds],
-            "trainer": [*n, *(a for d in dirs for a in ("--game-out", str(d))),
+            "trainer": [*n, *specs, *(a for d in dirs for a in ("--game-out", str(d))),
                         *(a for label in cfg.game_labels() for a in ("--game-run-id", label))],
-            "kicker": [*n, *(a for d in dirs for a in ("--game-state", str(d / "state_kicker.jsonl")))],
-            "receiver": [*n, *(a for d in dirs for a in ("--game-state", str(d / "state_receiver.jsonl")))],
-            "defender": n, "goalie": n}
+            "kicker": [*n, *specs, *(a for d in dirs for a in ("--game-state", str(d / "state_kicker.jsonl")))],
+            "receiver": [*n, *specs, *(a for d in dirs for a in ("--game-state", str(d / "state_receiver.jsonl")))],
+            "defender": opponents, "goalie": opponents}
 
 
 def tls_flags(tls: TlsStore, run: str, role: str | None) -> list[str]:
@@ -727,6 +738,7 @@ def parser() -> ArgumentParser:
                    help="with --games: game k's output directory, once per game (default DIR/game-k)")
     p.add_argument("--game-run-id", action="append", default=[], metavar="R",
                    help="with --games: the run id game k logs, once per game (default: its own run's)")
+    add_game_run_argument(p)
     p.add_argument("--auth-dir", default=None, metavar="DIR",
                    help="credential store of the bus (common.auth; default: fresh per-run credentials in "
                         "DIR/auth, none with --connect)")
@@ -748,7 +760,8 @@ def config_from_args(ns: argparse.Namespace) -> TrainingConfig:
                           fresh=ns.fresh, timeout=ns.timeout, server_args=tuple(ns.server_arg), view=ns.view,
                           auth_dir=Path(ns.auth_dir) if ns.auth_dir else None, insecure_bus=ns.insecure_bus, tls=ns.tls,
                           bus_config=ns.bus_config, max_restarts=ns.max_restarts, games=ns.games,
-                          game_outs=tuple(ns.game_out), game_run_ids=tuple(ns.game_run_id))
+                          game_outs=tuple(ns.game_out), game_run_ids=tuple(ns.game_run_id),
+                          game_specs=tuple(ns.game_run))
 
 
 def train_main(argv: list[str] | None = None) -> int:

@@ -1,13 +1,20 @@
 """How ``freekick reproduce`` packs its trials into batched runs (``--games``).
 
 A *unit* is one ``freekick train`` child: one trial as before, or up to ``--games`` trials played as
-the games of one batched run (``freekick train --games N``, docs/protocol-extensions.md).  Game k of a
-batched run plays trial ``T + k`` with seed ``S + k`` (services.run_config.game_run), and a study's
-trial t of experiment e has seed ``base + 1000 e + t``: so a unit is a run of **consecutive trials of
-one experiment**, and its games are exactly those trials, each logging what it logs alone (its own
-directory runs/exp<e>_trial<t>, its own run id).  The trials still to run (resume is per trial: a
-complete trial is never run again) are cut into such runs of at most ``games``; a gap left by a
-complete trial starts a new unit.
+the games of one batched run (``freekick train --games N``, docs/protocol-extensions.md).  Each game
+of a unit is given its trial's experiment, trial number and seed explicitly (``--game-run E:T:S``,
+services.run_config.game_runs), so a unit may hold **any trials**: of several experiments, with gaps
+left by complete trials.  Each game logs what its trial logs alone (its own directory
+runs/exp<e>_trial<t>, its own run id), whichever unit it runs in.
+
+The trials still to run (resume is per trial: a complete trial is never run again) are cut, in study
+order, into ``ceil(n / games)`` units of at most ``games`` trials each, their sizes differing by one at
+most (41 trials at ``games`` 20: 14, 14 and 13, not 20, 20 and 1): the units of a wave end together.
+
+A unit's directory under runs/ (its launcher's logs; a one-trial unit's is its trial's own) is named
+by its first and last trial in study order: ``exp1_trial03`` (one trial), ``exp1_trial00-09`` (trials
+of one experiment), ``exp1_trial00-exp2_trial09`` (across experiments).  The units of one packing
+hold disjoint runs of the study order, so their names differ.
 """
 
 from __future__ import annotations
@@ -15,42 +22,43 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from services.run_config import RunConfig, game_run
+from services.run_config import RunConfig, game_run_flags
 
-#: one ``freekick train`` child of a study: its trials (consecutive, one experiment) as its games
+#: one ``freekick train`` child of a study: its trials (any, in study order) as its games
 Unit = tuple[RunConfig, ...]
 
 
 def unit_name(unit: Unit) -> str:
-    """``exp1_trial03`` for one trial, ``exp1_trial00-09`` for a batch (its directory under runs/)."""
+    """The unit's directory under runs/: its first and last trial (see the module)."""
     first, last = unit[0], unit[-1]
-    return first.name if len(unit) == 1 else f"{first.name}-{last.trial:02d}"
-
-
-def _follows(unit: list[RunConfig], trial: RunConfig) -> bool:
-    """Whether ``trial`` is the next game of ``unit`` (its game_run of the unit's first trial)."""
-    return game_run(unit[0], len(unit)) == trial
+    if len(unit) == 1:
+        return first.name
+    if first.experiment == last.experiment:
+        return f"{first.name}-{last.trial:02d}"
+    return f"{first.name}-{last.name}"
 
 
 def pack_trials(trials: list[RunConfig], games: int) -> list[Unit]:
-    """The units of ``trials`` (in their order) with at most ``games`` trials each (see the module)."""
-    units: list[list[RunConfig]] = []
-    for trial in trials:
-        if units and len(units[-1]) < games and _follows(units[-1], trial):
-            units[-1].append(trial)
-        else:
-            units.append([trial])
-    return [tuple(u) for u in units]
+    """The units of ``trials`` (in their order): ``ceil(len / games)`` of at most ``games`` trials,
+    as even as can be (the first ones one longer)."""
+    count = -(-len(trials) // games)
+    units, start = [], 0
+    for u in range(count):
+        size = len(trials) // count + (u < len(trials) % count)
+        units.append(tuple(trials[start:start + size]))
+        start += size
+    return units
 
 
 def unit_flags(unit: Unit, runs_dir: Path, run_id: Callable[[RunConfig], str]) -> list[str]:
     """The ``freekick train`` flags of what ``unit`` plays and where it writes: a trial's directory and
-    run id, or a batch's own directory (its logs) with each game's trial directory and run id."""
+    run id, or a batch's own directory (its logs) with each game's trial (``--game-run``), directory
+    and run id."""
     first = unit[0]
     if len(unit) == 1:
         return [*first.flags(), "--out", str(runs_dir / first.name), "--run-id", run_id(first)]
     flags = [*first.flags(), "--out", str(runs_dir / unit_name(unit)), "--run-id", run_id(first),
-             "--games", str(len(unit))]
+             "--games", str(len(unit)), *game_run_flags(unit)]
     for trial in unit:
         flags += ["--game-out", str(runs_dir / trial.name), "--game-run-id", run_id(trial)]
     return flags

@@ -1,8 +1,9 @@
 """``freekick reproduce``: the paper's study (experiments x trials x episodes), figures, claims, report.
 
 The trials run in units (:data:`Unit`) on an :class:`Executor`.  A unit is one ``freekick train``
-child: one trial, or up to ``--games`` consecutive trials of an experiment played as the games of one
-batched run (:mod:`services.study.packing`).  The local executor (the default): one router (hosted
+child: one trial, or up to ``--games`` trials (of any experiments) played as the games of one batched
+run (:mod:`services.study.packing`); by default one unit per job (``--jobs``) holds an even share of
+the pending trials.  The local executor (the default): one router (hosted
 in this process's own zenoh session) carries every run, each trial under its own run id, ``--jobs``
 children at once.  With ``--scheduler`` the units go to the workers of a Dask cluster instead
 (:mod:`services.study.cluster`, docs/cluster.md).  With ``--tls`` there is no study router: every
@@ -35,6 +36,7 @@ from typing import Protocol
 
 from common import outlock
 from common.auth import OBSERVER, RUN_ROLES, UPLINK, AuthError, BusAuth, CredentialStore
+from common.batch import MAX_GAMES
 from common.bus import close_quietly, free_tcp_port
 from common.router import start_router
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging, stop_processes
@@ -52,8 +54,6 @@ from services.study.packing import Unit, pack_trials, unit_flags, unit_name
 
 DEFAULT_SEED = 2011
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2, "games": 2}
-#: trials per batched run of the full study: an experiment's ten in one run (docs/benchmarks.md)
-DEFAULT_GAMES = 10
 
 
 def _count_rows(path: Path) -> int:
@@ -155,6 +155,7 @@ class Study:
         self.stopping = threading.Event()
         self.executor: Executor | None = None
         self.trials = cfg.trial_runs()
+        self.games = cfg.games   # trials per unit of this session (units(): the default's is computed there)
 
     def trial_dir(self, trial: RunConfig) -> Path:
         return self.runs_dir / trial.name
@@ -169,9 +170,10 @@ class Study:
         return todo
 
     def units(self, todo: list[RunConfig]) -> list[Unit]:
-        """The run units of the pending trials: up to ``cfg.games`` consecutive trials of an experiment
-        each (services.study.packing; a complete trial between two pending ones splits them)."""
-        return pack_trials(todo, self.cfg.games)
+        """The run units of the pending trials, in study order, up to ``cfg.packing_games`` of them
+        each (services.study.packing)."""
+        self.games = self.cfg.packing_games(len(todo))
+        return pack_trials(todo, self.games)
 
     def run_id(self, trial: RunConfig) -> str:
         return f"{self.study_id}-e{trial.experiment}t{trial.trial}"[:64]
@@ -353,10 +355,13 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (default 2000)")
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--jobs", type=int, default=None,
-                    help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the measurements)")
+                    help="runs at once (default: 1 per CPU with --pin, 3 without; docs/reproduce.md has the "
+                         "measurements); with --scheduler only the default packing's number of runs (default: "
+                         "local:N's N)")
     ap.add_argument("--games", type=int, default=None,
-                    help=f"trials per run: up to N consecutive trials of an experiment play as the games of one "
-                         f"batched run (default {DEFAULT_GAMES}, {QUICK['games']} with --quick; 1: a run per trial)")
+                    help=f"trials per run: up to N trials (of any experiments) play as the games of one batched "
+                         f"run (default: the pending trials spread over --jobs runs, at most {MAX_GAMES}; "
+                         f"{QUICK['games']} with --quick; 1: a run per trial)")
     ap.add_argument("--quick", action="store_true",
                     help=f"smoke preset (about a minute): {QUICK['trials']} trials x {QUICK['episodes']} episodes")
     add_run_arguments(ap, "seed", "defender_strength", "goalie_strength", "fullstate", "opponents", "defender_args",
@@ -393,8 +398,8 @@ def main(argv: list[str] | None = None) -> int:
             check_cluster_flags(ns.scheduler, view=ns.view, listen=ns.listen)
         if ns.tls and not ns.report_only:
             check_tls_flags(ns)
-        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": default_jobs(ns.pin),
-                                         "games": DEFAULT_GAMES}
+        jobs = default_jobs(ns.pin) if ns.scheduler is None else (ns.scheduler.local_workers or default_jobs(ns.pin))
+        preset = QUICK if ns.quick else {"trials": 10, "episodes": 2000, "jobs": jobs, "games": None}
         if ns.report_only:  # describe the study that wrote DIR (its study.json), not the defaults
             saved = saved_study(ns.out)
             cfg = replace(saved, trials=_given(ns.trials, saved.trials),
@@ -425,7 +430,7 @@ def check_tls_flags(ns: argparse.Namespace) -> None:
                          f"{clash[0]}")
 
 
-def _given(value: int | None, preset: int) -> int:
+def _given(value: int | None, preset: int | None) -> int | None:
     """A flag's value, or the preset's when the flag was not given (0 is given: StudyConfig refuses it)."""
     return preset if value is None else value
 
@@ -498,7 +503,7 @@ def _run_study(cfg: StudyConfig, listen: str | None, figures: bool, view: bool, 
             signal.signal(s, h)
     wall = time.monotonic() - t0
     n = merge_episodes(cfg, study.runs_dir, cfg.out / "episodes.csv")
-    _write_timing(cfg, wall, n, "local" if scheduler is None else scheduler.text)
+    _write_timing(cfg, wall, n, "local" if scheduler is None else scheduler.text, study.games)
     if study.stopping.is_set():
         print(f"[reproduce] interrupted after {wall:.0f} s; {n} episodes kept; rerun the same command to resume",
               file=sys.stderr)
@@ -571,7 +576,8 @@ def _check_study_file(cfg: StudyConfig) -> None:
     path.write_text(json.dumps(mine, indent=2))
 
 
-def _write_timing(cfg: StudyConfig, wall: float, episodes: int, executor: str = "local") -> None:
+def _write_timing(cfg: StudyConfig, wall: float, episodes: int, executor: str = "local",
+                  games: int | None = None) -> None:
     path = cfg.out / "timing.json"
     history = []
     if path.exists():
@@ -579,7 +585,8 @@ def _write_timing(cfg: StudyConfig, wall: float, episodes: int, executor: str = 
             history = json.loads(path.read_text()).get("sessions", [])
         except json.JSONDecodeError:
             history = []
-    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs, "games": cfg.games,
+    history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs,
+                    "games": cfg.games if games is None else games,
                     "executor": executor,
                     "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
     path.write_text(json.dumps({"sessions": history, "config": cfg.record()}, indent=2, default=str))

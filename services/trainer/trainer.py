@@ -35,7 +35,8 @@ that episode again).
 
 Batched (``--games N``, docs/protocol-extensions.md): the process is the trainer of the N games of
 a batched server, one :class:`Trainer` per game (its own judge, placements, episode log and summary):
-game k plays trial ``--trial`` + k with seed ``--seed`` + k, writes to the k-th ``--game-out`` (default
+game k plays trial ``--trial`` + k with seed ``--seed`` + k (or the k-th ``--game-run E:T:S``:
+services.run_config.game_runs), writes to the k-th ``--game-out`` (default
 DIR/game-k) and logs the k-th ``--game-run-id`` (default ``--run``) as its run.  One batch look per
 cycle is answered with one batch cmd (:class:`BatchTrainerLink`); it exits once every game is done.
 
@@ -74,11 +75,12 @@ from services.learning import get_experiment
 from services.players.process import ServerGone, ServerWatch, base_parser, check_run, join
 from services.run_config import (
     RunConfig,
+    add_game_run_argument,
     add_run_arguments,
     check_at_least,
     check_games,
     flag_type,
-    game_run,
+    game_runs,
     run_config_from_args,
 )
 from services.trainer.episode import EpisodeJudge, sample_placement
@@ -738,6 +740,7 @@ def parser():
                    help="with --games: game k's output directory, once per game (default DIR/game-k)")
     p.add_argument("--game-run-id", action="append", default=[], metavar="R",
                    help="with --games: the run id game k logs, once per game (default --run)")
+    add_game_run_argument(p)
     return p
 
 
@@ -757,7 +760,8 @@ def game_configs(ns) -> list[TrainerConfig]:
     if len(set(map(str, outs))) != n:
         raise UsageError("--game-out: every game needs its own directory")
     base = config_from_args(ns)
-    return [replace(base, run=game_run(base.run, k), out=outs[k], run_id=labels[k]) for k in range(n)]
+    runs = game_runs(base.run, n, ns.game_run)
+    return [replace(base, run=runs[k], out=outs[k], run_id=labels[k]) for k in range(n)]
 
 
 def config_from_args(ns) -> TrainerConfig:
@@ -805,8 +809,8 @@ def main(argv: list[str] | None = None) -> int:
         ns = p.parse_args(argv)
         keys = check_run(ns.run)
         if ns.games is None:
-            if ns.game_out or ns.game_run_id:
-                raise UsageError("--game-out and --game-run-id need --games")
+            if ns.game_out or ns.game_run_id or ns.game_run:
+                raise UsageError("--game-out, --game-run-id and --game-run need --games")
             configs = [config_from_args(ns)]
         else:
             configs = game_configs(ns)

@@ -2,21 +2,25 @@
 
 Real processes on a real router on loopback (``freekick train`` hosts it): game k of
 ``freekick train --games N --seed S --trial T`` writes the episodes.csv of
-``freekick train --seed S+k --trial T+k``, for N = 1 and N = 4.  Below, the batch transport's codec
+``freekick train --seed S+k --trial T+k``, for N = 1 and N = 4; with ``--game-run E:T:S`` once per
+game, game k writes that of ``freekick train --experiment E --trial T --seed S`` (games of other
+experiments in one batch, as a study packs them).  Below, the batch transport's codec
 and the server's refusal of a client of the other transport, without the bus.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import msgpack
 import pytest
 
-from common.batch import encode_batch, pack_batch, pack_one, unpack_batch, unpack_one
+from common.batch import MAX_GAMES, encode_batch, pack_batch, pack_one, unpack_batch, unpack_one
 from common.keys import Keys, id_from_batch_key
 from common.protocol import DecodeError, InitRequest, PlayerCmd, decode, encode
 from services.run_config import ConfigError, RunConfig
@@ -32,23 +36,52 @@ EPISODES = 30
 SEED = 5
 
 
-def _train(out: Path, *extra: str, seed: int = SEED, trial: int = 0, timeout: float = 300) -> None:
-    r = subprocess.run([sys.executable, "-m", "services.cli", "train", "--experiment", "1", "--episodes",
+def _train(out: Path, *extra: str, seed: int = SEED, trial: int = 0, experiment: int = 1,
+           timeout: float = 300) -> None:
+    r = subprocess.run([sys.executable, "-m", "services.cli", "train", "--experiment", str(experiment), "--episodes",
                         str(EPISODES), "--seed", str(seed), "--trial", str(trial), "--out", str(out),
                         "--progress", "0", *extra],
                        cwd=REPO, env=child_env(), capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, r.stderr[-3000:]
 
 
+@pytest.fixture(scope="module")
+def alone(tmp_path_factory):
+    """``alone(experiment, trial, seed)``: the directory of ``freekick train`` run alone with those,
+    run once for the module (the tests below share the runs they both compare with)."""
+    runs: dict[tuple[int, int, int], Path] = {}
+
+    def run(experiment: int, trial: int, seed: int) -> Path:
+        if (experiment, trial, seed) not in runs:
+            out = tmp_path_factory.mktemp(f"alone-e{experiment}t{trial}s{seed}")
+            _train(out, experiment=experiment, seed=seed, trial=trial)
+            runs[experiment, trial, seed] = out
+        return runs[experiment, trial, seed]
+
+    return run
+
+
+def _same_as_alone(game: Path, alone: Path, what: str) -> None:
+    rows = (alone / "episodes.csv").read_bytes()
+    assert rows.count(b"\n") == EPISODES + 1
+    assert (game / "episodes.csv").read_bytes() == rows, f"{what}; {_replays(game)}; alone: {_replays(alone)}"
+
+
 @pytest.mark.parametrize("games", [1, 4])
-def test_every_game_of_a_batch_logs_what_it_logs_alone(tmp_path, games):
+def test_every_game_of_a_batch_logs_what_it_logs_alone(tmp_path, alone, games):
     _train(tmp_path / "batch", "--games", str(games))
     for k in range(games):
-        _train(tmp_path / f"alone{k}", seed=SEED + k, trial=k)
-        alone = (tmp_path / f"alone{k}" / "episodes.csv").read_bytes()
-        assert alone.count(b"\n") == EPISODES + 1
-        assert (tmp_path / "batch" / f"game-{k}" / "episodes.csv").read_bytes() == alone, \
-            f"game {k}; {_replays(tmp_path / 'batch' / f'game-{k}')}; alone: {_replays(tmp_path / f'alone{k}')}"
+        _same_as_alone(tmp_path / "batch" / f"game-{k}", alone(1, k, SEED + k), f"game {k}")
+
+
+def test_a_batch_of_games_of_other_experiments_trials_and_seeds(tmp_path, alone):
+    """``--game-run E:T:S`` once per game (how a study packs any trials in one run): each game logs
+    what ``freekick train --experiment E --trial T --seed S`` logs alone, whatever the run's own flags."""
+    games = [(1, 0, SEED), (3, 2, 9)]
+    specs = [a for e, t, s in games for a in ("--game-run", f"{e}:{t}:{s}")]
+    _train(tmp_path / "batch", "--games", "2", *specs)
+    for k, game in enumerate(games):
+        _same_as_alone(tmp_path / "batch" / f"game-{k}", alone(*game), f"game {k} {game}")
 
 
 def _replays(out: Path) -> str:
@@ -71,6 +104,41 @@ def test_the_launcher_gives_each_process_every_games_part():
         ["O/game-0/state_kicker.jsonl", "O/game-1/state_kicker.jsonl", "O/game-2/state_kicker.jsonl"]
     assert all(cmds[n][cmds[n].index("--games") + 1] == "3" for n in ("receiver", "defender", "goalie"))
     assert "--games" not in commands(TrainingConfig(), "tcp/127.0.0.1:5555")["server"]
+
+
+def test_the_launcher_gives_every_process_that_plays_them_the_games_runs():
+    from services.run_config import GameSpec
+
+    specs = (GameSpec(1, 0, 5), GameSpec(3, 2, 9))
+    cfg = TrainingConfig(RunConfig(seed=7, trial=2), out=Path("O"), games=2, game_specs=specs)
+    assert [(r.experiment, r.trial, r.seed) for r in cfg.game_runs()] == [(1, 0, 5), (3, 2, 9)]
+    assert cfg.game_labels() == ["e1t0s5", "e3t2s9"]
+    cmds = commands(cfg, "tcp/127.0.0.1:5555")
+    assert cmds["server"][cmds["server"].index("--game-seeds") + 1] == "5000,9002"
+    for name in ("trainer", "kicker", "receiver", "defender", "goalie"):   # the trilearn opponents draw from them
+        assert [cmds[name][i + 1] for i, a in enumerate(cmds[name]) if a == "--game-run"] == ["1:0:5", "3:2:9"]
+    planner = commands(TrainingConfig(RunConfig(opponents="planner"), games=2, game_specs=specs), "tcp/127.0.0.1:5")
+    assert "--game-run" not in planner["defender"] + planner["goalie"] and "--game-run" in planner["kicker"]
+    assert "--game-run" not in commands(TrainingConfig(RunConfig(), games=2), "tcp/127.0.0.1:5")["kicker"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--games", "2", "--game-run", "1:0:5"], r"--game-run must be given once per game \(2\), got 1"),
+    (["--game-run", "1:0:5"], r"--game-run needs? --games"),
+    (["--games", "1", "--game-run", "5:0:5"], r"--game-run EXPERIMENT must be one of 1 2 3 4, got 5"),
+    (["--games", "1", "--game-run", "1:-1:5"], r"--game-run TRIAL must be at least 0, got -1"),
+    (["--games", "1", "--game-run", "1:0"], r"--game-run must be EXPERIMENT:TRIAL:SEED \(three integers\), got '1:0'"),
+    (["--games", "1", "--game-run", "1:x:5"], r"EXPERIMENT:TRIAL:SEED \(three integers\), got '1:x:5'"),
+])
+def test_bad_game_runs_are_one_line_and_exit_2(tmp_path, capsys, argv, message):
+    from services.players.trilearn_goalie import main as goalie_main
+    from services.study.launcher import train_main
+    from services.trainer.trainer import main as trainer_main
+
+    for main in (train_main, trainer_main, goalie_main):   # the launcher, the trainer, a player: one parser
+        assert main([*argv, "--run", "r"] if main is not train_main else [*argv, "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and re.search(message, err[0]), err
 
 
 @pytest.mark.parametrize("bad", [dict(games=0), dict(games=2, game_outs=("a",)), dict(game_outs=("a",)),
@@ -118,20 +186,33 @@ def test_a_server_refuses_a_client_of_the_other_transport():
     assert batch.counters["malformed"] + batch.counters["unjoined"] == 1 and not batch.pending
 
 
-def test_a_study_packs_consecutive_trials_of_an_experiment():
+def test_a_study_packs_any_trials_in_study_order():
     from services.run_config import StudyConfig
     from services.study.packing import pack_trials, unit_flags, unit_name
 
-    trials = StudyConfig(out=Path("S"), experiments=(1, 2), trials=5, run=RunConfig(seed=11)).trial_runs()
-    units = pack_trials(trials, 3)
-    assert [unit_name(u) for u in units] == ["exp1_trial00-02", "exp1_trial03-04", "exp2_trial00-02", "exp2_trial03-04"]
-    # resume: a complete trial (exp1 trial 1) is not run again and breaks the run of consecutive trials
-    todo = [t for t in trials if (t.experiment, t.trial) != (1, 1)]
-    assert [unit_name(u) for u in pack_trials(todo, 10)] == ["exp1_trial00", "exp1_trial02-04", "exp2_trial00-04"]
+    study = StudyConfig(out=Path("S"), experiments=(1, 2), trials=5, run=RunConfig(seed=11), games=None, jobs=2)
+    trials = study.trial_runs()
+    # the default: one unit per job, an even share each, across experiments
+    assert study.packing_games(len(trials)) == 5 and replace(study, jobs=3).packing_games(len(trials)) == 4
+    assert replace(study, jobs=1).packing_games(400) == MAX_GAMES and replace(study, games=3).packing_games(10) == 3
+    assert [unit_name(u) for u in pack_trials(trials, 5)] == ["exp1_trial00-04", "exp2_trial00-04"]
+    units = pack_trials(trials, 3)   # at most 3 each, as even as can be: 3, 3, 2, 2
+    assert [unit_name(u) for u in units] == ["exp1_trial00-02", "exp1_trial03-exp2_trial00", "exp2_trial01-02",
+                                             "exp2_trial03-04"]
+    assert [t for u in units for t in u] == trials
+    # resume: the complete trials (exp1 trial 1, exp2 trial 3) are not run again; the rest is packed anew, gaps and all
+    todo = [t for t in trials if (t.experiment, t.trial) not in ((1, 1), (2, 3))]
+    gapped = pack_trials(todo, study.packing_games(len(todo)))
+    assert [[t.name for t in u] for u in gapped] == [["exp1_trial00", "exp1_trial02", "exp1_trial03", "exp1_trial04"],
+                                                     ["exp2_trial00", "exp2_trial01", "exp2_trial02", "exp2_trial04"]]
     assert [unit_name(u) for u in pack_trials(trials, 1)] == [t.name for t in trials]
+    assert pack_trials([], 4) == []
     flags = unit_flags(units[0], Path("S/runs"), lambda t: f"s11-e{t.experiment}t{t.trial}")
     assert flags[flags.index("--games") + 1] == "3" and flags[flags.index("--seed") + 1] == "1011"
     assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-out"] == \
         ["S/runs/exp1_trial00", "S/runs/exp1_trial01", "S/runs/exp1_trial02"]
     assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-run-id"] == ["s11-e1t0", "s11-e1t1", "s11-e1t2"]
     assert "--games" not in unit_flags(units[1][:1], Path("S/runs"), str)
+    mixed = unit_flags(gapped[0][2:] + gapped[1][:1], Path("S/runs"), str)   # each game's trial, given explicitly
+    assert [mixed[i + 1] for i, a in enumerate(mixed) if a == "--game-run"] == ["1:3:1014", "1:4:1015", "2:0:2011"]
+    assert mixed[mixed.index("--out") + 1] == "S/runs/exp1_trial03-exp2_trial00"
