@@ -55,7 +55,7 @@ def test_quick_preset_produces_every_figure_and_claim(tmp_path):
 def test_resume_after_kill_loses_and_duplicates_no_episode(tmp_path):
     out = tmp_path / "study"
     args = ["--out", str(out), "--experiments", "1", "3", "--trials", "2", "--episodes", "40", "--jobs", "1",
-            "--no-figures"]
+            "--games", "2", "--no-figures"]   # an experiment's two trials per run: one ends before the next starts
     proc = subprocess.Popen([sys.executable, "-m", "services.cli", "reproduce", *args], cwd=REPO, env=child_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     runs = out / "runs"

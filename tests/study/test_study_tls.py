@@ -22,7 +22,8 @@ from services.study.replay_check import _train_command
 from services.study.reproduce import Study, saved_study
 from tests.conftest import REPO, child_env
 
-STUDY = ["--experiments", "1", "--trials", "2", "--episodes", "20", "--seed", "11", "--no-figures"]
+STUDY = ["--experiments", "1", "--trials", "2", "--episodes", "20", "--seed", "11", "--no-figures",
+         "--games", "2"]   # its two trials in one batched run, whatever the CPUs (the default packs one unit per job)
 TRIALS = ("exp1_trial00", "exp1_trial01")
 
 
