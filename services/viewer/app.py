@@ -105,6 +105,9 @@ class LiveHub:
     def __init__(self, source, fps: float = FPS) -> None:
         self.source, self.period = source, 1.0 / fps
         self.clients: dict[web.WebSocketResponse, asyncio.Event] = {}
+        #: open pages that said they are hidden (a background tab, a minimised window): nothing is
+        #: asked of the run for them until they are shown again
+        self.hidden: set[web.WebSocketResponse] = set()
         self.latest: dict[str, tuple[int, dict]] = {}   # the newest frame / episode / status, numbered
         self._n = 0
         self._episode_at = 0.0   # when the panel was last sent (PANEL_S)
@@ -115,7 +118,7 @@ class LiveHub:
 
     async def run(self) -> None:
         while True:
-            self.source.watch(bool(self.clients))
+            self.source.watch(self.watched)
             now = time.monotonic()
             p = self.source.poll(panel=now - self._episode_at >= PANEL_S)
             changed = False
@@ -135,11 +138,27 @@ class LiveHub:
                     ev.set()
             await asyncio.sleep(self.period)
 
+    @property
+    def watched(self) -> bool:
+        """Whether an open page is visible (only then the run is asked for its recent records)."""
+        return len(self.clients) > len(self.hidden)
+
+    def _page_says(self, ws: web.WebSocketResponse, msg: Any) -> None:
+        """A page's ``{"cmd": "hide"}`` / ``{"cmd": "show"}`` (its visibility); anything else is ignored."""
+        cmd = msg.get("cmd") if isinstance(msg, dict) else None
+        if cmd == "hide":
+            self.hidden.add(ws)
+        elif cmd == "show":
+            self.hidden.discard(ws)
+            ev = self.clients.get(ws)
+            if ev is not None:
+                ev.set()
+
     async def serve(self, ws: web.WebSocketResponse) -> None:
         ev = asyncio.Event()
         ev.set()
         self.clients[ws] = ev
-        reader = asyncio.ensure_future(_drain(ws))
+        reader = asyncio.ensure_future(_drain(ws, lambda msg: self._page_says(ws, msg)))
         sent: dict[str, int] = {}
         try:
             while not ws.closed and not reader.done():
@@ -147,6 +166,8 @@ class LiveHub:
                 await asyncio.wait({waiter, reader}, return_when=asyncio.FIRST_COMPLETED)
                 waiter.cancel()
                 ev.clear()
+                if ws in self.hidden:
+                    continue
                 for name in ("status", "episode", "frame"):   # only the newest of each: a slow page drops
                     n, msg = self.latest.get(name, (0, None))
                     if msg is not None and sent.get(name) != n:
@@ -155,13 +176,21 @@ class LiveHub:
                             return
         finally:
             self.clients.pop(ws, None)
+            self.hidden.discard(ws)
             reader.cancel()
 
 
-async def _drain(ws: web.WebSocketResponse) -> None:
+async def _drain(ws: web.WebSocketResponse, on_message=None) -> None:
+    """Read a live page's messages until it closes, handing each JSON text to ``on_message``
+    (a message that is not JSON, or too long, is ignored: the page is not trusted)."""
     async for msg in ws:
         if msg.type in (WSMsgType.ERROR, WSMsgType.CLOSE):
             return
+        if on_message is not None and msg.type == WSMsgType.TEXT and len(msg.data) <= 256:
+            try:
+                on_message(json.loads(msg.data))
+            except ValueError:
+                continue
 
 
 class ReplaySession:

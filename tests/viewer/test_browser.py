@@ -79,7 +79,6 @@ def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path
             after = counters(session, run)
             assert after["monitor_sent"] == before["monitor_sent"]
             assert _text(browser, "cycle").isdigit() and int(_text(browser, "cycle")) > seen[-1][0]
-            browser.get("about:blank")
             last = [None]
 
             def stopped() -> bool:
@@ -88,6 +87,17 @@ def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path
                 same, last[0] = now == last[0], now
                 return same
 
+            # a hidden page (another tab in front) is asked nothing for; shown again, it is
+            page = browser.current_window_handle
+            browser.switch_to.new_window("tab")
+            _wait("the questions stopping while the page is hidden", stopped, 20)
+            browser.close()
+            browser.switch_to.window(page)
+            hidden_at = counters(session, run)["recent_sent"]
+            _wait("the questions again once the page is shown",
+                  lambda: counters(session, run)["recent_sent"] >= hidden_at + 3, 20)
+            browser.get("about:blank")
+            last = [None]
             _wait("the questions stopping once the page is left", stopped, 20)
             assert counters(session, run)["monitor_sent"] == before["monitor_sent"]
         finally:

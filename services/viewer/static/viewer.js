@@ -257,6 +257,11 @@ function connect() {
       status(m.text || `run ${m.run}: live`, /not shown up|no monitor data/.test(m.text || ""));
     }
   };
+  // a hidden page (a background tab, a minimised window) is sent nothing, and while no open page is
+  // visible the viewer asks the run for nothing
+  const visibility = () => send({ cmd: document.hidden ? "hide" : "show" });
+  ws.onopen = () => { if (document.hidden) visibility(); };
+  document.addEventListener("visibilitychange", visibility);
   ws.onclose = () => { status("the viewer's server closed the connection (reload to retry)", true); };
   // leaving the page closes the socket at once (a page kept in the back-forward cache would keep it
   // open, and the run's monitor stream on)
