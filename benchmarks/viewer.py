@@ -12,7 +12,7 @@ and the run's CPU per cycle), the mean of each condition and the ratio (target: 
 most 5%).  The run's CPU per cycle is what watching costs the lockstep itself; the cycles/s also lose
 what the viewer and the browser take from the shared CPUs.  Without a browser the viewer asks and
 subscribes to nothing per cycle; with one it asks the server for its recent records (server/recent)
-once per frame and pushes at most ``--fps`` frames/s (default 5, the viewer's).  On the
+once per frame and pushes at most ``--fps`` frames/s (default: the viewer's).  On the
 shared 2-core machine the browser's own rendering competes with the run's six processes for the
 CPUs, which is part of what is measured.
 """
@@ -36,6 +36,7 @@ from common.keys import Keys  # noqa: E402
 from common.protocol import StatusReply, decode  # noqa: E402
 from common.runtime import stop_processes  # noqa: E402
 from services.study.launcher import child_env  # noqa: E402
+from services.viewer.app import FPS  # noqa: E402
 
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync", "--window-size=1560,1000")
@@ -99,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--phase-s", type=float, default=10.0)
     ap.add_argument("--phases", type=int, default=6)
     ap.add_argument("--experiment", type=int, default=1)
-    ap.add_argument("--fps", type=float, default=5.0, help="the viewer's --fps (default 5, the viewer's)")
+    ap.add_argument("--fps", type=float, default=FPS, help=f"the viewer's --fps (default {FPS:g}, the viewer's)")
     ap.add_argument("--pin-run", type=int, default=None, metavar="CPU",
                     help="pin the run and its router to CPU (freekick train --cpu), the viewer and the browser to "
                          "the other CPUs, as a pinned study trial sits beside a watcher")

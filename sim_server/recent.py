@@ -32,7 +32,7 @@ import msgpack
 
 from sim_server.wire import look_ball_xy, look_cycle
 
-KEEP = 256      # records kept (about a quarter of a second of the lockstep; a viewer asks 5 times a second)
+KEEP = 256      # records kept (about a quarter of a second of the lockstep; a viewer asks 2 times a second by default)
 KEEP_SAYS = 64  # trainer says with an "ev" kept (three per episode)
 WATCH_S = 2.0   # the store keeps records this long after the last query
 _SINCE = re.compile(r"[0-9]{1,12}")

@@ -47,7 +47,8 @@ from services.viewer.gamelog import GameLog
 
 PROG = "freekick view"
 STATIC = Path(__file__).resolve().parent / "static"
-FPS = 5.0   # live frames a second to each page (the default of --fps)
+FPS = 2.0   # live frames a second to each page (the default of --fps): a frame is some 500 cycles after
+            # the one before at a training run's pace, as 200 at 5 a second; each costs the browser ~10 ms
 PANEL_S = 1.0   # the learners' panel (episode, outcome, policies) goes out at most once a second
 MAX_SPEED = 64.0
 

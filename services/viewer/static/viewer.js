@@ -199,11 +199,17 @@ function render() {
   }
 }
 
+// a text is set only when it changes: setting even the same text is a layout of the page
+function setText(id, text) {
+  const el = $(id);
+  if (el.textContent !== text) el.textContent = text;
+}
+
 function onFrame(f) {
   frame = f;
-  $("cycle").textContent = String(f.cycle);
-  $("mode").textContent = f.mode;
-  $("score").textContent = `${f.score[0]} : ${f.score[1]}`;
+  setText("cycle", String(f.cycle));
+  setText("mode", f.mode);
+  setText("score", `${f.score[0]} : ${f.score[1]}`);
   for (const e of f.events || []) {
     eventLines.unshift(`${f.cycle} ${e.type}${e.by ? " " + e.by : ""}`);
     if (eventLines.length > 30) eventLines.pop();
