@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,7 +89,7 @@ def in_penalty_area(x: float, y: float, goal_x: float) -> bool:
     return abs(goal_x) - PITCH.penalty_area.depth <= s * x <= abs(goal_x) and abs(y) <= PITCH.penalty_area.half_width
 
 
-def cycles_to(px: float, py: float, path: list[tuple[float, float]], radius: float, speed: float) -> int | None:
+def cycles_to(px: float, py: float, path: Sequence[tuple[float, float]], radius: float, speed: float) -> int | None:
     """The first cycle n (1-based) of the ball's predicted ``path`` that a player at (px, py) running
     ``speed`` m/cycle in a straight line can reach within ``radius``; None when none is."""
     for n, (bx, by) in enumerate(path, start=1):

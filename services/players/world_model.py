@@ -110,6 +110,7 @@ class WorldModel:
     heard: list = field(default_factory=list)   # common.protocol.Heard of the last sense, own echo excluded
     _anon: int = 0
     _pitch: tuple[ServerParams, Pitch] | None = field(default=None, repr=False)
+    _path_memo: tuple[tuple, tuple] | None = field(default=None, repr=False)   # the newest ball_path: (key, path)
 
     @property
     def my_id(self) -> str:
@@ -303,10 +304,16 @@ class WorldModel:
         t = self.players.get(pid)
         return self.cycle - t.seen if t is not None and t.known() else 10**6
 
-    def ball_path(self, n: int) -> list[tuple[float, float]]:
-        """Predicted ball positions after 1..n cycles (no noise)."""
+    def ball_path(self, n: int) -> tuple[tuple[float, float], ...]:
+        """Predicted ball positions after 1..n cycles (no noise).  The newest path is kept: an agent
+        asks for the same one several times a cycle (who is fastest, where the goal line is crossed)."""
         d = self.params.ball_decay
-        x, y, vx, vy = self.ball.x, self.ball.y, self.ball.vx, self.ball.vy
+        b = self.ball
+        key = (b.x, b.y, b.vx, b.vy, n, d)
+        memo = self._path_memo
+        if memo is not None and memo[0] == key:
+            return memo[1]
+        x, y, vx, vy = b.x, b.y, b.vx, b.vy
         out = []
         for _ in range(n):
             x += vx
@@ -314,4 +321,6 @@ class WorldModel:
             vx *= d
             vy *= d
             out.append((x, y))
-        return out
+        path = tuple(out)
+        self._path_memo = (key, path)
+        return path

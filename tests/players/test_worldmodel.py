@@ -105,6 +105,10 @@ def test_kickable_and_ball_path():
     wm.ball.vx = 1.0
     path = wm.ball_path(3)
     assert math.isclose(path[-1][0], 1.0 + 1.0 + 0.94 + 0.94**2, rel_tol=1e-12)
+    assert wm.ball_path(3) is path   # asked again in the same state: the kept path
+    wm.ball.vx = 2.0                 # a new ball state (or length) is a new path
+    assert math.isclose(wm.ball_path(3)[-1][0], 1.0 + 2 * (1.0 + 0.94 + 0.94**2), rel_tol=1e-12)
+    assert len(wm.ball_path(2)) == 2
 
 
 def test_own_velocity_from_global_speed_dir_and_forget():
