@@ -256,8 +256,8 @@ def _server(start_mode: str = "before_kick_off") -> tuple[SimServer, _Session]:
     return srv, session
 
 
-def _step_and_check(srv: SimServer, session: _Session) -> None:
-    """The server's own step (as its loop claims a cycle on a timeout), then every put it made checked."""
+def _own_step(srv: SimServer, session: _Session) -> None:
+    """The server's own step, as its loop claims a cycle on a timeout (the session's log cleared first)."""
     session.log.clear()
     with srv.lock:
         claim = srv._phase != STEPPING
@@ -265,6 +265,11 @@ def _step_and_check(srv: SimServer, session: _Session) -> None:
             srv._phase = STEPPING
     if claim:
         srv._advance()
+
+
+def _step_and_check(srv: SimServer, session: _Session) -> None:
+    """The server's own step, then every put it made checked."""
+    _own_step(srv, session)
     w = srv.sim.world
     b = w.ball
     assert all(math.isfinite(v) for v in (b.x, b.y, b.vx, b.vy))
@@ -347,13 +352,7 @@ def test_batched_server_cmds(data) -> None:
                      for p in parts] or [stop]
         key = KEYS.batch_trainer_cmd if pid == TRAINER else KEYS.batch_cmd(pid)
         srv._on_cmd(_sample(key, msgpack.packb(parts, use_bin_type=True)))
-        session.log.clear()
-        with srv.lock:
-            claim = srv._phase != STEPPING
-            if claim:
-                srv._phase = STEPPING
-        if claim:
-            srv._advance()
+        _own_step(srv, session)
         for g, live in zip(srv.sim.games, srv.sim.live, strict=True):
             if live:
                 assert all(math.isfinite(v) for v in (g.world.ball.x, g.world.ball.y))
