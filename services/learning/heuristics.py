@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import exact
 from .cells import CELL_CENTRES, GOAL_MOUTH_CENTRE
 
 U_MIN = 0.0
@@ -92,9 +93,15 @@ def _targets(targets) -> np.ndarray:
     return targets if targets is CELL_CENTRES else np.asarray(targets, dtype=float).reshape(-1, 2)
 
 
+def _length(v: np.ndarray) -> np.ndarray:
+    """Euclidean length over the last axis (x, y): sqrt(x * x + y * y), each step rounded on its own."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
+
+
 def _nearest_opponent(opp: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """(n_targets, 2) position of the opponent nearest (Euclidean) to each target."""
-    d = np.linalg.norm(targets[:, None, :] - opp[None, :, :], axis=2)
+    d = _length(targets[:, None, :] - opp[None, :, :])
     return opp[np.argmin(d, axis=1)]
 
 
@@ -107,11 +114,12 @@ def _u1(kicker: tuple[float, float], targets: np.ndarray, opp: np.ndarray, near:
     kick = np.asarray(kicker)
     v_pass = targets - kick
     v_opp = near - kick
-    d_k = np.linalg.norm(v_pass, axis=1)
-    d_opp = np.linalg.norm(v_opp, axis=1)
+    d_k = _length(v_pass)
+    d_opp = _length(v_opp)
     denom = d_k * d_opp
-    cosang = np.where(denom > 0, np.einsum("ij,ij->i", v_pass, v_opp) / np.where(denom > 0, denom, 1.0), 1.0)
-    angle = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+    dot = v_pass[:, 0] * v_opp[:, 0] + v_pass[:, 1] * v_opp[:, 1]
+    cosang = np.where(denom > 0, dot / np.where(denom > 0, denom, 1.0), 1.0)
+    angle = np.degrees(exact.arccos(np.clip(cosang, -1.0, 1.0)))
     blocked = (angle <= U1_ANGLE_DEG) & (d_k >= d_opp - U1_DIST_MARGIN)
     return np.where(blocked, U1_BLOCKED, U1_FREE)
 

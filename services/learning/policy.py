@@ -4,12 +4,17 @@ E(a) = -sum_j w_j U_j(a)        pi(a) = exp(-E(a)/T) / sum_x exp(-E(x)/T)
 dw_j = eps * r / T * (U_j(a) - sum_x U_j(x) pi(x))   (= eps * r * d log pi(a) / d w_j)
 
 ``U`` is always an (n_actions, n_heuristics) matrix, ``w`` a vector of n_heuristics weights, so the
-same code serves every experiment (the U5 column is just another column).
+same code serves every experiment (the U5 column is just another column).  Every product, sum and
+exponential goes through :mod:`services.learning.exact`, so that a seed gives the same bits on any CPU.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from . import exact
 
 
 def energies(U: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -18,7 +23,7 @@ def energies(U: np.ndarray, w: np.ndarray) -> np.ndarray:
     w = np.asarray(w, dtype=float)
     if U.ndim != 2 or w.shape != (U.shape[1],):
         raise ValueError(f"U must be (n_actions, n_h) and w (n_h,), got {U.shape} and {w.shape}")
-    return -(U @ w)
+    return -exact.matvec(U, w)
 
 
 def softmax_probs(logits: np.ndarray) -> np.ndarray:
@@ -27,8 +32,8 @@ def softmax_probs(logits: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(z)):
         raise ValueError("softmax of non-finite logits")
     z = z - z.max()
-    e = np.exp(z)
-    return e / e.sum()
+    e = exact.exp(z)
+    return e / exact.fsum(e)
 
 
 def boltzmann(U: np.ndarray, w: np.ndarray, temperature: float = 10.0) -> np.ndarray:
@@ -40,7 +45,7 @@ def log_prob(U: np.ndarray, w: np.ndarray, a: int, temperature: float = 10.0) ->
     """log pi(a), computed stably (log-sum-exp)."""
     z = -energies(U, w) / float(temperature)
     m = z.max()
-    return float(z[a] - m - np.log(np.exp(z - m).sum()))
+    return float(z[a] - m - math.log(exact.fsum(exact.exp(z - m))))
 
 
 def sample(pi: np.ndarray, rng: np.random.Generator) -> int:
@@ -58,7 +63,7 @@ def update(U: np.ndarray, pi: np.ndarray, a: int, reward: float, eps: float = 0.
     """dw_j = eps * r / T * (U_j(a) - E_pi[U_j]) with U and pi those of t = 0."""
     U = np.asarray(U, dtype=float)
     pi = np.asarray(pi, dtype=float)
-    expected = pi @ U
+    expected = exact.vecmat(pi, U)
     return float(eps) * float(reward) / float(temperature) * (U[int(a)] - expected)
 
 

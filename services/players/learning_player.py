@@ -42,7 +42,7 @@ import numpy as np
 
 from common.protocol import PlayerCmd
 from common.seeding import rng_from
-from services.learning import CELL_CENTRES, Learner, Situation, get_experiment, is_goal_cell
+from services.learning import CELL_CENTRES, Learner, Situation, exact, get_experiment, is_goal_cell
 from services.players.agent import Agent
 from services.run_config import add_run_arguments, run_config_from_args
 
@@ -89,7 +89,7 @@ def policy_concentration(pi: np.ndarray) -> dict[str, float]:
     entropy in nats (log 35 = 3.56 for a uniform policy, 0 for a greedy one)."""
     p = np.asarray(pi, dtype=float)
     nz = p[p > 0.0]
-    return {"max_pi": round(float(p.max()), 6), "entropy": round(float(-(nz * np.log(nz)).sum()), 6)}
+    return {"max_pi": round(float(p.max()), 6), "entropy": round(-exact.fsum(nz * exact.log(nz)), 6)}
 
 
 class LearnerAgent(Agent):
