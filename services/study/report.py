@@ -10,6 +10,8 @@ import numpy as np
 
 from services.study.analysis import evaluate_claims, load_episodes, mean_ci, per_trial, write_claims
 from services.study.figures import cells_figure, draw_all
+from services.study.mechanism import markdown as mechanism_markdown
+from services.study.mechanism import read_rows
 
 PAPER_NUMBERS = {1: ("42% -> 78%", "8% -> 32%"), 2: ("-", "slightly above Exp 1"), 3: ("30% -> 70%", "5% -> 15%"),
                  4: ("Exp 3 + 6 points", "about 2 x Exp 3")}
@@ -76,8 +78,9 @@ def write_outputs(cfg, wall_s: float) -> Path:
                      f"{r['p_value']} | **{r['verdict']}** |")
     counts = {v: sum(1 for c in claims if c.verdict == v) for v in ("reproduced", "not reproduced", "inconclusive")}
     lines += ["", f"Summary: {counts['reproduced']} reproduced, {counts['not reproduced']} not reproduced, "
-              f"{counts['inconclusive']} inconclusive of {len(claims)} claims.", "",
-              "## Figures", "",
+              f"{counts['inconclusive']} inconclusive of {len(claims)} claims.", ""]
+    lines += mechanism_markdown(read_rows(out / "episodes.csv"))
+    lines += ["", "## Figures", "",
               "- `fig2.png` passing success rate, `fig3.png` scoring rate, `fig4.png` expected reward (blocks of 50, "
               "ensemble mean, 95% band)",
               "- `fig5.png` one trial's weight trajectories per agent and experiment",

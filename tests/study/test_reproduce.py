@@ -48,6 +48,7 @@ def test_quick_preset_produces_every_figure_and_claim(tmp_path):
     assert all(c["verdict"] in ("reproduced", "not reproduced", "inconclusive") for c in claims)
     report = (out / "REPORT.md").read_text()
     assert all(name in report for name in EXPECTED_CLAIMS)
+    assert "## Mechanism (from the log)" in report and "| 4 | end |" in report
     assert "[reproduce]" in r.stderr  # progress display
     print(f"quick preset wall time {wall:.1f} s")
 
