@@ -31,8 +31,9 @@ def _opponents(run) -> str:
     return f"trilearn ({knobs or 'default knobs'})"
 
 
-def write_outputs(cfg, wall_s: float) -> Path:
-    """Draw the figures, test the claims and write REPORT.md in ``cfg.out``; returns the report path."""
+def write_outputs(cfg, wall_s: float | None) -> Path:
+    """Draw the figures, test the claims and write REPORT.md in ``cfg.out``; returns the report path
+    (``wall_s`` None: a report redrawn with ``--report-only``, no run in this invocation)."""
     out: Path = cfg.out
     data = load_episodes(out / "episodes.csv")
     draw_all(data, out)
@@ -46,7 +47,8 @@ def write_outputs(cfg, wall_s: float) -> Path:
         f"Study: experiments {', '.join(map(str, sorted(data)))}; {cfg.trials} trials x {cfg.run.episodes} episodes "
         f"each; opponents {_opponents(cfg.run)}; "
         f"perception {'fullstate' if cfg.run.fullstate else 'noisy sense (default)'}; base seed {cfg.run.seed}.",
-        f"Wall time of this invocation: {wall_s:.0f} s with {cfg.jobs} runs at once ({_timing_note(out)}).",
+        (f"Wall time of this invocation: {wall_s:.0f} s with {cfg.jobs} runs at once ({_timing_note(out)})."
+         if wall_s is not None else f"Report redrawn from the log (`--report-only`); the runs: {_timing_note(out)}."),
         "",
         "Every number is a mean over trials with a 95% t-interval across trials (trials are the independent units). "
         "Start = episodes 1-50; end = the last 250 episodes; comparisons between experiments use the last 500 "

@@ -408,7 +408,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise UsageError(f"{cfg.out / 'episodes.csv'} does not exist: nothing to report")
             from services.study.report import write_outputs
 
-            print(f"[reproduce] {write_outputs(cfg, 0.0)}", file=sys.stderr)
+            print(f"[reproduce] {write_outputs(cfg, None)}", file=sys.stderr)
             return 0
         cfg = StudyConfig(out=ns.out, experiments=tuple(sorted(set(ns.experiments))),
                           trials=_given(ns.trials, preset["trials"]), jobs=_given(ns.jobs, preset["jobs"]),

@@ -30,6 +30,7 @@ def test_a_study_replays_and_an_edited_log_does_not(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     report = (out / "REPORT.md").read_text()
     assert "experiments 1, 3; 2 trials x 20 episodes" in report and "base seed 21" in report, report[:400]
+    assert "Report redrawn from the log (`--report-only`); the runs: 1 invocation(s)" in report, report[:600]
     # the committed form: only the gzipped log, and one field of one row changed
     text = (out / "episodes.csv").read_text()
     (out / "episodes.csv").unlink()
