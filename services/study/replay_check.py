@@ -9,7 +9,8 @@ replays too), and compares every row with that trial's rows in ``DIR/episodes.cs
 committed ``DIR/episodes.csv.gz``), field by field.
 
 It prints one line per trial (identical, or the first row and column that differ) and exits 0 when
-every checked trial replays, 1 when one does not.
+every checked trial replays, 1 when one does not; when one does not, also whether this machine's
+Python, numpy, msgpack, zenoh and C library are those the study recorded (services/study/provenance.py).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import csv
 import gzip
 import io
+import json
 import subprocess
 import sys
 import tempfile
@@ -27,6 +29,7 @@ from pathlib import Path
 
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging
 from services.run_config import RunConfig, StudyConfig
+from services.study.provenance import compare_line, platform_record
 
 
 @dataclass
@@ -146,6 +149,16 @@ def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: flo
     return [results[n] for n in names if n in results]
 
 
+def _recorded_platform(out: Path) -> dict | None:
+    """The platform of the study's last session in DIR/timing.json (None when there is none)."""
+    try:
+        sessions = json.loads((out / "timing.json").read_text()).get("sessions", [])
+    except (OSError, ValueError, AttributeError):
+        return None
+    recorded = [s.get("platform") for s in sessions if isinstance(s, dict) and isinstance(s.get("platform"), dict)]
+    return recorded[-1] if recorded else None
+
+
 def _parser() -> ArgumentParser:
     ap = ArgumentParser(prog="freekick replay-check", description=__doc__.splitlines()[0])
     ap.add_argument("study", type=Path, help="a study directory (study.json + episodes.csv or episodes.csv.gz)")
@@ -171,6 +184,8 @@ def main(argv: list[str] | None = None) -> int:
         names = ns.trials or [RunConfig(experiment=e, trial=0).name for e in study.experiments]
         checks = check_trials(study, list(dict.fromkeys(names)), ns.jobs, ns.trial_timeout)
         bad = [c for c in checks if c.difference is not None]
+        if bad:
+            print(f"[replay-check] {compare_line(_recorded_platform(ns.study), platform_record())}", file=sys.stderr)
         print(f"[replay-check] {len(checks) - len(bad)} of {len(names)} trials replay identically", file=sys.stderr)
         return 0 if checks and not bad and len(checks) == len(names) else 1
 

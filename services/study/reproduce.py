@@ -51,6 +51,7 @@ from services.run_config import (
 from services.study.cluster import Scheduler, check_cluster_flags, parse_scheduler
 from services.study.launcher import available_cpus
 from services.study.packing import Unit, pack_trials, unit_flags, unit_name
+from services.study.provenance import platform_record
 
 DEFAULT_SEED = 2011
 QUICK = {"trials": 2, "episodes": 100, "jobs": 2, "games": 2}
@@ -588,7 +589,8 @@ def _write_timing(cfg: StudyConfig, wall: float, episodes: int, executor: str = 
     history.append({"wall_s": round(wall, 1), "episodes_total": episodes, "jobs": cfg.jobs,
                     "games": cfg.games if games is None else games,
                     "executor": executor,
-                    "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S")})
+                    "finished_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    "platform": platform_record()})   # this process's: a Dask study's workers may differ
     path.write_text(json.dumps({"sessions": history, "config": cfg.record()}, indent=2, default=str))
 
 

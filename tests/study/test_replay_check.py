@@ -7,6 +7,9 @@ import gzip
 import subprocess
 import sys
 
+import numpy as np
+
+from services.study.provenance import compare_line, platform_record
 from tests.conftest import REPO, child_env
 
 EPISODES = 20
@@ -46,9 +49,22 @@ def test_a_study_replays_and_an_edited_log_does_not(tmp_path):
     r = _cli("replay-check", str(out), "--trials", "exp1_trial01")
     assert r.returncode == 1, r.stderr[-3000:]
     assert "exp1_trial01: DIFFERS: row 4 (episode 3), column 'kicker_cell'" in r.stderr, r.stderr
+    # the study recorded this machine's platform, so the difference is said not to be the platform's
+    assert "the platform is the study's (python " in r.stderr and "not the platform's" in r.stderr, r.stderr
     r = _cli("replay-check", str(out), "--trials", "exp2_trial00")
     assert r.returncode == 2 and "no trial 'exp2_trial00'" in r.stderr, r.stderr
     (out / "study.json").unlink()
     for cmd in (("replay-check", str(out)), ("reproduce", "--out", str(out), "--report-only")):
         r = _cli(*cmd)
         assert r.returncode == 2 and "study.json does not exist" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_a_platform_difference_is_named():
+    here = platform_record()
+    assert here["numpy"] == np.__version__ and here["python"] and here["libc"]
+    there = dict(here, numpy="1.0.0", cpu="another CPU")
+    line = compare_line(there, here)
+    assert line.startswith("the platform differs") and f"numpy 1.0.0 there, {np.__version__} here" in line
+    assert "cpu" not in line   # the CPU no longer changes a replay
+    assert "only the CPU differs: another CPU there" in compare_line(dict(here, cpu="another CPU"), here)
+    assert "records no platform" in compare_line(None, here)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -50,6 +51,8 @@ def test_quick_preset_produces_every_figure_and_claim(tmp_path):
     assert all(name in report for name in EXPECTED_CLAIMS)
     assert "## Mechanism (from the log)" in report and "| 4 | end |" in report
     assert "[reproduce]" in r.stderr  # progress display
+    platform = json.loads((out / "timing.json").read_text())["sessions"][-1]["platform"]
+    assert platform["python"] == sys.version.split()[0] and platform["numpy"] and platform["libc"]
     print(f"quick preset wall time {wall:.1f} s")
 
 
