@@ -24,7 +24,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from common.runtime import ArgumentParser, UsageError, die_with_parent, run_cli, setup_logging
@@ -100,8 +100,12 @@ def _train_command(study: StudyConfig, trial: RunConfig, runs_dir: Path) -> list
     return train_command((trial,), runs_dir, Study(study).run_id, tls=study.tls)
 
 
-def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: float) -> list[Check]:
+def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: float,
+                 episodes: int | None = None) -> list[Check]:
+    """Rerun the named trials (only their first ``episodes`` episodes when given) and compare."""
     header, rows = study_rows(study.out)
+    if episodes is not None:
+        rows = {name: trial_rows[:episodes] for name, trial_rows in rows.items()}
     by_name = {t.name: t for t in study.trial_runs()}
     unknown = [n for n in names if n not in by_name]
     if unknown:
@@ -120,6 +124,8 @@ def check_trials(study: StudyConfig, names: list[str], jobs: int, timeout_s: flo
                     return
                 name = queue.pop(0)
             trial, out = by_name[name], tmp / name
+            if episodes is not None and episodes < trial.episodes:
+                trial = replace(trial, episodes=episodes)
             t0 = time.monotonic()
             with open(tmp / f"{name}.log", "w") as log:
                 proc = subprocess.Popen(_train_command(study, trial, tmp), stdout=log, stderr=subprocess.STDOUT,
@@ -164,6 +170,8 @@ def _parser() -> ArgumentParser:
     ap.add_argument("study", type=Path, help="a study directory (study.json + episodes.csv or episodes.csv.gz)")
     ap.add_argument("--trials", nargs="+", default=None, metavar="NAME",
                     help="trials to rerun, e.g. exp1_trial00 (default: the first trial of every experiment)")
+    ap.add_argument("--episodes", type=int, default=None, metavar="K",
+                    help="rerun only the first K episodes of each trial and compare those rows (a quick check)")
     ap.add_argument("--jobs", type=int, default=2, help="trials rerun at once (default 2)")
     ap.add_argument("--trial-timeout", type=float, default=1800.0, help="seconds one rerun may take (default 1800)")
     ap.add_argument("--log-level", default=None)
@@ -176,13 +184,15 @@ def main(argv: list[str] | None = None) -> int:
         setup_logging("replay-check", ns.log_level)
         if ns.jobs < 1:
             raise UsageError(f"--jobs must be at least 1, got {ns.jobs}")
+        if ns.episodes is not None and ns.episodes < 1:
+            raise UsageError(f"--episodes must be at least 1, got {ns.episodes}")
         if not ns.trial_timeout > 0:
             raise UsageError(f"--trial-timeout must be positive, got {ns.trial_timeout}")
         from services.study.reproduce import saved_study
 
         study = saved_study(ns.study)
         names = ns.trials or [RunConfig(experiment=e, trial=0).name for e in study.experiments]
-        checks = check_trials(study, list(dict.fromkeys(names)), ns.jobs, ns.trial_timeout)
+        checks = check_trials(study, list(dict.fromkeys(names)), ns.jobs, ns.trial_timeout, ns.episodes)
         bad = [c for c in checks if c.difference is not None]
         if bad:
             print(f"[replay-check] {compare_line(_recorded_platform(ns.study), platform_record())}", file=sys.stderr)

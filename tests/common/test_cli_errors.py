@@ -68,7 +68,7 @@ MODULES: dict[str, list[list[str]]] = {
     "services.study.launcher": [["--bogus-flag"], ["--experiment", "9"]],
     "services.study.reproduce": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--experiments", "9"]],
     "services.study.calibrate": [["--out", "OUT", "--bogus-flag"], ["--out", "OUT", "--goalie-strengths", "1", "2"]],
-    "services.study.replay_check": [["OUT", "--bogus-flag"], ["OUT"]],
+    "services.study.replay_check": [["OUT", "--bogus-flag"], ["OUT"], ["OUT", "--episodes", "0"]],
     "services.viewer": [["--bogus-flag"], ["--run", "r", "--fps", "100"]],
     "services.viewer.app": [["--bogus-flag"]],
     "services.rl.examples.random_policy": [["--bogus-flag"], ["--level", "high"]],

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from services.study.provenance import compare_line, platform_record
 from tests.conftest import REPO, child_env
@@ -68,3 +69,13 @@ def test_a_platform_difference_is_named():
     assert "cpu" not in line   # the CPU no longer changes a replay
     assert "only the CPU differs: another CPU there" in compare_line(dict(here, cpu="another CPU"), here)
     assert "records no platform" in compare_line(None, here)
+
+
+@pytest.mark.parametrize("study, trial", [("full-study-trilearn", "exp4_trial04"), ("full-study", "exp3_trial02")])
+def test_the_committed_studies_replay_on_this_machine(study, trial):
+    """The committed studies (docs/results/) were made on one machine; their first episodes must replay
+    on whatever machine runs the tests (another CPU, the same Python, numpy and C library:
+    docs/reproduce.md, "Replaying on another machine")."""
+    r = _cli("replay-check", str(REPO / "docs" / "results" / study), "--trials", trial, "--episodes", "20")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert f"{trial}: identical (20 rows" in r.stderr, r.stderr
