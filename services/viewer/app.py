@@ -47,8 +47,9 @@ from services.viewer.gamelog import GameLog
 
 PROG = "freekick view"
 STATIC = Path(__file__).resolve().parent / "static"
-FPS = 2.0   # live frames a second to each page (the default of --fps): a frame is some 500 cycles after
-            # the one before at a training run's pace, as 200 at 5 a second; each costs the browser ~10 ms
+FPS = 1.0   # live frames a second to each page (the default of --fps): a frame is some 1000 cycles after
+            # the one before at a training run's pace (500 at 2 a second): another episode either way; each
+            # costs the browser ~10 ms, and at 1 a second watching costs the run nothing measurable (2: 2-5%)
 PANEL_S = 1.0   # the learners' panel (episode, outcome, policies) goes out at most once a second
 MAX_SPEED = 64.0
 

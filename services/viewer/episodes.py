@@ -28,7 +28,8 @@ from sim_server.recent import episode_says
 log = logging.getLogger("services.viewer")
 
 ROLES = {"l1": "kicker", "l2": "receiver"}
-KEEP = 16   # reports kept per learner, by episode (more than the episodes between two polls)
+KEEP = 64   # reports kept per learner, by episode: more than the episodes between two polls (a run plays 20-50
+            # episodes a second, a poll comes every 1/FPS s)
 
 
 def trainer_says(cmd: Any) -> list[dict]:

@@ -43,8 +43,8 @@ from sim_server.recent import decode_reply
 from sim_server.wire import look_ball_xy, look_cycle
 
 STALE_S = 3.0   # no monitor record for this long while watched: the page says so
-RING = 256      # per-cycle samples kept between two polls (the newest 256; a poll every 1/FPS s is 500 cycles apart at
-                # 1000 cycles/s and 2 frames/s: only the newest episode is shown)
+RING = 256      # per-cycle samples kept between two polls (the newest 256; a poll every 1/FPS s is 1000 cycles apart at
+                # 1000 cycles/s and 1 frame/s: only the newest episode is shown)
 ASK_TIMEOUT_S = 0.15  # a recent-records query is over after this (a loopback reply takes about 1 ms)
 ASK_MISSES = 3        # queries in a row that nobody answered: subscribe to the monitor stream instead
 

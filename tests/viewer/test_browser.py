@@ -10,6 +10,7 @@ import time
 from common.bus import BusConfig, close_quietly, open_session
 from common.keys import Keys
 from common.protocol import StatusReply, decode
+from services.viewer.app import FPS
 from tests.conftest import REPO
 from tests.sim.small_game import write_game_log
 from tests.viewer.conftest import start_viewer
@@ -81,8 +82,8 @@ def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path
             assert _text(browser, "cycle").isdigit() and int(_text(browser, "cycle")) > seen[-1][0]
             last = [None]
 
-            def stopped() -> bool:
-                time.sleep(0.5)
+            def stopped() -> bool:   # unchanged over more than a frame's period: nobody is asking
+                time.sleep(max(0.5, 1.5 / FPS))
                 now = counters(session, run)["recent_sent"]
                 same, last[0] = now == last[0], now
                 return same
