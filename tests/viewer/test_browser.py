@@ -10,7 +10,6 @@ import time
 from common.bus import BusConfig, close_quietly, open_session
 from common.keys import Keys
 from common.protocol import StatusReply, decode
-from services.viewer.app import FPS
 from tests.conftest import REPO
 from tests.sim.small_game import write_game_log
 from tests.viewer.conftest import start_viewer
@@ -42,9 +41,14 @@ def _wait(what: str, cond, timeout: float):
     raise AssertionError(f"not within {timeout:g} s: {what}")
 
 
+#: the live test's frames a second: more than the default (1) so that its waits are short; the default is what
+#: the --view tests below watch with
+LIVE_FPS = 4.0
+
+
 def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path):
     run = "viewlive"
-    url = start_viewer(spawn, "--run", run, "--connect", router)
+    url = start_viewer(spawn, "--run", run, "--connect", router, "--fps", str(LIVE_FPS))
     browser.get(url)
     train = spawn("-m", "services.cli", "train", "--connect", router, "--run-id", run, "--episodes", "2000",
                   "--out", str(tmp_path / "run"), "--progress", "0", "--fresh")
@@ -83,7 +87,7 @@ def test_live_run_ball_moves_and_cycle_advances(browser, spawn, router, tmp_path
             last = [None]
 
             def stopped() -> bool:   # unchanged over more than a frame's period: nobody is asking
-                time.sleep(max(0.5, 1.5 / FPS))
+                time.sleep(max(0.5, 1.5 / LIVE_FPS))
                 now = counters(session, run)["recent_sent"]
                 same, last[0] = now == last[0], now
                 return same

@@ -83,6 +83,24 @@ def test_reports_that_come_before_their_episodes_says_still_give_its_cells_and_p
     assert len(tr._by_ep["l1"]) == KEEP
 
 
+def test_a_second_of_episodes_between_two_polls_still_finds_each_episodes_cells():
+    """At the default of one frame a second, a run's 20-50 episodes of reports are in before the
+    viewer drains their says (the browser test's "?" cells with 16 reports kept)."""
+    tr = EpisodeTracker()
+    pos = {"l1": (28.0, 3.0), "l2": (40.0, -5.0), "r1": (50.0, 0.0), "r2": (44.0, 1.0), "ball": (28.5, 3.0)}
+    weights = [12.0, 25.0, 18.0, 9.0, None]
+    episodes = range(5, 55)
+    for ep in episodes:
+        tr.on_report("l1", {"ep": ep, "cell": ep % 32, "weights": weights, "teammate": [20.0] * 4})
+        tr.on_report("l2", {"ep": ep, "cell": (ep + 7) % 32, "weights": weights, "teammate": [20.0] * 4})
+    for ep in episodes:
+        for ev in ({"ev": "setup", "ep": ep, "exp": 1, "trial": 0}, {"ev": "go", "ep": ep},
+                   {"ev": "end", "ep": ep, "outcome": "GOAL", "pass": 1, "shot": 1, "reward": 100}):
+            tr.on_say(ev, pos)
+        last = tr.snapshot()["last"]
+        assert last["ep"] == ep and last["cells"] == {"kicker": ep % 32, "receiver": (ep + 7) % 32}, ep
+
+
 def test_a_batched_runs_panel_takes_game_0s_reports_only():
     from types import SimpleNamespace
 
