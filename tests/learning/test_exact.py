@@ -16,7 +16,6 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from services.learning import exact
 from services.learning.policy import boltzmann, log_prob, softmax_probs, update
@@ -65,7 +64,6 @@ def _probe(extra: dict[str, str]) -> str:
     return r.stdout.strip().splitlines()[-1]
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the kernel switches are OpenBLAS's and numpy's on Linux")
 def test_the_learners_math_has_the_same_bits_whatever_numpy_and_openblas_pick_for_the_cpu():
     digests = {name: _probe(extra) for name, extra in SETTINGS.items()}
     assert len(set(digests.values())) == 1, digests
