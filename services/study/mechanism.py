@@ -128,8 +128,9 @@ def markdown(rows: list[dict[str, str]]) -> list[str]:
     table = window_table(rows)
     lines = ["## Mechanism (from the log)", "",
              f"Per experiment, the first and the last {WINDOW} episodes of every trial pooled (a quarter of a shorter "
-             "run). Conversion = P(goal | pass received); the paper's "
-             "rates imply 19% -> 41% in Exp 1 and 17% -> 21% in Exp 3. Policy: the mean of the per-episode "
+             "run). Conversion = P(goal | pass received); the paper's rates imply "
+             + " and ".join(f"{_p(a)} -> {_p(b)} in Exp {e}" for e, (a, b) in sorted(PAPER_CONVERSION.items()))
+             + ". Policy: the mean of the per-episode "
              "largest probability and entropy (nats; 3.56 is uniform over 35 cells).", "",
              "| exp | window | passes | goals | conversion | paper's conversion | kicker max pi | kicker entropy "
              "| receiver max pi | receiver entropy |",
