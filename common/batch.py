@@ -5,8 +5,10 @@
   goes through the single-game codec of common.protocol and its validation unchanged; an element
   is nil instead for a game the server has retired (its trainer said stop: nothing more is
   simulated, sent or answered for it);
-* one game's occasional message (an error, a learner's report): ``[k, payload]``
-  (:func:`pack_one`, :func:`unpack_one`).
+* one game's occasional message (an error): ``[k, payload]`` (:func:`pack_one`, :func:`unpack_one`);
+* the learners' reports of one cycle, of any games: ``[k1, payload1, k2, payload2, ...]``
+  (:func:`pack_many`, :func:`unpack_many`), one message a cycle instead of one per game and episode
+  (a single report is byte for byte :func:`pack_one`'s ``[k, payload]``).
 """
 
 from __future__ import annotations
@@ -75,6 +77,34 @@ def decode_batch_of(data: bytes, games: int, cls: type) -> list | DecodeError:
 def pack_one(game: int, payload: bytes) -> bytes:
     """One game's message on a batch key (an error, a report): ``[game, payload]``."""
     return msgpack.packb([game, payload], use_bin_type=True)
+
+
+def pack_many(items: list[tuple[int, bytes]]) -> bytes:
+    """Several games' messages on one batch key in one payload: ``[k1, payload1, k2, payload2, ...]``
+    (one item: :func:`pack_one`'s bytes)."""
+    flat: list = []
+    for game, payload in items:
+        flat.append(game)
+        flat.append(payload)
+    return msgpack.packb(flat, use_bin_type=True)
+
+
+def unpack_many(data: bytes, games: int = MAX_GAMES) -> list[tuple[int, bytes]] | DecodeError:
+    """The ``(game, payload)`` items of :func:`pack_many`'s (or :func:`pack_one`'s) bytes, games
+    ``0..games - 1``, or why not (never raises; one bad item refuses the whole message)."""
+    try:
+        obj = msgpack.unpackb(data, raw=False)
+    except Exception as exc:
+        return DecodeError(f"batch: not msgpack: {type(exc).__name__}")
+    if type(obj) is not list or not obj or len(obj) % 2 or len(obj) > 2 * MAX_GAMES:
+        return DecodeError(f"batch: expected [game, payload, ...] (1..{MAX_GAMES} pairs)")
+    items = []
+    for i in range(0, len(obj), 2):
+        game, payload = obj[i], obj[i + 1]
+        if type(game) is not int or not 0 <= game < games or type(payload) is not bytes:
+            return DecodeError(f"batch: item {i // 2}: expected game 0..{games - 1} and a binary payload")
+        items.append((game, payload))
+    return items
 
 
 def unpack_one(data: bytes, games: int) -> tuple[int, bytes] | DecodeError:

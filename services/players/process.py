@@ -45,7 +45,7 @@ from typing import Any
 
 import zenoh
 
-from common.batch import decode_batch_of, encode_batch, pack_one, unpack_one
+from common.batch import decode_batch_of, encode_batch, pack_many, unpack_one
 from common.bus import (
     BusError,
     add_bus_arguments,
@@ -304,6 +304,7 @@ class BatchPlayerLink:
         block = zenoh.CongestionControl.BLOCK
         self.cmd = CmdPublisher(session, keys.batch_cmd(pid))   # attaches the join token, as PlayerLink's
         self._report = session.declare_publisher(keys.batch_report(pid), congestion_control=block)
+        self._collecting = threading.local()   # .reports: the reports of the batch sense being answered
         for k, agent in enumerate(agents):
             agent.report_fn = (lambda game: lambda msg: self.report(game, msg))(k)
         self._subs = [session.declare_subscriber(keys.batch_sense(pid), self._on_sense),
@@ -311,8 +312,18 @@ class BatchPlayerLink:
         self._token = declare_token(session, keys.alive(pid))   # last, as PlayerLink's
 
     def report(self, game: int, msg: dict) -> None:
+        """Game ``game``'s learner report: collected while a batch sense is answered (all the reports
+        of a cycle go in one message, before the cycle's cmd), put at once otherwise."""
+        item = (game, encode(msg))
+        sink = getattr(self._collecting, "reports", None)
+        if sink is not None:
+            sink.append(item)
+        else:
+            self._put_reports([item])
+
+    def _put_reports(self, items: list[tuple[int, bytes]]) -> None:
         try:
-            self._report.put(pack_one(game, encode(msg)))
+            self._report.put(pack_many(items))
         except zenoh.ZError:
             pass
 
@@ -327,6 +338,23 @@ class BatchPlayerLink:
             return self._drop(senses.reason)
         self.senses += 1
         cmds = []
+        reports: list[tuple[int, bytes]] = []
+        self._collecting.reports = reports
+        try:
+            self._answer(senses, cmds)
+        finally:
+            self._collecting.reports = None
+        if reports:   # one message for the cycle's reports (one put per report cost the learners a third of their CPU)
+            self._put_reports(reports)
+        try:
+            self.cmd.put(encode_batch(cmds))
+        except zenoh.ZError:   # the session is closing under an in-flight callback
+            return
+        if all(getattr(a, "done", False) for a in self.agents):
+            self.stop.set()
+
+    def _answer(self, senses: list, cmds: list) -> None:
+        """Each game's agent's cmd for its sense (None for a retired game), appended to ``cmds``."""
         for k, (agent, sense) in enumerate(zip(self.agents, senses, strict=True)):
             if sense is None:   # the server retired game k (its trainer said stop): nothing to play
                 agent.done = True
@@ -340,13 +368,7 @@ class BatchPlayerLink:
                     log.exception("%s: game %d's agent failed on cycle %d (%d failures)", self.pid, k, sense.cycle,
                                   self.failures)
                 cmd = PlayerCmd(sense.cycle)
-            cmds.append(cmd.to_wire())   # packed below, in one go
-        try:
-            self.cmd.put(encode_batch(cmds))
-        except zenoh.ZError:   # the session is closing under an in-flight callback
-            return
-        if all(getattr(a, "done", False) for a in self.agents):
-            self.stop.set()
+            cmds.append(cmd.to_wire())   # packed by the caller, in one go
 
     def _on_error(self, sample: zenoh.Sample) -> None:
         one = unpack_one(sample.payload.to_bytes(), self.games)

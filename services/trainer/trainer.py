@@ -64,7 +64,7 @@ import numpy as np
 import zenoh
 
 from common import outlock
-from common.batch import decode_batch_of, encode_batch, unpack_one
+from common.batch import decode_batch_of, encode_batch, unpack_many
 from common.bus import bus_config_from_args, close_quietly, declare_token, open_session, undeclare_all
 from common.cmd_token import CmdPublisher
 from common.keys import id_from_batch_key, id_from_key
@@ -680,13 +680,14 @@ class BatchTrainerLink:
         self._token = declare_token(session, keys.alive_trainer)
 
     def _on_report(self, sample: zenoh.Sample) -> None:
-        one = unpack_one(sample.payload.to_bytes(), self.games)
+        items = unpack_many(sample.payload.to_bytes(), self.games)   # a learner's reports of one cycle
         pid = id_from_batch_key(str(sample.key_expr))
-        if not isinstance(one, tuple) or pid is None:
+        if not isinstance(items, list) or pid is None:
             return
-        msg = unpack_map(one[1])
-        if isinstance(msg, dict):
-            self.trainers[one[0]].on_report(pid, msg)
+        for game, payload in items:
+            msg = unpack_map(payload)
+            if isinstance(msg, dict):
+                self.trainers[game].on_report(pid, msg)
 
     def _drop(self, reason: str) -> None:
         self.malformed += 1

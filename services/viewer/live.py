@@ -35,7 +35,7 @@ from typing import Any
 import msgpack
 import zenoh
 
-from common.batch import unpack_one
+from common.batch import unpack_many
 from common.keys import RUN_ID, Keys, id_from_batch_key, id_from_key
 from services.viewer.episodes import EpisodeTracker, trainer_says
 from services.viewer.frames import Trail, frame
@@ -197,13 +197,17 @@ class LiveSource:
             self.episodes.on_report(pid, msg)
 
     def _on_batch_report(self, sample: zenoh.Sample) -> None:
-        """A learner's report in a batched run (``[game, report]``): game 0's, the game the records show."""
-        one = unpack_one(sample.payload.to_bytes(), 1)   # games=1: anything but game 0 is refused
+        """A learner's reports of one cycle in a batched run (``[game, report, ...]``): game 0's, the
+        game the records show."""
+        items = unpack_many(sample.payload.to_bytes())
         pid = id_from_batch_key(str(sample.key_expr))
-        if isinstance(one, tuple) and pid is not None:
-            msg = _unpack(one[1])
-            if isinstance(msg, dict):
-                self.episodes.on_report(pid, msg)
+        if not isinstance(items, list) or pid is None:
+            return
+        for game, payload in items:
+            if game == 0:
+                msg = _unpack(payload)
+                if isinstance(msg, dict):
+                    self.episodes.on_report(pid, msg)
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         pid = id_from_key(str(sample.key_expr))

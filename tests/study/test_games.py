@@ -20,7 +20,7 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from common.batch import MAX_GAMES, encode_batch, pack_batch, pack_one, unpack_batch, unpack_one
+from common.batch import MAX_GAMES, encode_batch, pack_batch, pack_many, pack_one, unpack_batch, unpack_many, unpack_one
 from common.keys import Keys, id_from_batch_key
 from common.protocol import DecodeError, InitRequest, PlayerCmd, decode, encode
 from services.run_config import ConfigError, RunConfig
@@ -164,6 +164,13 @@ def test_a_batch_payload_is_every_games_single_payload():
     assert encode_batch(msgs) == pack_batch([encode(m) for m in msgs])
     assert unpack_one(pack_one(2, b"x"), 4) == (2, b"x")
     assert isinstance(unpack_one(pack_one(4, b"x"), 4), DecodeError)
+    # a cycle's reports in one message; one report is pack_one's bytes, so either reader takes it
+    assert pack_many([(2, b"x")]) == pack_one(2, b"x")
+    assert unpack_many(pack_many([(0, b"a"), (3, b"b"), (0, b"c")]), 4) == [(0, b"a"), (3, b"b"), (0, b"c")]
+    for bad in (b"\xc1", msgpack.packb([]), msgpack.packb([1, b"a", 2]), msgpack.packb({"0": b"a"}),
+                pack_many([(1, b"a"), (4, b"b")]), msgpack.packb([1, "text"]), msgpack.packb([True, b"a"]),
+                msgpack.packb([0, b"a"] * (MAX_GAMES + 1))):
+        assert isinstance(unpack_many(bad, 4), DecodeError)
     keys = Keys("r")
     assert id_from_batch_key(keys.batch_cmd("l2")) == "l2" and id_from_batch_key(keys.cmd("l2")) is None
 
