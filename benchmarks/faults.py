@@ -22,7 +22,10 @@ Cases (each a fresh experiment-1 run; the fault is injected once a third of the 
   (target >= 0.80: a flood costs at most 20%), the same ratio for a process that only spins one CPU as
   long (``hog ratio``: what any busy process costs the run on this machine, the floor a flood can be
   held to), and the server's RSS before and after (flat through the floods: zenoh shared memory is
-  off).  The run is stopped (SIGTERM) after the floods.
+  off).  The run is stopped (SIGTERM) after the floods.  With ``--apart`` the run's processes (router,
+  server, trainer, players) are pinned to the first CPU and the flooder and its hog to the last: a
+  flooder that does not share the run's cores, as one on another machine would not (the run then has
+  one CPU, so its rate is a pinned run's, as a study's).
 * ``flood-observer``: the same on a secured bus (per-run credentials, the router's ACL), the flooder
   presenting the run's observer credentials: the router never tells it of the server's cmd subscriber,
   so its zenoh drops the puts in its own process (and the router's ACL would drop any that came).
@@ -66,6 +69,15 @@ CASES = ("kill-kicker", "kill-receiver", "kill-defender", "kill-goalie", "kill-t
 SETUP_CYCLES = 2
 MAX_CYCLES = 50
 FLOOD_EPISODES = 4000   # the flood case's episodes at least (8 floods, their hogs and windows: about 60 s)
+
+#: ``--apart``: (the CPU of the run's processes, the CPU of the flooder and its hog); None: nothing pinned
+APART: tuple[int, int] | None = None
+
+
+def pinned(cpu_index: int) -> list[str]:
+    """The command prefix pinning a process to APART[cpu_index] (``taskset`` execs the command: the pid is
+    the process's own), or nothing without ``--apart``."""
+    return [] if APART is None else ["taskset", "-c", str(APART[cpu_index])]
 
 
 # ------------------------------------------------------------------------------------ the log
@@ -183,7 +195,7 @@ class Run:
 
     def spawn(self, name: str, args: list[str], stdout=None) -> subprocess.Popen:
         log = open(self.out / "logs" / f"{name}.log", "a")
-        p = subprocess.Popen([sys.executable, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
+        p = subprocess.Popen([*pinned(0), sys.executable, *args], cwd=REPO, env=child_env(), stdin=subprocess.DEVNULL,
                              stdout=stdout or log, stderr=log, text=True)
         log.close()
         self.procs[name] = p
@@ -365,8 +377,8 @@ class Flood:
 
 def _child(*args: str) -> tuple[float, float]:
     """Run ``faults.py ARGS`` as its own process; (first, last) monotonic times it printed."""
-    child = subprocess.run([sys.executable, str(Path(__file__).resolve()), *args], cwd=REPO, env=child_env(),
-                           capture_output=True, text=True, timeout=120)
+    child = subprocess.run([*pinned(1), sys.executable, str(Path(__file__).resolve()), *args], cwd=REPO,
+                           env=child_env(), capture_output=True, text=True, timeout=120)
     if child.returncode != 0:
         raise RuntimeError(f"{args[0]} failed: {child.stderr.strip()[-300:]}")
     first, last = child.stdout.split()[-2:]
@@ -522,12 +534,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--floods", type=int, default=8, help="floods in the flood case (default 8)")
     p.add_argument("--payloads", type=int, default=100_000, help="malformed payloads per flood (default 100000)")
     p.add_argument("--window", type=float, default=3.0, help="rate window before/after the fault (default 3 s)")
+    p.add_argument("--apart", action="store_true",
+                   help="pin the hand-spawned run to the first CPU, the flooder and its hog to the last")
     p.add_argument("--keep", default=None, metavar="DIR", help="keep every case's output in DIR")
     ns = p.parse_args(argv)
     cases = [c.strip() for c in ns.cases.split(",") if c.strip()]
     bad = [c for c in cases if c not in CASES]
     if bad or ns.episodes < 3:
         p.error(f"unknown case(s) {bad}" if bad else "--episodes must be at least 3")
+    if ns.apart:
+        cpus = sorted(os.sched_getaffinity(0))
+        if len(cpus) < 2 or shutil.which("taskset") is None:
+            p.error("--apart needs two CPUs and taskset (util-linux)")
+        global APART
+        APART = (cpus[0], cpus[-1])
+        print(f"# --apart: the run on CPU {APART[0]}, the flooder and its hog on CPU {APART[1]}", flush=True)
     base = Path(ns.keep) if ns.keep else Path(tempfile.mkdtemp(prefix="fk-faults-"))
     results = []
     try:
