@@ -20,7 +20,16 @@ from pathlib import Path
 import msgpack
 import pytest
 
-from common.batch import MAX_GAMES, encode_batch, pack_batch, pack_many, pack_one, unpack_batch, unpack_many, unpack_one
+from common.batch import (
+    MAX_GAMES,
+    encode_batch,
+    pack_batch,
+    pack_many,
+    pack_one,
+    unpack_batch,
+    unpack_many,
+    unpack_one,
+)
 from common.keys import Keys, id_from_batch_key
 from common.protocol import DecodeError, InitRequest, PlayerCmd, decode, encode
 from services.run_config import ConfigError, RunConfig
