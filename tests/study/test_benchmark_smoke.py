@@ -45,3 +45,14 @@ def test_decode_benchmark_prints_both_messages() -> None:
     p = subprocess.run([sys.executable, "benchmarks/decode.py", "--repeat", "0"], cwd=REPO, capture_output=True,
                        text=True, timeout=60)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "at least 1" in p.stderr
+
+
+def test_coldcache_benchmark_prints_each_ring_size() -> None:
+    out = _run(["benchmarks/coldcache.py", "--episodes", "3", "--games", "4", "--rounds", "5", "--processes", "1,3",
+                "--pollute"], 180)
+    rows = re.findall(r"^\s+(\d+)\s+(\d+\.\d\d)\s+(\d+\.\d\d)\s+(\d+\.\d\d)\s+(\S+)$", out, re.M)
+    assert [r[0] for r in rows] == ["1", "3"], out
+    assert rows[0][4] == "1.00x" and all(float(r[1]) > 0 for r in rows), out
+    p = subprocess.run([sys.executable, "benchmarks/coldcache.py", "--processes", "1,x"], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--processes" in p.stderr
