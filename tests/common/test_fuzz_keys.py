@@ -48,6 +48,7 @@ from common.protocol import (
     TrainerCmd,
     decode,
     encode,
+    unpack_map,
 )
 from services.players.defender import Defender
 from services.players.goalie import Goalie
@@ -602,8 +603,9 @@ def test_player_senses_and_errors(data, which, fullstate, go) -> None:
                 else:
                     link._on_error(_sample(KEYS.error(link.pid), data.draw(payloads(error_wire))))
                 cycle += 1
-                for _key, out in session.log:   # every cmd the player sent is a valid one
-                    assert decode(out, PlayerCmd), out
+                for key, out in session.log:   # every cmd the player sent is a valid one, every report a map
+                    assert key in (KEYS.cmd(link.pid), KEYS.report(link.pid)), key
+                    assert decode(out, PlayerCmd) if key == KEYS.cmd(link.pid) else type(unpack_map(out)) is dict, out
                 session.log.clear()
         finally:
             link.close()
