@@ -7,14 +7,17 @@ services.run_config.game_runs), so a unit may hold **any trials**: of several ex
 left by complete trials.  Each game logs what its trial logs alone (its own directory
 runs/exp<e>_trial<t>, its own run id), whichever unit it runs in.
 
-The trials still to run (resume is per trial: a complete trial is never run again) are cut, in study
-order, into ``ceil(n / games)`` units of at most ``games`` trials each, their sizes differing by one at
-most (41 trials at ``games`` 20: 14, 14 and 13, not 20, 20 and 1): the units of a wave end together.
+The trials still to run (resume is per trial: a complete trial is never run again) are dealt, in study
+order and like cards, to ``ceil(n / games)`` units of at most ``games`` trials each, their sizes differing
+by one at most (41 trials at ``games`` 20: 14, 14 and 13, not 20, 20 and 1), so that every unit holds its
+share of every experiment: the experiments' episodes differ in length (Exp 3's are about 12% shorter), and
+units cut in study order (Exp 1 and 2 in one, Exp 3 and 4 in the other) differed by 5% in game-cycles, the
+longer one's CPU working on while the other's idled; dealt, the default study's two units differ by 0.2%.
 
 A unit's directory under runs/ (its launcher's logs; a one-trial unit's is its trial's own) is named
-by its first and last trial in study order: ``exp1_trial03`` (one trial), ``exp1_trial00-09`` (trials
-of one experiment), ``exp1_trial00-exp2_trial09`` (across experiments).  The units of one packing
-hold disjoint runs of the study order, so their names differ.
+by its first and last trial in study order: ``exp1_trial03`` (one trial), ``exp1_trial00-08`` (trials
+of one experiment: with two units, 0, 2, 4, 6 and 8), ``exp1_trial00-exp4_trial08`` (across
+experiments).  Each unit begins with a different trial, so their names differ.
 """
 
 from __future__ import annotations
@@ -39,15 +42,11 @@ def unit_name(unit: Unit) -> str:
 
 
 def pack_trials(trials: list[RunConfig], games: int) -> list[Unit]:
-    """The units of ``trials`` (in their order): ``ceil(len / games)`` of at most ``games`` trials,
-    as even as can be (the first ones one longer)."""
+    """The units of ``trials``: ``ceil(len / games)`` of at most ``games`` trials, trial i in unit
+    ``i % count`` (dealt: every unit a share of every experiment; the first ones one longer), each in
+    study order."""
     count = -(-len(trials) // games)
-    units, start = [], 0
-    for u in range(count):
-        size = len(trials) // count + (u < len(trials) % count)
-        units.append(tuple(trials[start:start + size]))
-        start += size
-    return units
+    return [tuple(trials[u::count]) for u in range(count)]
 
 
 def unit_flags(unit: Unit, runs_dir: Path, run_id: Callable[[RunConfig], str]) -> list[str]:

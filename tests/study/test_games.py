@@ -202,7 +202,7 @@ def test_a_server_refuses_a_client_of_the_other_transport():
     assert batch.counters["malformed"] + batch.counters["unjoined"] == 1 and not batch.pending
 
 
-def test_a_study_packs_any_trials_in_study_order():
+def test_a_study_deals_any_trials_to_its_units():
     from services.run_config import StudyConfig
     from services.study.packing import pack_trials, unit_flags, unit_name
 
@@ -211,27 +211,34 @@ def test_a_study_packs_any_trials_in_study_order():
     # the default: one unit per job, an even share each, across experiments
     assert study.packing_games(len(trials)) == 5 and replace(study, jobs=3).packing_games(len(trials)) == 4
     assert replace(study, jobs=1).packing_games(400) == MAX_GAMES and replace(study, games=3).packing_games(10) == 3
-    assert [unit_name(u) for u in pack_trials(trials, 5)] == ["exp1_trial00-04", "exp2_trial00-04"]
+    # dealt like cards: every unit holds its share of each experiment, each unit in study order
+    two = pack_trials(trials, 5)
+    assert [[t.name for t in u] for u in two] == [
+        ["exp1_trial00", "exp1_trial02", "exp1_trial04", "exp2_trial01", "exp2_trial03"],
+        ["exp1_trial01", "exp1_trial03", "exp2_trial00", "exp2_trial02", "exp2_trial04"]]
+    assert [unit_name(u) for u in two] == ["exp1_trial00-exp2_trial03", "exp1_trial01-exp2_trial04"]
     units = pack_trials(trials, 3)   # at most 3 each, as even as can be: 3, 3, 2, 2
-    assert [unit_name(u) for u in units] == ["exp1_trial00-02", "exp1_trial03-exp2_trial00", "exp2_trial01-02",
-                                             "exp2_trial03-04"]
-    assert [t for u in units for t in u] == trials
+    assert [len(u) for u in units] == [3, 3, 2, 2]
+    assert [unit_name(u) for u in units] == ["exp1_trial00-exp2_trial03", "exp1_trial01-exp2_trial04",
+                                             "exp1_trial02-exp2_trial01", "exp1_trial03-exp2_trial02"]
+    assert sorted((t for u in units for t in u), key=trials.index) == trials
+    assert all(list(u) == sorted(u, key=trials.index) for u in units)
     # resume: the complete trials (exp1 trial 1, exp2 trial 3) are not run again; the rest is packed anew, gaps and all
     todo = [t for t in trials if (t.experiment, t.trial) not in ((1, 1), (2, 3))]
     gapped = pack_trials(todo, study.packing_games(len(todo)))
-    assert [[t.name for t in u] for u in gapped] == [["exp1_trial00", "exp1_trial02", "exp1_trial03", "exp1_trial04"],
-                                                     ["exp2_trial00", "exp2_trial01", "exp2_trial02", "exp2_trial04"]]
+    assert [[t.name for t in u] for u in gapped] == [["exp1_trial00", "exp1_trial03", "exp2_trial00", "exp2_trial02"],
+                                                     ["exp1_trial02", "exp1_trial04", "exp2_trial01", "exp2_trial04"]]
     assert [unit_name(u) for u in pack_trials(trials, 1)] == [t.name for t in trials]
     assert pack_trials([], 4) == []
     flags = unit_flags(units[0], Path("S/runs"), lambda t: f"s11-e{t.experiment}t{t.trial}")
     assert flags[flags.index("--games") + 1] == "3" and flags[flags.index("--seed") + 1] == "1011"
     assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-out"] == \
-        ["S/runs/exp1_trial00", "S/runs/exp1_trial01", "S/runs/exp1_trial02"]
-    assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-run-id"] == ["s11-e1t0", "s11-e1t1", "s11-e1t2"]
+        ["S/runs/exp1_trial00", "S/runs/exp1_trial04", "S/runs/exp2_trial03"]
+    assert [flags[i + 1] for i, a in enumerate(flags) if a == "--game-run-id"] == ["s11-e1t0", "s11-e1t4", "s11-e2t3"]
     assert "--games" not in unit_flags(units[1][:1], Path("S/runs"), str)
-    mixed = unit_flags(gapped[0][2:] + gapped[1][:1], Path("S/runs"), str)   # each game's trial, given explicitly
-    assert [mixed[i + 1] for i, a in enumerate(mixed) if a == "--game-run"] == ["1:3:1014", "1:4:1015", "2:0:2011"]
-    assert mixed[mixed.index("--out") + 1] == "S/runs/exp1_trial03-exp2_trial00"
+    mixed = unit_flags(gapped[0][1:], Path("S/runs"), str)   # each game's trial, given explicitly
+    assert [mixed[i + 1] for i, a in enumerate(mixed) if a == "--game-run"] == ["1:3:1014", "2:0:2011", "2:2:2013"]
+    assert mixed[mixed.index("--out") + 1] == "S/runs/exp1_trial03-exp2_trial02"
 
 
 def test_a_game_retires_two_cycles_after_its_trainers_stop():
