@@ -344,7 +344,8 @@ class BatchPlayerLink:
             self._answer(senses, cmds)
         finally:
             self._collecting.reports = None
-        if reports:   # one message for the cycle's reports (one put per report cost the learners a third of their CPU)
+        if reports:   # one message for the cycle's reports: one per game and episode was about 4 more a cycle at
+            # 40 games, each routed through the server, beside the lockstep's 10
             self._put_reports(reports)
         try:
             self.cmd.put(encode_batch(cmds))
