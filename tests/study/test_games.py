@@ -277,33 +277,3 @@ def test_a_game_retires_two_cycles_after_its_trainers_stop():
     assert isinstance(decode_batch(pack_batch([None, None, None]), 3, decode_player_cmd), DecodeError)
     assert encode_batch([PlayerCmd(3), None]) == pack_batch([encode(PlayerCmd(3)), None])
 
-
-def test_a_batched_player_puts_a_cycles_reports_in_one_message_before_its_cmd():
-    import threading
-
-    from services.players.process import BatchPlayerLink
-    from tests.stand_in import StandInSession
-
-    class Reporter:   # an agent whose episode ends on every cycle of even games
-        def __init__(self, game: int) -> None:
-            self.game, self.report_fn = game, None
-
-        def act(self, sense):
-            if self.game % 2 == 0:
-                self.report_fn({"ep": sense.cycle, "cell": self.game, "weights": [1.0] * 5})
-            return PlayerCmd(sense.cycle)
-
-    me = {"x": 20.0, "y": 0.0, "body": 0.0, "neck": 0.0, "stamina": 8000.0, "effort": 1.0, "speed": 0.0,
-          "speed_dir": 0.0, "view": "normal"}
-    sense = msgpack.packb({"cycle": 7, "mode": "play_on", "self": me, "players": [], "hear": []})
-    keys, session = Keys("rep"), StandInSession()
-    link = BatchPlayerLink(session, keys, "l1", [Reporter(k) for k in range(5)], threading.Event())
-    link._on_sense(_Sample(keys.batch_sense("l1"), pack_batch([sense] * 5)))
-    assert [key for key, _ in session.log] == [keys.batch_report("l1"), keys.batch_cmd("l1")]
-    items = unpack_many(session.log[0][1], 5)
-    assert [(game, msgpack.unpackb(payload)["cell"]) for game, payload in items] == [(0, 0), (2, 2), (4, 4)]
-    assert decode_batch(session.log[1][1], 5, decode_player_cmd).cycle == 7
-    session.log.clear()
-    link.report(3, {"ep": 1})   # outside a sense's answer: put at once, in the one-report shape
-    assert session.log == [(keys.batch_report("l1"), pack_one(3, encode({"ep": 1})))]
-    link.close()

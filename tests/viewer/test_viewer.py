@@ -104,7 +104,7 @@ def test_a_second_of_episodes_between_two_polls_still_finds_each_episodes_cells(
 def test_a_batched_runs_panel_takes_game_0s_reports_only():
     from types import SimpleNamespace
 
-    from common.batch import pack_many, pack_one
+    from common.batch import pack_one
     from common.protocol import encode
     from services.viewer.live import LiveSource
     from tests.stand_in import StandInSession
@@ -119,14 +119,9 @@ def test_a_batched_runs_panel_takes_game_0s_reports_only():
     source._on_batch_report(report(1, "l1", 30))   # game 1's: not the game shown
     source._on_batch_report(report(0, "l1", 12))
     source._on_batch_report(report(0, "l2", 7))
-    # a cycle's reports of several games in one message: game 0's is taken, the others' not
-    many = pack_many([(2, encode({"ep": 3, "cell": 31, "weights": [1.0] * 5})),
-                      (0, encode({"ep": 3, "cell": 5, "weights": [1.0] * 5}))])
-    source._on_batch_report(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: many),
-                                            key_expr="fk/batched/batch/player/l2/report"))
     source._on_batch_report(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: b"\xc1"),
                                             key_expr="fk/batched/batch/player/l2/report"))
-    assert source.episodes.snapshot()["current"]["cells"] == {"kicker": 12, "receiver": 5}
+    assert source.episodes.snapshot()["current"]["cells"] == {"kicker": 12, "receiver": 7}
     source.close()
 
 
