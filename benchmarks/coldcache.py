@@ -8,8 +8,8 @@ token round a ring of pipes (no zenoh), and each, on its turn, decodes one batch
 games (``common.batch.decode_batch_of`` on a real game's payloads, as a player does on every cycle),
 timing every game's decode.  With K = 1 the process wakes after only itself ran; with K = 6, after five
 others, as in a run.  It prints the microseconds per game (the mean, game 0, the last game), and the
-ratio to K = 1 of the same invocation: the cost a process pays on each wake-up for its caches (and,
-in a VM, its TLB) having been filled by the other processes since.
+ratio to the first K measured (K = 1 by default) in the same invocation: the cost a process pays on each
+wake-up for its caches (and, in a VM, its TLB) having been filled by the other processes since.
 """
 
 from __future__ import annotations
@@ -106,15 +106,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}, CPU {cpu}, {ns.games} games a batch, "
           f"{len(batches)} distinct batches, {ns.rounds} turns per process, load average "
           f"{os.getloadavg()[0]:.1f}", flush=True)
-    print(f"{'K':>3} {'us/game':>8} {'game 0':>8} {'last':>8} {'vs K=1':>7}")
-    base = None
+    print(f"{'K':>3} {'us/game':>8} {'game 0':>8} {'last':>8} {f'vs K={ks[0]}':>7}")
+    base = None   # the first K's mean: the ratios are to it
     for k in ks:
         per = ring(k, cpu, batches, ns.games, ns.rounds, ns.pollute)
         games = [sum(w[g] for w in per) / len(per) for g in range(ns.games)]
         mean = sum(games) / ns.games
-        base = base if base is not None else (mean if k == ks[0] else None)
-        ratio = f"{mean / base:6.2f}x" if base else "     -"
-        print(f"{k:3d} {mean:8.2f} {games[0]:8.2f} {games[-1]:8.2f} {ratio}", flush=True)
+        base = mean if base is None else base
+        print(f"{k:3d} {mean:8.2f} {games[0]:8.2f} {games[-1]:8.2f} {mean / base:6.2f}x", flush=True)
     return 0
 
 
