@@ -75,8 +75,8 @@ def decode_batch_of(data: bytes, games: int, cls: type) -> list | DecodeError:
 
 
 def pack_one(game: int, payload: bytes) -> bytes:
-    """One game's message on a batch key (an error, a report): ``[game, payload]``."""
-    return msgpack.packb([game, payload], use_bin_type=True)
+    """One game's message on a batch key (an error, a lone report): ``[game, payload]``."""
+    return pack_many([(game, payload)])
 
 
 def pack_many(items: list[tuple[int, bytes]]) -> bytes:
@@ -108,12 +108,11 @@ def unpack_many(data: bytes, games: int = MAX_GAMES) -> list[tuple[int, bytes]] 
 
 
 def unpack_one(data: bytes, games: int) -> tuple[int, bytes] | DecodeError:
-    """``(game, payload)`` of :func:`pack_one`'s bytes, or why not (never raises)."""
-    try:
-        obj = msgpack.unpackb(data, raw=False)
-    except Exception as exc:
-        return DecodeError(f"batch: not msgpack: {type(exc).__name__}")
-    if (type(obj) is not list or len(obj) != 2 or type(obj[0]) is not int or not 0 <= obj[0] < games
-            or type(obj[1]) is not bytes):
-        return DecodeError(f"batch: expected [game 0..{games - 1}, payload]")
-    return obj[0], obj[1]
+    """``(game, payload)`` of :func:`pack_one`'s bytes, or why not (never raises): :func:`unpack_many`
+    holding exactly one item."""
+    items = unpack_many(data, games)
+    if isinstance(items, DecodeError):
+        return items
+    if len(items) != 1:
+        return DecodeError(f"batch: expected one [game, payload], got {len(items)}")
+    return items[0]

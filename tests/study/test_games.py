@@ -172,9 +172,10 @@ def test_a_batch_payload_is_every_games_single_payload():
     msgs = [PlayerCmd(3, ["dash", 1.5], 10.0, "wide", "hi").to_wire(), PlayerCmd(3), {"cycle": 3, "cmds": []}]
     assert encode_batch(msgs) == pack_batch([encode(m) for m in msgs])
     assert unpack_one(pack_one(2, b"x"), 4) == (2, b"x")
+    assert isinstance(unpack_one(pack_many([(1, b"a"), (2, b"b")]), 4), DecodeError)   # one item only
     assert isinstance(unpack_one(pack_one(4, b"x"), 4), DecodeError)
     # a cycle's reports in one message; one report is pack_one's bytes, so either reader takes it
-    assert pack_many([(2, b"x")]) == pack_one(2, b"x")
+    assert pack_one(2, b"x") == pack_many([(2, b"x")]) == msgpack.packb([2, b"x"], use_bin_type=True)
     assert unpack_many(pack_many([(0, b"a"), (3, b"b"), (0, b"c")]), 4) == [(0, b"a"), (3, b"b"), (0, b"c")]
     for bad in (b"\xc1", msgpack.packb([]), msgpack.packb([1, b"a", 2]), msgpack.packb({"0": b"a"}),
                 pack_many([(1, b"a"), (4, b"b")]), msgpack.packb([1, "text"]), msgpack.packb([True, b"a"]),
