@@ -82,15 +82,26 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
               server_seed: int = 7, max_cycles: int = 200_000, out: Path | None = None,
               strength: dict[str, float] | None = None, opponents: str = "trilearn",
               knobs: dict[str, TrilearnKnobs] | None = None,
-              clock: Callable[[], float] = time.perf_counter) -> GameResult:
+              clock: Callable[[], float] = time.perf_counter,
+              adapt: Callable[[dict[str, Any]], None] | None = None,
+              exact: frozenset[str] = frozenset()) -> GameResult:
     """Play ``episodes`` episodes of ``experiment`` in this process against ``opponents`` (see
-    :func:`make_agents`); see the module docstring."""
+    :func:`make_agents`); see the module docstring.
+
+    Two what-if hooks, for checks that are not settings of a run (benchmarks/opponent_checks.py):
+    ``adapt(agents)`` may change or replace the players (player id -> agent) before they join;
+    the players in ``exact`` get the exact state in every sense as well (the ``full`` part that the
+    server's ``fullstate`` option gives every player), so their world model is the truth."""
     values: dict[str, Any] = {"half_time": -1}
     if fullstate:
         values["fullstate"] = True
     params = ServerParams(values)
     sim = Simulation(params, seed=server_seed)
     agents = make_agents(experiment, seed, trial, strength, opponents, knobs)
+    if adapt is not None:
+        adapt(agents)
+    if not exact <= set(agents):
+        raise ValueError(f"exact: unknown players {sorted(exact - set(agents))}")
     server_params = params.as_dict()
     for pid, side, unum, role, goalie in ROSTER:
         sim.join(side, unum, role, goalie)
@@ -110,6 +121,8 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
         cycles = 0
         while trainer.state != Trainer.DONE and cycles < max_cycles:
             senses, look = encode_senses(sim, pids), encode_look(sim)
+            if exact:
+                senses = [_with_full(sim, data) if pid in exact else data for pid, data in zip(pids, senses, strict=True)]
             sim.begin_step()   # where the server calls it: after the puts
             t0 = clock()
             lk = decode(look, Look)
@@ -137,6 +150,13 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
         for line in log:   # the game's columns: the policy-concentration ones follow from the weights
             h.update(",".join(line.split(",")[:len(DIGEST_COLUMNS)]).encode())
     return GameResult(cycles=cycles, episodes=len(log), digest=h.hexdigest(), seconds=spent, rows=log)
+
+
+def _with_full(sim: Simulation, data: bytes) -> bytes:
+    """A sense payload with the exact state added (no noise drawn: the game's draws are unchanged)."""
+    msg = msgpack.unpackb(data, raw=False)
+    msg["full"] = {"ball": sim.perception.ball_state(sim.world), "players": sim.players_wire()}
+    return msgpack.packb(msg, use_bin_type=True)
 
 
 def received_payloads(episodes: int, experiment: int = 1, seed: int = 0,

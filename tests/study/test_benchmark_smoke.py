@@ -56,3 +56,14 @@ def test_coldcache_benchmark_prints_each_ring_size() -> None:
     p = subprocess.run([sys.executable, "benchmarks/coldcache.py", "--processes", "1,x"], cwd=REPO, capture_output=True,
                        text=True, timeout=60)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--processes" in p.stderr
+
+
+def test_opponent_checks_print_a_line_per_check_and_experiment() -> None:
+    out = _run(["benchmarks/opponent_checks.py", "--checks", "freeze,goalie-exact", "--experiments", "1", "3",
+                "--trials", "1", "--episodes", "6"], 180)
+    for check in ("freeze", "goalie-exact"):
+        for e in (1, 3):
+            assert re.search(rf"^{check}\s+{e}\s+6\s+\d+\.\d% \[", out, re.M), (check, e, out)
+    p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--checks", "default,nosuch"], cwd=REPO,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--checks must name some of" in p.stderr and "Traceback" not in p.stderr

@@ -1,0 +1,124 @@
+"""What-if checks of the untrained scoring rates against the Trilearn-like opponents (issue 13): each check
+changes one thing that might explain why our untrained goal rates are 2.5-5 times the paper's.
+
+    python benchmarks/opponent_checks.py [--checks default,freeze,goalie-exact,opponents-exact]
+                                         [--experiments 1 3] [--trials 4] [--episodes 150] [--seed 2011]
+
+In-process games (services/study/offline_game.py: the real trainer and agents on the server's Simulation),
+the learners frozen at their random initial weights as in ``freekick calibrate``; trial t of experiment e
+plays with seed ``--seed`` + 1000 e + t.  The checks are not settings of a run:
+
+* ``default``: the default opponents and receiver, unchanged;
+* ``freeze``: the receiver first stops a moving ball when its shot needs more acceleration than one kick
+  can give (UvA Trilearn's ``kickTo`` stops a moving ball first when the kick needs more than the maximum
+  power), and shoots the next cycle: the goalie gets a cycle more to set itself;
+* ``goalie-exact``: the goalie's world model is the true state every cycle (no perception noise, no
+  unseen ball): is the goalie's information what lets the shots in?
+* ``opponents-exact``: the same for the goalie and the defender.
+
+It prints, per check and experiment, the pass and goal rates with their Wilson 95% intervals over the
+pooled episodes, and how many received passes the receiver converted.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from scipy import stats  # noqa: E402
+
+from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
+from services.players import skills  # noqa: E402
+from services.players.receiver import Receiver  # noqa: E402
+from services.study.offline_game import play_game  # noqa: E402
+from services.trainer.trainer import COLUMNS  # noqa: E402
+
+CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact")
+EXACT = {"goalie-exact": frozenset({"r1"}), "opponents-exact": frozenset({"r1", "r2"})}
+
+
+class FreezingReceiver(Receiver):
+    """The receiver of the ``freeze`` check: a moving ball that one kick cannot send at full speed
+    towards the shot's target is stopped first (a kick that cancels its velocity)."""
+
+    def play(self, cmd) -> None:
+        wm = self.wm
+        if self.target is not None and wm.kickable() and wm.mode == "play_on":
+            tx, ty = self.shot_target()
+            a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
+            v = wm.params.ball_speed_max
+            need = math.hypot(v * math.cos(a) - wm.ball.vx, v * math.sin(a) - wm.ball.vy)
+            if need > skills.kick_rate(wm) * wm.params.maxpower and math.hypot(wm.ball.vx, wm.ball.vy) > 0.1:
+                self.look(cmd)
+                cmd.body = skills.kick_with_velocity(wm, 0.0, 0.0)
+                return
+        super().play(cmd)
+
+
+def adapter(check: str, experiment: int, seed: int, trial: int):
+    """The ``adapt`` hook of play_game for ``check``: the learners frozen, the receiver replaced for ``freeze``."""
+    def adapt(agents: dict[str, Any]) -> None:
+        if check == "freeze":
+            agents["l2"] = FreezingReceiver("l", 2, experiment=experiment, seed=seed, trial=trial)
+        for pid in ("l1", "l2"):
+            agents[pid].frozen = True
+    return adapt
+
+
+def wilson(k: int, n: int) -> str:
+    ci = stats.binomtest(k, n).proportion_ci(method="wilson")
+    return f"{k / n:6.1%} [{ci.low:.1%}, {ci.high:.1%}]"
+
+
+def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int) -> dict[str, int]:
+    counts = {"episodes": 0, "passes": 0, "goals": 0, "received": 0, "converted": 0}
+    for t in range(trials):
+        s = seed + 1000 * experiment + t
+        r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
+                      adapt=adapter(check, experiment, s, t), exact=EXACT.get(check, frozenset()))
+        for line in r.rows:
+            row = dict(zip(COLUMNS, next(csv.reader([line])), strict=True))
+            goal = row["outcome"] == "GOAL"
+            counts["episodes"] += 1
+            counts["passes"] += row["pass"] == "1"
+            counts["goals"] += goal
+            if row["pass"] == "1" and row["direct"] != "1":
+                counts["received"] += 1
+                counts["converted"] += goal
+    return counts
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = ArgumentParser(prog="benchmarks/opponent_checks.py", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--checks", default=",".join(CHECKS), help=f"comma-separated, of {', '.join(CHECKS)}")
+    ap.add_argument("--experiments", type=int, nargs="+", default=[1, 3], choices=(1, 2, 3, 4))
+    ap.add_argument("--trials", type=int, default=4)
+    ap.add_argument("--episodes", type=int, default=150)
+    ap.add_argument("--seed", type=int, default=2011)
+    ns = ap.parse_args(argv)
+    checks = [c.strip() for c in ns.checks.split(",") if c.strip()]
+    unknown = [c for c in checks if c not in CHECKS]
+    if unknown or not checks:
+        raise UsageError(f"--checks must name some of {', '.join(CHECKS)}, got {ns.checks!r}")
+    if ns.trials < 1 or ns.episodes < 1 or ns.seed < 0:
+        raise UsageError("--trials and --episodes must be at least 1 and --seed not negative")
+    print(f"# frozen learners, {ns.trials} trials x {ns.episodes} episodes per check and experiment, "
+          f"seed {ns.seed} + 1000 e + t", flush=True)
+    print(f"{'check':16s} exp episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted", flush=True)
+    for check in checks:
+        for e in ns.experiments:
+            c = run_check(check, e, ns.trials, ns.episodes, ns.seed)
+            n = c["episodes"]
+            conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
+            print(f"{check:16s} {e:3d} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}  "
+                  f"{c['received']} / {conv}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli("benchmarks/opponent_checks.py", main))
