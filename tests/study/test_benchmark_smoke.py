@@ -67,3 +67,10 @@ def test_opponent_checks_print_a_line_per_check_and_experiment() -> None:
     p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--checks", "default,nosuch"], cwd=REPO,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "--checks must name some of" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_compiled_benchmark_refuses_bad_arguments_before_building() -> None:
+    p = subprocess.run([sys.executable, "benchmarks/compiled.py", "--pairs", "0"], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert p.returncode == 2 and "must be at least 1" in p.stderr and "Traceback" not in p.stderr
+    assert "compiling" not in p.stdout
