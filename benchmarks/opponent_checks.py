@@ -1,11 +1,13 @@
 """What-if checks of the untrained scoring rates against the Trilearn-like opponents (issue 13): each check
 changes one thing that might explain why our untrained goal rates are 2.5-5 times the paper's.
 
-    python benchmarks/opponent_checks.py [--checks default,freeze,goalie-exact,opponents-exact]
+    python benchmarks/opponent_checks.py [--checks default,freeze,goalie-exact,opponents-exact,chase-all]
                                          [--experiments 1 3] [--trials 4] [--episodes 150] [--seed 2011]
+                                         [--learn [--window 250]]
 
 In-process games (services/study/offline_game.py: the real trainer and agents on the server's Simulation),
-the learners frozen at their random initial weights as in ``freekick calibrate``; trial t of experiment e
+the learners frozen at their random initial weights as in ``freekick calibrate`` (with ``--learn`` they learn, as
+in a study, and the first and the last ``--window`` episodes of every trial are pooled); trial t of experiment e
 plays with seed ``--seed`` + 1000 e + t.  The checks are not settings of a run:
 
 * ``default``: the default opponents and receiver, unchanged;
@@ -14,7 +16,9 @@ plays with seed ``--seed`` + 1000 e + t.  The checks are not settings of a run:
   power), and shoots the next cycle: the goalie gets a cycle more to set itself;
 * ``goalie-exact``: the goalie's world model is the true state every cycle (no perception noise, no
   unseen ball): is the goalie's information what lets the shots in?
-* ``opponents-exact``: the same for the goalie and the defender.
+* ``opponents-exact``: the same for the goalie and the defender;
+* ``chase-all``: the receiver goes for every pass it sees under way, wherever it was aimed (ours goes only for
+  a pass that comes within ``RECEIVE_RADIUS`` of its own cell or near itself).
 
 It prints, per check and experiment, the pass and goal rates with their Wilson 95% intervals over the
 pooled episodes, and how many received passes the receiver converted.
@@ -22,9 +26,11 @@ pooled episodes, and how many received passes the receiver converted.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -33,12 +39,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from scipy import stats  # noqa: E402
 
 from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
-from services.players import skills  # noqa: E402
+from services.players import receiver, skills  # noqa: E402
 from services.players.receiver import Receiver  # noqa: E402
 from services.study.offline_game import play_game  # noqa: E402
 from services.trainer.trainer import COLUMNS  # noqa: E402
 
-CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact")
+CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact", "chase-all")
 EXACT = {"goalie-exact": frozenset({"r1"}), "opponents-exact": frozenset({"r1", "r2"})}
 
 
@@ -60,14 +66,28 @@ class FreezingReceiver(Receiver):
         super().play(cmd)
 
 
-def adapter(check: str, experiment: int, seed: int, trial: int):
-    """The ``adapt`` hook of play_game for ``check``: the learners frozen, the receiver replaced for ``freeze``."""
+def adapter(check: str, experiment: int, seed: int, trial: int, learn: bool):
+    """The ``adapt`` hook of play_game for ``check``: the learners frozen unless ``learn``, the receiver
+    replaced for ``freeze``."""
     def adapt(agents: dict[str, Any]) -> None:
         if check == "freeze":
             agents["l2"] = FreezingReceiver("l", 2, experiment=experiment, seed=seed, trial=trial)
         for pid in ("l1", "l2"):
-            agents[pid].frozen = True
+            agents[pid].frozen = not learn
     return adapt
+
+
+@contextlib.contextmanager
+def receiver_radius(check: str):
+    """``chase-all``: the receiver's RECEIVE_RADIUS unbounded for the duration (a module constant it reads
+    each cycle), restored after."""
+    old = receiver.RECEIVE_RADIUS
+    if check == "chase-all":
+        receiver.RECEIVE_RADIUS = math.inf
+    try:
+        yield
+    finally:
+        receiver.RECEIVE_RADIUS = old
 
 
 def wilson(k: int, n: int) -> str:
@@ -75,21 +95,29 @@ def wilson(k: int, n: int) -> str:
     return f"{k / n:6.1%} [{ci.low:.1%}, {ci.high:.1%}]"
 
 
-def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int) -> dict[str, int]:
-    counts = {"episodes": 0, "passes": 0, "goals": 0, "received": 0, "converted": 0}
+def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int,
+              windows: dict[str, Callable[[int], bool]]) -> dict[str, dict[str, int]]:
+    """Per window (name -> which episode numbers it holds): episodes, passes, goals, received, converted."""
+    counts = {w: dict.fromkeys(("episodes", "passes", "goals", "received", "converted"), 0) for w in windows}
     for t in range(trials):
         s = seed + 1000 * experiment + t
-        r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
-                      adapt=adapter(check, experiment, s, t), exact=EXACT.get(check, frozenset()))
+        with receiver_radius(check):
+            r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
+                          adapt=adapter(check, experiment, s, t, learn=len(windows) > 1),
+                          exact=EXACT.get(check, frozenset()))
         for line in r.rows:
             row = dict(zip(COLUMNS, next(csv.reader([line])), strict=True))
             goal = row["outcome"] == "GOAL"
-            counts["episodes"] += 1
-            counts["passes"] += row["pass"] == "1"
-            counts["goals"] += goal
-            if row["pass"] == "1" and row["direct"] != "1":
-                counts["received"] += 1
-                counts["converted"] += goal
+            for name, holds in windows.items():
+                if not holds(int(row["episode"])):
+                    continue
+                c = counts[name]
+                c["episodes"] += 1
+                c["passes"] += row["pass"] == "1"
+                c["goals"] += goal
+                if row["pass"] == "1" and row["direct"] != "1":
+                    c["received"] += 1
+                    c["converted"] += goal
     return counts
 
 
@@ -97,26 +125,38 @@ def main(argv: list[str] | None = None) -> int:
     ap = ArgumentParser(prog="benchmarks/opponent_checks.py", description=__doc__.split("\n\n")[0])
     ap.add_argument("--checks", default=",".join(CHECKS), help=f"comma-separated, of {', '.join(CHECKS)}")
     ap.add_argument("--experiments", type=int, nargs="+", default=[1, 3], choices=(1, 2, 3, 4))
-    ap.add_argument("--trials", type=int, default=4)
-    ap.add_argument("--episodes", type=int, default=150)
+    ap.add_argument("--trials", type=int, default=None, help="trials per check and experiment (4; 10 with --learn)")
+    ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (150; 2000 with --learn)")
     ap.add_argument("--seed", type=int, default=2011)
+    ap.add_argument("--learn", action="store_true", help="the learners learn; report the first and last --window")
+    ap.add_argument("--window", type=int, default=250, help="with --learn: episodes per window (default 250)")
     ns = ap.parse_args(argv)
+    trials = ns.trials if ns.trials is not None else (10 if ns.learn else 4)
+    episodes = ns.episodes if ns.episodes is not None else (2000 if ns.learn else 150)
     checks = [c.strip() for c in ns.checks.split(",") if c.strip()]
     unknown = [c for c in checks if c not in CHECKS]
     if unknown or not checks:
         raise UsageError(f"--checks must name some of {', '.join(CHECKS)}, got {ns.checks!r}")
-    if ns.trials < 1 or ns.episodes < 1 or ns.seed < 0:
+    if trials < 1 or episodes < 1 or ns.seed < 0:
         raise UsageError("--trials and --episodes must be at least 1 and --seed not negative")
-    print(f"# frozen learners, {ns.trials} trials x {ns.episodes} episodes per check and experiment, "
-          f"seed {ns.seed} + 1000 e + t", flush=True)
-    print(f"{'check':16s} exp episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted", flush=True)
+    if ns.learn and not 1 <= ns.window <= episodes // 2:
+        raise UsageError(f"--window must be between 1 and half the episodes ({episodes // 2}), got {ns.window}")
+    if ns.learn:
+        windows = {"start": lambda e: e < ns.window, "end": lambda e: e >= episodes - ns.window}
+    else:
+        windows = {"all": lambda e: True}
+    print(f"# {'learning' if ns.learn else 'frozen'} learners, {trials} trials x {episodes} episodes per check and "
+          f"experiment, seed {ns.seed} + 1000 e + t" + (f", windows of {ns.window} episodes" if ns.learn else ""),
+          flush=True)
+    print(f"{'check':16s} exp {'window':6s} episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted",
+          flush=True)
     for check in checks:
         for e in ns.experiments:
-            c = run_check(check, e, ns.trials, ns.episodes, ns.seed)
-            n = c["episodes"]
-            conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
-            print(f"{check:16s} {e:3d} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}  "
-                  f"{c['received']} / {conv}", flush=True)
+            for name, c in run_check(check, e, trials, episodes, ns.seed, windows).items():
+                n = c["episodes"]
+                conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
+                print(f"{check:16s} {e:3d} {name:6s} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}"
+                      f"  {c['received']} / {conv}", flush=True)
     return 0
 
 

@@ -63,7 +63,7 @@ def test_opponent_checks_print_a_line_per_check_and_experiment() -> None:
                 "--trials", "1", "--episodes", "6"], 180)
     for check in ("freeze", "goalie-exact"):
         for e in (1, 3):
-            assert re.search(rf"^{check}\s+{e}\s+6\s+\d+\.\d% \[", out, re.M), (check, e, out)
+            assert re.search(rf"^{check}\s+{e}\s+all\s+6\s+\d+\.\d% \[", out, re.M), (check, e, out)
     p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--checks", "default,nosuch"], cwd=REPO,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "--checks must name some of" in p.stderr and "Traceback" not in p.stderr
@@ -74,3 +74,13 @@ def test_compiled_benchmark_refuses_bad_arguments_before_building() -> None:
                        text=True, timeout=60)
     assert p.returncode == 2 and "must be at least 1" in p.stderr and "Traceback" not in p.stderr
     assert "compiling" not in p.stdout
+
+
+def test_opponent_checks_learn_reports_the_first_and_last_window() -> None:
+    out = _run(["benchmarks/opponent_checks.py", "--learn", "--checks", "chase-all", "--experiments", "3",
+                "--trials", "1", "--episodes", "8", "--window", "3"], 180)
+    for window in ("start", "end"):
+        assert re.search(rf"^chase-all\s+3\s+{window}\s+3\s+\d+\.\d% \[", out, re.M), (window, out)
+    p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--learn", "--episodes", "8", "--window", "5"],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--window must be between 1 and half the episodes (4)" in p.stderr
