@@ -18,7 +18,11 @@ plays with seed ``--seed`` + 1000 e + t.  The checks are not settings of a run:
   unseen ball): is the goalie's information what lets the shots in?
 * ``opponents-exact``: the same for the goalie and the defender;
 * ``chase-all``: the receiver goes for every pass it sees under way, wherever it was aimed (ours goes only for
-  a pass that comes within ``RECEIVE_RADIUS`` of its own cell or near itself).
+  a pass that comes within ``RECEIVE_RADIUS`` of its own cell or near itself);
+* ``goalie-sim-intercept``: the goalie's interception point found by simulating its own motion cycle by cycle
+  (its current velocity, a turn divided by 1 + inertia_moment x speed, then forward dashes, or backward dashes at
+  back_dash_rate for a point behind it), as UvA Trilearn predicts its interceptor's cycles, instead of the
+  shared skill's estimate (``skills.reach_cycles``: one turn plus the distance at a planning speed).
 
 It prints, per check and experiment, the pass and goal rates with their Wilson 95% intervals over the
 pooled episodes, and how many received passes the receiver converted.
@@ -41,10 +45,11 @@ from scipy import stats  # noqa: E402
 from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
 from services.players import receiver, skills  # noqa: E402
 from services.players.receiver import Receiver  # noqa: E402
+from services.players.trilearn_goalie import TrilearnGoalie  # noqa: E402
 from services.study.offline_game import play_game  # noqa: E402
 from services.trainer.trainer import COLUMNS  # noqa: E402
 
-CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact", "chase-all")
+CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact", "chase-all", "goalie-sim-intercept")
 EXACT = {"goalie-exact": frozenset({"r1"}), "opponents-exact": frozenset({"r1", "r2"})}
 
 
@@ -66,12 +71,75 @@ class FreezingReceiver(Receiver):
         super().play(cmd)
 
 
+def reaches(wm, tx: float, ty: float, radius: float, n: int, power: float) -> bool:
+    """Whether the player, moving by rcssserver's rules from its believed state, is within ``radius`` of
+    (tx, ty) after at most ``n`` cycles: turn first while the target is off the body's line, then dash
+    forward, or dash backward (at back_dash_rate) when the target is behind."""
+    p = wm.params
+    x, y, vx, vy, body = wm.x, wm.y, wm.vx, wm.vy, wm.body
+    accel_max = power * p.dash_power_rate
+    for _ in range(n):
+        dx, dy = tx - x, ty - y
+        d = math.hypot(dx, dy)
+        if d <= radius:
+            return True
+        rel = (math.degrees(math.atan2(dy, dx)) - body + 180.0) % 360.0 - 180.0
+        tol = max(8.0, math.degrees(math.atan2(radius, d)))
+        if abs(rel) >= 180.0 - tol:   # behind: dash backwards
+            a = -accel_max * p.back_dash_rate
+        elif abs(rel) > tol:          # turn towards it (a turn at speed turns less)
+            speed = math.hypot(vx, vy)
+            body += max(-180.0, min(180.0, rel * (1.0 + p.inertia_moment * speed))) / (1.0 + p.inertia_moment * speed)
+            a = 0.0
+        else:
+            a = accel_max
+        if a:
+            b = math.radians(body)
+            vx, vy = vx + a * math.cos(b), vy + a * math.sin(b)
+            speed = math.hypot(vx, vy)
+            if speed > p.player_speed_max:
+                vx, vy = vx * p.player_speed_max / speed, vy * p.player_speed_max / speed
+        x, y = x + vx, y + vy
+        vx, vy = vx * p.player_decay, vy * p.player_decay
+    return math.hypot(tx - x, ty - y) <= radius
+
+
+def simulated_intercept_point(wm, horizon: int = 50, speed: float = 1.0, lookahead: int | None = None,
+                              radius: float | None = None, power: float = 100.0) -> tuple[int, float, float]:
+    """``skills.intercept_point`` with :func:`reaches` deciding each cycle's point (``speed`` unused)."""
+    p = wm.params
+    radius = wm.pitch.kickable - 0.15 if radius is None else radius
+    n_max = horizon if lookahead is None else max(1, min(horizon, lookahead))
+    bx, by, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
+    for n in range(1, n_max + 1):
+        bx, by = bx + vx, by + vy
+        vx, vy = vx * p.ball_decay, vy * p.ball_decay
+        if math.hypot(bx - wm.x, by - wm.y) - radius <= n * p.player_speed_max and reaches(wm, bx, by, radius, n, power):
+            return n, bx, by
+    return n_max, bx, by
+
+
+class SimInterceptGoalie(TrilearnGoalie):
+    """The goalie of the ``goalie-sim-intercept`` check: its decision with :func:`simulated_intercept_point`
+    in place of the shared skill's (for the goalie's own calls only)."""
+
+    def decide(self, cmd) -> None:
+        shared = skills.intercept_point
+        skills.intercept_point = lambda wm, **kw: simulated_intercept_point(wm, power=self.k.dash_power, **kw)
+        try:
+            super().decide(cmd)
+        finally:
+            skills.intercept_point = shared
+
+
 def adapter(check: str, experiment: int, seed: int, trial: int, learn: bool):
     """The ``adapt`` hook of play_game for ``check``: the learners frozen unless ``learn``, the receiver
     replaced for ``freeze``."""
     def adapt(agents: dict[str, Any]) -> None:
         if check == "freeze":
             agents["l2"] = FreezingReceiver("l", 2, experiment=experiment, seed=seed, trial=trial)
+        if check == "goalie-sim-intercept":
+            agents["r1"] = SimInterceptGoalie("r", 1, seed=seed, trial=trial)
         for pid in ("l1", "l2"):
             agents[pid].frozen = not learn
     return adapt
@@ -148,14 +216,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# {'learning' if ns.learn else 'frozen'} learners, {trials} trials x {episodes} episodes per check and "
           f"experiment, seed {ns.seed} + 1000 e + t" + (f", windows of {ns.window} episodes" if ns.learn else ""),
           flush=True)
-    print(f"{'check':16s} exp {'window':6s} episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted",
+    print(f"{'check':20s} exp {'window':6s} episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted",
           flush=True)
     for check in checks:
         for e in ns.experiments:
             for name, c in run_check(check, e, trials, episodes, ns.seed, windows).items():
                 n = c["episodes"]
                 conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
-                print(f"{check:16s} {e:3d} {name:6s} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}"
+                print(f"{check:20s} {e:3d} {name:6s} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}"
                       f"  {c['received']} / {conv}", flush=True)
     return 0
 

@@ -59,9 +59,9 @@ def test_coldcache_benchmark_prints_each_ring_size() -> None:
 
 
 def test_opponent_checks_print_a_line_per_check_and_experiment() -> None:
-    out = _run(["benchmarks/opponent_checks.py", "--checks", "freeze,goalie-exact", "--experiments", "1", "3",
-                "--trials", "1", "--episodes", "6"], 180)
-    for check in ("freeze", "goalie-exact"):
+    out = _run(["benchmarks/opponent_checks.py", "--checks", "freeze,goalie-exact,goalie-sim-intercept",
+                "--experiments", "1", "3", "--trials", "1", "--episodes", "6"], 180)
+    for check in ("freeze", "goalie-exact", "goalie-sim-intercept"):
         for e in (1, 3):
             assert re.search(rf"^{check}\s+{e}\s+all\s+6\s+\d+\.\d% \[", out, re.M), (check, e, out)
     p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--checks", "default,nosuch"], cwd=REPO,
