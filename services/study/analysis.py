@@ -96,6 +96,23 @@ def block_means(values: np.ndarray, block: int = BLOCK) -> np.ndarray:
     return np.nanmean(values[: nb * block].reshape(nb, block), axis=1)
 
 
+#: a relative difference this small is float rounding, not data
+_ROUNDING = 1e-9
+
+
+def _constant(x: np.ndarray) -> bool:
+    """All values equal up to float rounding (rates and weights computed two ways differ in the last bits):
+    a t-test on such samples is degenerate, and scipy warns of catastrophic cancellation."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return len(x) == 0 or float(np.ptp(x)) <= _ROUNDING * max(1.0, float(np.max(np.abs(x))))
+
+
+def _greater(u: float, v: float) -> bool:
+    """u > v by more than float rounding."""
+    return u - v > _ROUNDING * max(1.0, abs(u), abs(v))
+
+
 def mean_ci(samples: np.ndarray, level: float = 0.95, *,
             versus: np.ndarray | None = None) -> tuple[float, float, float]:
     """Mean and the two-sided t-interval of independent samples (NaN dropped); a single sample has no width.
@@ -113,14 +130,14 @@ def mean_ci(samples: np.ndarray, level: float = 0.95, *,
         d = float(np.mean(x)) - float(np.mean(y))
         if len(x) < 2 or len(y) < 2:
             return d, math.nan, math.nan
-        if np.std(x) == 0 and np.std(y) == 0:
+        if _constant(x) and _constant(y):
             return d, d, d
         ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(level)
         return d, float(ci.low), float(ci.high)
     if len(x) == 0:
         return math.nan, math.nan, math.nan
     m = float(np.mean(x))
-    if len(x) < 2 or np.std(x) == 0:
+    if len(x) < 2 or _constant(x):
         return m, m, m
     half = float(stats.t.ppf(0.5 + level / 2, len(x) - 1) * stats.sem(x))
     return m, m - half, m + half
@@ -400,8 +417,8 @@ def _one_sided_paired(a: np.ndarray, b: np.ndarray) -> float:
     d = d[np.isfinite(d)]
     if len(d) < 2:
         return math.nan
-    if np.all(d == d[0]):
-        return 0.0 if d[0] > 0 else 1.0
+    if _constant(d):
+        return 0.0 if _greater(float(d.mean()), 0.0) else 1.0
     return float(stats.ttest_1samp(d, 0.0, alternative="greater").pvalue)
 
 
@@ -411,8 +428,8 @@ def _one_sided_welch(a: np.ndarray, b: np.ndarray) -> float:
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
     if len(a) < 2 or len(b) < 2:
         return math.nan
-    if np.std(a) == 0 and np.std(b) == 0:
-        return 0.0 if a.mean() > b.mean() else 1.0
+    if _constant(a) and _constant(b):
+        return 0.0 if _greater(float(a.mean()), float(b.mean())) else 1.0
     return float(stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue)
 
 
@@ -434,7 +451,7 @@ def _level(c: PaperClaim, samples: np.ndarray, _versus: None, tol: float | None)
     if not math.isfinite(m):
         return Claim(c.id, c.paper, m, lo, hi, "no data", math.nan, "inconclusive")
     inside = lo - tol <= c.value <= hi + tol
-    p = float(stats.ttest_1samp(samples, c.value).pvalue) if len(samples) > 1 and np.std(samples) > 0 else math.nan
+    p = float(stats.ttest_1samp(samples, c.value).pvalue) if len(samples) > 1 and not _constant(samples) else math.nan
     if not inside:
         verdict = "not reproduced"
     elif (hi - lo) / 2 > tol:

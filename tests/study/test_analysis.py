@@ -143,3 +143,24 @@ def test_a_ratio_over_a_mean_near_zero_is_inconclusive_not_reproduced():
     assert c.verdict == "inconclusive" and np.isnan(c.ci_low) and "no interval" in c.test
     c = _ratio(claim, num + 10.0, np.abs(den) + 4.0, None)   # a well-defined ratio still gets its CI
     assert np.isfinite(c.ci_low) and c.ci_low < c.ours < c.ci_high
+
+
+def test_samples_equal_up_to_rounding_are_constant_not_a_degenerate_t_test():
+    """Rates or weights equal up to the last bits (0.1 + 0.2 against 0.3) are one value: no t-test (scipy
+    would warn of catastrophic cancellation and give a meaningless p), and a difference of zero is not
+    "greater"."""
+    import warnings
+
+    from services.study import analysis
+
+    near = np.array([0.1 + 0.2, 0.3, 0.3, 0.3])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert analysis.mean_ci(near) == (pytest.approx(0.3), pytest.approx(0.3), pytest.approx(0.3))
+        lo, hi = analysis.mean_ci(near, versus=np.full(4, 0.3))[1:]
+        assert lo == hi == pytest.approx(0.0, abs=1e-12)
+        assert analysis._one_sided_paired(near, np.full(4, 0.3)) == 1.0      # zero difference: not greater
+        assert analysis._one_sided_paired(near + 0.5, np.full(4, 0.3)) == 0.0
+        assert analysis._one_sided_welch(near, np.full(3, 0.3)) == 1.0
+    spread = np.array([0.30, 0.31, 0.29, 0.30])   # a real spread still gets its t-test
+    assert 0.0 < analysis._one_sided_paired(spread, np.full(4, 0.3)) < 1.0
