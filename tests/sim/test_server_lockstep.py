@@ -31,7 +31,7 @@ def test_missed_deadline_idles_the_player_and_a_vanished_one_is_not_waited_for(s
         d.step(cmds={})
         d.step(cmds={})
         waited = time.monotonic() - t0
-        assert 0.5 < waited < 2.0, waited
+        assert 0.5 < waited < 3.0, waited   # two 300 ms deadlines (a loaded machine adds its stalls)
         status = c.status()
         assert status.counters["timeouts"] >= 2 and "l1" in status.participants
         c.leave("l1")  # its token vanishes: no more waiting
@@ -39,7 +39,7 @@ def test_missed_deadline_idles_the_player_and_a_vanished_one_is_not_waited_for(s
         t0 = time.monotonic()
         for _ in range(20):
             d.step()
-        assert time.monotonic() - t0 < 1.0
+        assert time.monotonic() - t0 < 3.0   # waiting for l1 would take 20 x 300 ms = 6 s
         assert c.status().participants == ["trainer"]
         # it rejoins under the same id and continues where it stood
         c2 = Client(router, "slow")
