@@ -30,7 +30,6 @@ pooled episodes, and how many received passes the receiver converted.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import math
 import sys
@@ -43,9 +42,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from scipy import stats  # noqa: E402
 
 from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
-from services.players import receiver, skills  # noqa: E402
+from services.players import skills  # noqa: E402
 from services.players.receiver import Receiver  # noqa: E402
-from services.players.trilearn_goalie import TrilearnGoalie  # noqa: E402
 from services.study.offline_game import play_game  # noqa: E402
 from services.trainer.trainer import COLUMNS  # noqa: E402
 
@@ -60,10 +58,8 @@ class FreezingReceiver(Receiver):
     def play(self, cmd) -> None:
         wm = self.wm
         if self.target is not None and wm.kickable() and wm.mode == "play_on":
-            tx, ty = self.shot_target()
-            a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
-            v = wm.params.ball_speed_max
-            need = math.hypot(v * math.cos(a) - wm.ball.vx, v * math.sin(a) - wm.ball.vy)
+            vx, vy = skills.shot_velocity(wm, *self.shot_target())
+            need = math.hypot(vx - wm.ball.vx, vy - wm.ball.vy)
             if need > skills.kick_rate(wm) * wm.params.maxpower and math.hypot(wm.ball.vx, wm.ball.vy) > 0.1:
                 self.look(cmd)
                 cmd.body = skills.kick_with_velocity(wm, 0.0, 0.0)
@@ -71,12 +67,15 @@ class FreezingReceiver(Receiver):
         super().play(cmd)
 
 
-def reaches(wm, tx: float, ty: float, radius: float, n: int, power: float) -> bool:
+def simulated_reach(wm, tx: float, ty: float, radius: float, n: int, power: float) -> bool:
     """Whether the player, moving by rcssserver's rules from its believed state, is within ``radius`` of
     (tx, ty) after at most ``n`` cycles: turn first while the target is off the body's line, then dash
-    forward, or dash backward (at back_dash_rate) when the target is behind."""
+    forward, or dash backward (at back_dash_rate) when the target is behind (a ``reachable`` of
+    skills.intercept_point)."""
     p = wm.params
     x, y, vx, vy, body = wm.x, wm.y, wm.vx, wm.vy, wm.body
+    if math.hypot(tx - x, ty - y) - radius > n * p.player_speed_max:   # out of reach even at top speed
+        return False
     accel_max = power * p.dash_power_rate
     for _ in range(n):
         dx, dy = tx - x, ty - y
@@ -104,58 +103,21 @@ def reaches(wm, tx: float, ty: float, radius: float, n: int, power: float) -> bo
     return math.hypot(tx - x, ty - y) <= radius
 
 
-def simulated_intercept_point(wm, horizon: int = 50, speed: float = 1.0, lookahead: int | None = None,
-                              radius: float | None = None, power: float = 100.0) -> tuple[int, float, float]:
-    """``skills.intercept_point`` with :func:`reaches` deciding each cycle's point (``speed`` unused)."""
-    p = wm.params
-    radius = wm.pitch.kickable - 0.15 if radius is None else radius
-    n_max = horizon if lookahead is None else max(1, min(horizon, lookahead))
-    bx, by, vx, vy = wm.ball.x, wm.ball.y, wm.ball.vx, wm.ball.vy
-    for n in range(1, n_max + 1):
-        bx, by = bx + vx, by + vy
-        vx, vy = vx * p.ball_decay, vy * p.ball_decay
-        if math.hypot(bx - wm.x, by - wm.y) - radius <= n * p.player_speed_max and reaches(wm, bx, by, radius, n, power):
-            return n, bx, by
-    return n_max, bx, by
-
-
-class SimInterceptGoalie(TrilearnGoalie):
-    """The goalie of the ``goalie-sim-intercept`` check: its decision with :func:`simulated_intercept_point`
-    in place of the shared skill's (for the goalie's own calls only)."""
-
-    def decide(self, cmd) -> None:
-        shared = skills.intercept_point
-        skills.intercept_point = lambda wm, **kw: simulated_intercept_point(wm, power=self.k.dash_power, **kw)
-        try:
-            super().decide(cmd)
-        finally:
-            skills.intercept_point = shared
-
-
 def adapter(check: str, experiment: int, seed: int, trial: int, learn: bool):
-    """The ``adapt`` hook of play_game for ``check``: the learners frozen unless ``learn``, the receiver
-    replaced for ``freeze``."""
+    """The ``adapt`` hook of play_game for ``check``: the learners frozen unless ``learn``; the receiver
+    replaced for ``freeze`` or given an unbounded radius for ``chase-all``; the goalie's interception
+    test replaced for ``goalie-sim-intercept``."""
     def adapt(agents: dict[str, Any]) -> None:
         if check == "freeze":
             agents["l2"] = FreezingReceiver("l", 2, experiment=experiment, seed=seed, trial=trial)
+        if check == "chase-all":
+            agents["l2"].receive_radius = math.inf
         if check == "goalie-sim-intercept":
-            agents["r1"] = SimInterceptGoalie("r", 1, seed=seed, trial=trial)
+            goalie = agents["r1"]
+            goalie.reachable = lambda wm, x, y, radius, n: simulated_reach(wm, x, y, radius, n, goalie.k.dash_power)
         for pid in ("l1", "l2"):
             agents[pid].frozen = not learn
     return adapt
-
-
-@contextlib.contextmanager
-def receiver_radius(check: str):
-    """``chase-all``: the receiver's RECEIVE_RADIUS unbounded for the duration (a module constant it reads
-    each cycle), restored after."""
-    old = receiver.RECEIVE_RADIUS
-    if check == "chase-all":
-        receiver.RECEIVE_RADIUS = math.inf
-    try:
-        yield
-    finally:
-        receiver.RECEIVE_RADIUS = old
 
 
 def wilson(k: int, n: int) -> str:
@@ -163,16 +125,15 @@ def wilson(k: int, n: int) -> str:
     return f"{k / n:6.1%} [{ci.low:.1%}, {ci.high:.1%}]"
 
 
-def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int,
+def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int, learn: bool,
               windows: dict[str, Callable[[int], bool]]) -> dict[str, dict[str, int]]:
     """Per window (name -> which episode numbers it holds): episodes, passes, goals, received, converted."""
     counts = {w: dict.fromkeys(("episodes", "passes", "goals", "received", "converted"), 0) for w in windows}
     for t in range(trials):
         s = seed + 1000 * experiment + t
-        with receiver_radius(check):
-            r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
-                          adapt=adapter(check, experiment, s, t, learn=len(windows) > 1),
-                          exact=EXACT.get(check, frozenset()))
+        r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
+                      adapt=adapter(check, experiment, s, t, learn),
+                      exact=EXACT.get(check, frozenset()))
         for line in r.rows:
             row = dict(zip(COLUMNS, next(csv.reader([line])), strict=True))
             goal = row["outcome"] == "GOAL"
@@ -220,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     for check in checks:
         for e in ns.experiments:
-            for name, c in run_check(check, e, trials, episodes, ns.seed, windows).items():
+            for name, c in run_check(check, e, trials, episodes, ns.seed, ns.learn, windows).items():
                 n = c["episodes"]
                 conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
                 print(f"{check:20s} {e:3d} {name:6s} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}"

@@ -40,6 +40,9 @@ class Receiver(LearnerAgent):
     default_side = "l"
     default_unum = 2
     teammate_unum = 1
+    #: a pass whose interception point is this close to our cell is ours (a what-if check may change it)
+    receive_radius: float = RECEIVE_RADIUS
+
     def __init__(self, *args, shot: str = "trilearn", **kwargs):
         super().__init__(*args, **kwargs)
         if shot not in SHOTS:
@@ -102,7 +105,7 @@ class Receiver(LearnerAgent):
             # a pass to a far cell is not chased - the agreement of the two targets is what is learned
             _, ix, iy = skills.intercept_point(wm)
             tx, ty = self.target
-            if (math.hypot(ix - tx, iy - ty) <= RECEIVE_RADIUS or math.hypot(ix - wm.x, iy - wm.y) <= CLOSE_RADIUS
+            if (math.hypot(ix - tx, iy - ty) <= self.receive_radius or math.hypot(ix - wm.x, iy - wm.y) <= CLOSE_RADIUS
                     or wm.ball_dist() <= CLOSE_RADIUS):
                 cmd.body = skills.chase(wm, ix, iy)
                 return

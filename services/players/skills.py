@@ -16,6 +16,7 @@ Each body skill returns one body command (a list as PROTOCOL.md: ``["kick", powe
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from common.geometry import PITCH
 from services.players.world_model import WorldModel, norm_deg
@@ -113,12 +114,16 @@ def trilearn_shot_target(goal_x: float, cycle: int,
     return goal_x, (y if cycle % 2 == 0 else -y)
 
 
+def shot_velocity(wm: WorldModel, tx: float, ty: float) -> tuple[float, float]:
+    """The ball's global velocity of a shot at full speed (ball_speed_max) towards (tx, ty)."""
+    a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
+    v = wm.params.ball_speed_max
+    return v * math.cos(a), v * math.sin(a)
+
+
 def shoot(wm: WorldModel, tx: float, ty: float) -> list:
     """Kick as hard as possible towards (tx, ty)."""
-    p = wm.params
-    a = math.atan2(ty - wm.ball.y, tx - wm.ball.x)
-    v = p.ball_speed_max
-    return kick_with_velocity(wm, v * math.cos(a), v * math.sin(a))
+    return kick_with_velocity(wm, *shot_velocity(wm, tx, ty))
 
 
 # ---------------------------------------------------------------------------- moving
@@ -172,12 +177,16 @@ def reach_cycles(wm: WorldModel, tx: float, ty: float, radius: float, speed: flo
 
 
 def intercept_point(wm: WorldModel, horizon: int = 50, speed: float = 1.0, lookahead: int | None = None,
-                    radius: float | None = None) -> tuple[int, float, float]:
+                    radius: float | None = None,
+                    reachable: Callable[[WorldModel, float, float, float, int], bool] | None = None
+                    ) -> tuple[int, float, float]:
     """Earliest (n, x, y) on the ball's predicted decaying path that I can reach in n cycles.
 
     ``lookahead`` caps how far ahead along the path I search (a weaker interceptor); ``radius`` is the
     reach that counts as having the ball (default: the kickable distance).  If no point is reachable
-    in time, the last point of the searched path is returned.
+    in time, the last point of the searched path is returned.  ``reachable(wm, x, y, radius, n)``, when
+    given, decides whether a point is reached in n cycles instead of the estimate (a turn, then the
+    distance at ``speed``: :func:`reach_cycles`).
     """
     p = wm.params
     if radius is None:
@@ -192,8 +201,11 @@ def intercept_point(wm: WorldModel, horizon: int = 50, speed: float = 1.0, looka
         vx *= decay
         vy *= decay
         d = math.hypot(bx - x, by - y) - radius
+        if reachable is not None:
+            if reachable(wm, bx, by, radius, n):
+                return n, bx, by
         # cheap necessary condition first (a turn only adds); the full estimate only when it holds
-        if d <= 0.0 or (d * inv + 0.7 <= n and reach_cycles(wm, bx, by, radius, speed) <= n):
+        elif d <= 0.0 or (d * inv + 0.7 <= n and reach_cycles(wm, bx, by, radius, speed) <= n):
             return n, bx, by
     return n_max, bx, by
 

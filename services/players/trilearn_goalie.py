@@ -83,6 +83,9 @@ class TrilearnGoalie(TrilearnAgent):
     default_unum = 1
     knobs_defaults = GOALIE_DEFAULTS
     seed_tag = 11
+    #: whether a point of the ball's path is reached in n cycles, for skills.intercept_point (None: the
+    #: skill's own estimate; a what-if check may give another)
+    reachable = None
 
     def __init__(self, side: str, unum: int, knobs: TrilearnKnobs | None = None, seed: int = 0, trial: int = 0):
         super().__init__(side, unum, knobs, seed, trial)
@@ -150,7 +153,8 @@ class TrilearnGoalie(TrilearnAgent):
             if self.reacting():
                 reach = wm.params.catchable_area_l - CATCH_MARGIN   # it intercepts to catch
                 _, ix, iy = skills.intercept_point(wm, horizon=self.cycles_to_goal_line(),
-                                                   speed=PLAN_SPEED * dash_speed(k.dash_power, wm), radius=reach)
+                                                   speed=PLAN_SPEED * dash_speed(k.dash_power, wm), radius=reach,
+                                                   reachable=self.reachable)
                 if in_penalty_area(ix, iy, self.goal_x) and am_fastest(wm, k.dash_power, "all"):
                     # like its positioning: back and side dashes where they avoid a turn
                     self.decision, self.target = "intercept", (ix, iy)

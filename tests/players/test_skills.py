@@ -126,6 +126,21 @@ def test_intercept_point_is_earliest_reachable_on_the_path():
     assert n2 <= 3
 
 
+def test_intercept_point_takes_a_reachability_test_in_place_of_the_estimate():
+    wm = model(x=10.0, y=5.0, body=-90.0, ball=(0.0, 0.0), bv=(2.0, 0.0))
+    asked = []
+
+    def from_cycle_4(wm_, x, y, radius, n):
+        asked.append(n)
+        return n >= 4
+
+    n, ix, iy = skills.intercept_point(wm, reachable=from_cycle_4)
+    assert n == 4 and asked == [1, 2, 3, 4] and (ix, iy) == wm.ball_path(4)[-1]
+    n, ix, iy = skills.intercept_point(wm, horizon=7, reachable=lambda *a: False)   # nowhere: the last point
+    assert n == 7 and (ix, iy) == wm.ball_path(7)[-1]
+    assert skills.intercept_point(wm, reachable=None) == skills.intercept_point(wm)
+
+
 def test_look_around_sets_neck_moment_within_limits():
     wm = model()
     wm.neck = 30.0

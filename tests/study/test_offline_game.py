@@ -121,10 +121,10 @@ def test_rows_log_the_policys_concentration():
             assert 1 / 35 <= top <= 1.0 and 0.0 <= ent <= math.log(35) + 1e-9
 
 
-def test_what_if_hooks_give_exact_state_to_the_named_players_only_and_replace_agents() -> None:
+def test_what_if_hooks_give_exact_state_to_the_named_players_only_and_adapt_the_agents() -> None:
     """play_game's ``adapt`` and ``exact`` (benchmarks/opponent_checks.py): the named players decode
     senses that carry the true state, the others not; an adapted (frozen) learner keeps its weights."""
-    from services.players.agent import Agent
+    from services.trainer.trainer import COLUMNS
 
     seen: dict[str, list[bool]] = {}
 
@@ -136,14 +136,13 @@ def test_what_if_hooks_give_exact_state_to_the_named_players_only_and_replace_ag
                 seen.setdefault(pid, []).append(sense.full is not None)
                 return act(sense)
             agent.act = spy
-            assert isinstance(agent, Agent)
         for pid in ("l1", "l2"):
             agents[pid].frozen = True
 
     r = play_game(episodes=8, experiment=1, seed=5, adapt=adapt, exact=frozenset({"r1"}))
     assert seen["r1"] and all(seen["r1"])
     assert not any(seen["l1"]) and not any(seen["l2"]) and not any(seen["r2"])
-    cols = [line.split(",") for line in r.rows]
-    assert len({tuple(c[10:14]) for c in cols}) == 1, "a frozen kicker's weights moved"
+    wk = [COLUMNS.index(f"wk{j}") for j in range(1, 5)]
+    assert len({tuple(line.split(",")[i] for i in wk) for line in r.rows}) == 1, "a frozen kicker's weights moved"
     with pytest.raises(ValueError, match="unknown players"):
         play_game(episodes=1, exact=frozenset({"r9"}))
