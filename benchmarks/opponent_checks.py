@@ -1,14 +1,15 @@
 """What-if checks of the untrained scoring rates against the Trilearn-like opponents (issue 13): each check
 changes one thing that might explain why our untrained goal rates are 2.5-5 times the paper's.
 
-    python benchmarks/opponent_checks.py [--checks default,freeze,goalie-exact,opponents-exact,chase-all]
+    python benchmarks/opponent_checks.py [--checks default,freeze,goalie-exact,opponents-exact,chase-all,...]
                                          [--experiments 1 3] [--trials 4] [--episodes 150] [--seed 2011]
-                                         [--learn [--window 250]]
+                                         [--setup-cycles 2] [--learn [--window 250]]
 
 In-process games (services/study/offline_game.py: the real trainer and agents on the server's Simulation),
 the learners frozen at their random initial weights as in ``freekick calibrate`` (with ``--learn`` they learn, as
 in a study, and the first and the last ``--window`` episodes of every trial are pooled); trial t of experiment e
-plays with seed ``--seed`` + 1000 e + t.  The checks are not settings of a run:
+plays with seed ``--seed`` + 1000 e + t, the trainer with ``--setup-cycles`` (its default 2; more cycles give the
+players longer before the kick).  The checks are not settings of a run:
 
 * ``default``: the default opponents and receiver, unchanged;
 * ``freeze``: the receiver first stops a moving ball when its shot needs more acceleration than one kick
@@ -22,7 +23,10 @@ plays with seed ``--seed`` + 1000 e + t.  The checks are not settings of a run:
 * ``goalie-sim-intercept``: the goalie's interception point found by simulating its own motion cycle by cycle
   (its current velocity, a turn divided by 1 + inertia_moment x speed, then forward dashes, or backward dashes at
   back_dash_rate for a point behind it), as UvA Trilearn predicts its interceptor's cycles, instead of the
-  shared skill's estimate (``skills.reach_cycles``: one turn plus the distance at a planning speed).
+  shared skill's estimate (``skills.reach_cycles``: one turn plus the distance at a planning speed);
+* ``setup-positioning``: the goalie and the defender play their rules during the trainer's setup, from the cycle
+  after its second placement on (``TrilearnAgent.plays_setup``): the play mode is the opponents' free kick, in
+  which the reference's goalie positions on its rectangle; by default every player only looks until "go".
 
 It prints, per check and experiment, the pass and goal rates with their Wilson 95% intervals over the
 pooled episodes, and how many received passes the receiver converted.
@@ -47,7 +51,8 @@ from services.players.receiver import Receiver  # noqa: E402
 from services.study.offline_game import play_game  # noqa: E402
 from services.trainer.trainer import COLUMNS  # noqa: E402
 
-CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact", "chase-all", "goalie-sim-intercept")
+CHECKS = ("default", "freeze", "goalie-exact", "opponents-exact", "chase-all", "goalie-sim-intercept",
+          "setup-positioning")
 EXACT = {"goalie-exact": frozenset({"r1"}), "opponents-exact": frozenset({"r1", "r2"})}
 
 
@@ -106,7 +111,8 @@ def simulated_reach(wm, tx: float, ty: float, radius: float, n: int, power: floa
 def adapter(check: str, experiment: int, seed: int, trial: int, learn: bool):
     """The ``adapt`` hook of play_game for ``check``: the learners frozen unless ``learn``; the receiver
     replaced for ``freeze`` or given an unbounded radius for ``chase-all``; the goalie's interception
-    test replaced for ``goalie-sim-intercept``."""
+    test replaced for ``goalie-sim-intercept``; the opponents playing through the setup for
+    ``setup-positioning``."""
     def adapt(agents: dict[str, Any]) -> None:
         if check == "freeze":
             agents["l2"] = FreezingReceiver("l", 2, experiment=experiment, seed=seed, trial=trial)
@@ -115,6 +121,8 @@ def adapter(check: str, experiment: int, seed: int, trial: int, learn: bool):
         if check == "goalie-sim-intercept":
             goalie = agents["r1"]
             goalie.reachable = lambda wm, x, y, radius, n: simulated_reach(wm, x, y, radius, n, goalie.k.dash_power)
+        if check == "setup-positioning":
+            agents["r1"].plays_setup = agents["r2"].plays_setup = True
         for pid in ("l1", "l2"):
             agents[pid].frozen = not learn
     return adapt
@@ -126,14 +134,14 @@ def wilson(k: int, n: int) -> str:
 
 
 def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int, learn: bool,
-              windows: dict[str, Callable[[int], bool]]) -> dict[str, dict[str, int]]:
+              windows: dict[str, Callable[[int], bool]], setup_cycles: int = 2) -> dict[str, dict[str, int]]:
     """Per window (name -> which episode numbers it holds): episodes, passes, goals, received, converted."""
     counts = {w: dict.fromkeys(("episodes", "passes", "goals", "received", "converted"), 0) for w in windows}
     for t in range(trials):
         s = seed + 1000 * experiment + t
         r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
                       adapt=adapter(check, experiment, s, t, learn),
-                      exact=EXACT.get(check, frozenset()))
+                      exact=EXACT.get(check, frozenset()), setup_cycles=setup_cycles)
         for line in r.rows:
             row = dict(zip(COLUMNS, next(csv.reader([line])), strict=True))
             goal = row["outcome"] == "GOAL"
@@ -157,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=None, help="trials per check and experiment (4; 10 with --learn)")
     ap.add_argument("--episodes", type=int, default=None, help="episodes per trial (150; 2000 with --learn)")
     ap.add_argument("--seed", type=int, default=2011)
+    ap.add_argument("--setup-cycles", type=int, default=2,
+                    help="the trainer's cycles from the placement to the go (default 2, as in a run)")
     ap.add_argument("--learn", action="store_true", help="the learners learn; report the first and last --window")
     ap.add_argument("--window", type=int, default=250, help="with --learn: episodes per window (default 250)")
     ns = ap.parse_args(argv)
@@ -166,8 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [c for c in checks if c not in CHECKS]
     if unknown or not checks:
         raise UsageError(f"--checks must name some of {', '.join(CHECKS)}, got {ns.checks!r}")
-    if trials < 1 or episodes < 1 or ns.seed < 0:
-        raise UsageError("--trials and --episodes must be at least 1 and --seed not negative")
+    if trials < 1 or episodes < 1 or ns.setup_cycles < 1 or ns.seed < 0:
+        raise UsageError("--trials, --episodes and --setup-cycles must be at least 1, and --seed not negative")
     if ns.learn and not 1 <= ns.window <= episodes // 2:
         raise UsageError(f"--window must be between 1 and half the episodes ({episodes // 2}), got {ns.window}")
     if ns.learn:
@@ -175,13 +185,14 @@ def main(argv: list[str] | None = None) -> int:
     else:
         windows = {"all": lambda e: True}
     print(f"# {'learning' if ns.learn else 'frozen'} learners, {trials} trials x {episodes} episodes per check and "
-          f"experiment, seed {ns.seed} + 1000 e + t" + (f", windows of {ns.window} episodes" if ns.learn else ""),
+          f"experiment, seed {ns.seed} + 1000 e + t, setup {ns.setup_cycles} cycles" + (f", windows of {ns.window} episodes" if ns.learn else ""),
           flush=True)
     print(f"{'check':20s} exp {'window':6s} episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted",
           flush=True)
     for check in checks:
         for e in ns.experiments:
-            for name, c in run_check(check, e, trials, episodes, ns.seed, ns.learn, windows).items():
+            for name, c in run_check(check, e, trials, episodes, ns.seed, ns.learn, windows,
+                                     ns.setup_cycles).items():
                 n = c["episodes"]
                 conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
                 print(f"{check:20s} {e:3d} {name:6s} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}"

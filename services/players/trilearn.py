@@ -144,6 +144,11 @@ class TrilearnAgent(Agent):
         self.target: tuple[float, float] | None = None
 
     seed_tag = 0
+    #: whether it plays its rules during the trainer's setup, from the cycle after the second placement
+    #: on (the play mode is the opponents' free kick then, in which the reference positions). False: like
+    #: every player it only turns its neck and view until "go" (Agent.setup_scan), which is one cycle at
+    #: the trainer's default two setup cycles. A what-if hook (benchmarks/opponent_checks.py).
+    plays_setup = False
 
     # ---------------------------------------------------------------- process hooks
     @classmethod
@@ -232,6 +237,12 @@ class TrilearnAgent(Agent):
             self.search_ball(cmd)
             return
         self.decide(cmd)
+
+    def setup_scan(self, cmd: PlayerCmd, k: int) -> None:
+        if self.plays_setup and k >= 1:
+            self.play(cmd)
+            return
+        super().setup_scan(cmd, k)
 
     def decide(self, cmd: PlayerCmd) -> None:  # pragma: no cover - the roles implement it
         raise NotImplementedError

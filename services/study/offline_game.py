@@ -84,14 +84,15 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
               knobs: dict[str, TrilearnKnobs] | None = None,
               clock: Callable[[], float] = time.perf_counter,
               adapt: Callable[[dict[str, Any]], None] | None = None,
-              exact: frozenset[str] = frozenset()) -> GameResult:
+              exact: frozenset[str] = frozenset(), setup_cycles: int = 2) -> GameResult:
     """Play ``episodes`` episodes of ``experiment`` in this process against ``opponents`` (see
     :func:`make_agents`); see the module docstring.
 
     Two what-if hooks, for checks that are not settings of a run (benchmarks/opponent_checks.py):
     ``adapt(agents)`` may change or replace the players (player id -> agent) before they join;
     the players in ``exact`` get the exact state in every sense as well (the ``full`` part that the
-    server's ``fullstate`` option gives every player), so their world model is the truth."""
+    server's ``fullstate`` option gives every player), so their world model is the truth.
+    ``setup_cycles`` is the trainer's (``freekick train --setup-cycles``)."""
     values: dict[str, Any] = {"half_time": -1}
     if fullstate:
         values["fullstate"] = True
@@ -111,7 +112,7 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
     with tempfile.TemporaryDirectory() as tmp:
         out_dir = Path(out) if out is not None else Path(tmp)
         trainer = Trainer(TrainerConfig(RunConfig(experiment=experiment, episodes=episodes, trial=trial, seed=seed),
-                                        out=out_dir, run_id="offline", progress=0))
+                                        out=out_dir, run_id="offline", progress=0, setup_cycles=setup_cycles))
         for pid in ("l1", "l2"):
             agents[pid].report_fn = (lambda p: lambda msg: trainer.on_report(p, unpack_map(encode(msg))))(pid)
         packer = msgpack.Packer(use_bin_type=True)

@@ -10,7 +10,7 @@ import pytest
 
 from common.protocol import InitReply, PlayerCmd, Sense, decode, encode
 from services.players import skills
-from services.players.agent import PLAY
+from services.players.agent import PLAY, SETUP
 from services.players.trilearn import TrilearnKnobs, am_fastest, in_penalty_area
 from services.players.trilearn_defender import TrilearnDefender, strategic_position
 from services.players.trilearn_goalie import FRONT, SIDE, TrilearnGoalie, rectangle_position
@@ -23,9 +23,10 @@ FAR = {"l1": (-40.0, 30.0), "l2": (-40.0, -30.0)}   # attackers out of the play
 
 
 def decide(agent, where: dict[str, tuple[float, float]], ball: tuple[float, float], vel=(0.0, 0.0),
-           body: float | None = None, mode: str = "play_on") -> PlayerCmd:
+           body: float | None = None, mode: str = "play_on", phase: str = PLAY, scan: int = 0) -> PlayerCmd:
     """Place everybody (``where``: player id -> position, the rest far away), the ball with velocity
-    ``vel``, set ``mode``, and let ``agent`` decide one cycle from the sense it gets."""
+    ``vel``, set ``mode``, and let ``agent`` decide one cycle from the sense it gets, in ``phase`` (the
+    setup phase at its ``scan``-th cycle)."""
     params = ServerParams({"half_time": -1, "fullstate": True})
     sim = Simulation(params, seed=1)
     for _, side, unum, role, goalie_ in ROSTER:
@@ -41,7 +42,7 @@ def decide(agent, where: dict[str, tuple[float, float]], ball: tuple[float, floa
     sim.trainer_cmds(cmds)
     sim.end_step()
     agent.on_joined(InitReply(True, me, sim.cycle, params.as_dict()))
-    agent.phase, agent.episode = PLAY, 0
+    agent.phase, agent.episode, agent.scan = phase, 0, scan
     return agent.act(decode(encode(sim.sense(me)), Sense))
 
 
@@ -125,6 +126,23 @@ def test_the_reaction_delay_holds_the_goalie_on_its_rectangle_after_a_kick():
     g = goalie(reaction_delay=2)
     decide(g, {"r1": (50.0, 0.0)}, ball=(44.0, 5.0), vel=(1.0, 0.0))
     assert g.since_kick == 0 and g.decision == "position"   # the ball has just started moving
+
+
+def test_the_opponents_only_look_during_the_setup_unless_they_play_it():
+    """By default a Trilearn-like player keeps its body still until "go" (Agent.setup_scan); with
+    ``plays_setup`` (a what-if hook) it plays its free-kick rules from the setup's second cycle on."""
+    where = {"r1": (50.0, 0.0), "r2": (45.0, 8.0), "l1": (28.0, 10.0)}
+    for agent in (goalie(), TrilearnDefender("r", 2)):
+        cmd = decide(agent, where, ball=(28.5, 10.0), mode="free_kick_l", phase=SETUP, scan=1)
+        assert cmd.body is None and agent.decision == ""
+        agent = type(agent)("r", agent.wm.unum)
+        agent.plays_setup = True
+        cmd = decide(agent, where, ball=(28.5, 10.0), mode="free_kick_l", phase=SETUP, scan=0)
+        assert cmd.body is None, "the second placement's cycle: still only looking"
+        cmd = decide(agent, where, ball=(28.5, 10.0), mode="free_kick_l", phase=SETUP, scan=1)
+        assert cmd.body is not None and agent.decision == "position"
+        assert agent.target == pytest.approx(rectangle_position(28.5, 10.0) if agent.goalie
+                                             else strategic_position(28.5, 10.0))
 
 
 # ---------------------------------------------------------------------------- the defender

@@ -59,14 +59,18 @@ def test_coldcache_benchmark_prints_each_ring_size() -> None:
 
 
 def test_opponent_checks_print_a_line_per_check_and_experiment() -> None:
-    out = _run(["benchmarks/opponent_checks.py", "--checks", "freeze,goalie-exact,goalie-sim-intercept",
-                "--experiments", "1", "3", "--trials", "1", "--episodes", "6"], 180)
-    for check in ("freeze", "goalie-exact", "goalie-sim-intercept"):
+    out = _run(["benchmarks/opponent_checks.py", "--checks", "freeze,goalie-exact,goalie-sim-intercept,setup-positioning",
+                "--experiments", "1", "3", "--trials", "1", "--episodes", "6", "--setup-cycles", "4"], 180)
+    assert "setup 4 cycles" in out
+    for check in ("freeze", "goalie-exact", "goalie-sim-intercept", "setup-positioning"):
         for e in (1, 3):
             assert re.search(rf"^{check}\s+{e}\s+all\s+6\s+\d+\.\d% \[", out, re.M), (check, e, out)
     p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--checks", "default,nosuch"], cwd=REPO,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "--checks must name some of" in p.stderr and "Traceback" not in p.stderr
+    p = subprocess.run([sys.executable, "benchmarks/opponent_checks.py", "--setup-cycles", "0"], cwd=REPO,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "--setup-cycles must be at least 1" in p.stderr and "Traceback" not in p.stderr
 
 
 def test_compiled_benchmark_refuses_bad_arguments_before_building() -> None:
