@@ -3,7 +3,7 @@ changes one thing that might explain why our untrained goal rates are 2.5-5 time
 
     python benchmarks/opponent_checks.py [--checks default,freeze,goalie-exact,opponents-exact,chase-all,...]
                                          [--experiments 1 3] [--trials 4] [--episodes 150] [--seed 2011]
-                                         [--setup-cycles 2] [--learn [--window 250]]
+                                         [--setup-cycles 2] [--details] [--learn [--window 250]]
 
 In-process games (services/study/offline_game.py: the real trainer and agents on the server's Simulation),
 the learners frozen at their random initial weights as in ``freekick calibrate`` (with ``--learn`` they learn, as
@@ -29,13 +29,17 @@ players longer before the kick).  The checks are not settings of a run:
   which the reference's goalie positions on its rectangle; by default every player only looks until "go".
 
 It prints, per check and experiment, the pass and goal rates with their Wilson 95% intervals over the
-pooled episodes, and how many received passes the receiver converted.
+pooled episodes, and how many received passes the receiver converted; with ``--details`` also the outcome
+shares (by the player the episode's end names) and the goalie's distance at the kick from the point of its
+rectangle (a hook that reads the server's state: the games are unchanged).
 """
 
 from __future__ import annotations
 
+import collections
 import csv
 import math
+import statistics
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -48,6 +52,7 @@ from scipy import stats  # noqa: E402
 from common.runtime import ArgumentParser, UsageError, run_cli  # noqa: E402
 from services.players import skills  # noqa: E402
 from services.players.receiver import Receiver  # noqa: E402
+from services.players.trilearn_goalie import rectangle_position  # noqa: E402
 from services.study.offline_game import play_game  # noqa: E402
 from services.trainer.trainer import COLUMNS  # noqa: E402
 
@@ -133,15 +138,38 @@ def wilson(k: int, n: int) -> str:
     return f"{k / n:6.1%} [{ci.low:.1%}, {ci.high:.1%}]"
 
 
+class KickWatch:
+    """The ``observe`` hook of play_game: at every free kick (the cycle the mode turns from free_kick_l to
+    play_on) the goalie's distance from the point of its rectangle for the ball's place before the kick."""
+
+    def __init__(self) -> None:
+        self.distances: list[float] = []
+        self._mode = ""
+
+    def __call__(self, sim) -> None:
+        look = sim.look()
+        if look["mode"] == "play_on" and self._mode == "free_kick_l":
+            b, decay = look["ball"], sim.params.ball_decay
+            tx, ty = rectangle_position(b["x"] - b["vx"] / decay, b["y"] - b["vy"] / decay)
+            g = next(p for p in look["players"] if p["side"] == "r" and p["unum"] == 1)
+            self.distances.append(math.hypot(g["x"] - tx, g["y"] - ty))
+        self._mode = look["mode"]
+
+
 def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int, learn: bool,
-              windows: dict[str, Callable[[int], bool]], setup_cycles: int = 2) -> dict[str, dict[str, int]]:
-    """Per window (name -> which episode numbers it holds): episodes, passes, goals, received, converted."""
-    counts = {w: dict.fromkeys(("episodes", "passes", "goals", "received", "converted"), 0) for w in windows}
+              windows: dict[str, Callable[[int], bool]], setup_cycles: int = 2,
+              watch: KickWatch | None = None) -> dict[str, dict[str, Any]]:
+    """Per window (name -> which episode numbers it holds): episodes, passes, goals, received, converted,
+    and the episodes per outcome and player (``outcomes``: "OUTCOME/by" -> count)."""
+    counts: dict[str, dict[str, Any]] = {}
+    for w in windows:
+        counts[w] = dict.fromkeys(("episodes", "passes", "goals", "received", "converted"), 0)
+        counts[w]["outcomes"] = collections.Counter()
     for t in range(trials):
         s = seed + 1000 * experiment + t
         r = play_game(episodes=episodes, experiment=experiment, seed=s, trial=t,
                       adapt=adapter(check, experiment, s, t, learn),
-                      exact=EXACT.get(check, frozenset()), setup_cycles=setup_cycles)
+                      exact=EXACT.get(check, frozenset()), setup_cycles=setup_cycles, observe=watch)
         for line in r.rows:
             row = dict(zip(COLUMNS, next(csv.reader([line])), strict=True))
             goal = row["outcome"] == "GOAL"
@@ -152,6 +180,7 @@ def run_check(check: str, experiment: int, trials: int, episodes: int, seed: int
                 c["episodes"] += 1
                 c["passes"] += row["pass"] == "1"
                 c["goals"] += goal
+                c["outcomes"][f"{row['outcome']}/{row['by'] or '-'}"] += 1
                 if row["pass"] == "1" and row["direct"] != "1":
                     c["received"] += 1
                     c["converted"] += goal
@@ -169,6 +198,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="the trainer's cycles from the placement to the go (default 2, as in a run)")
     ap.add_argument("--learn", action="store_true", help="the learners learn; report the first and last --window")
     ap.add_argument("--window", type=int, default=250, help="with --learn: episodes per window (default 250)")
+    ap.add_argument("--details", action="store_true",
+                    help="also print the outcome shares (% of episodes, by player) and where the goalie stands at "
+                         "the kick (its distance from its rectangle point)")
     ns = ap.parse_args(argv)
     trials = ns.trials if ns.trials is not None else (10 if ns.learn else 4)
     episodes = ns.episodes if ns.episodes is not None else (2000 if ns.learn else 150)
@@ -191,12 +223,21 @@ def main(argv: list[str] | None = None) -> int:
           flush=True)
     for check in checks:
         for e in ns.experiments:
+            watch = KickWatch() if ns.details else None
             for name, c in run_check(check, e, trials, episodes, ns.seed, ns.learn, windows,
-                                     ns.setup_cycles).items():
+                                     ns.setup_cycles, watch).items():
                 n = c["episodes"]
                 conv = f"{c['converted'] / c['received']:.0%}" if c["received"] else "-"
                 print(f"{check:20s} {e:3d} {name:6s} {n:8d} {wilson(c['passes'], n):>24s} {wilson(c['goals'], n):>24s}"
                       f"  {c['received']} / {conv}", flush=True)
+                if ns.details:
+                    shares = ", ".join(f"{k} {v / n:.1%}" for k, v in c["outcomes"].most_common())
+                    print(f"  outcomes: {shares}", flush=True)
+            if watch is not None and watch.distances:
+                d = watch.distances
+                q = statistics.quantiles(d, n=4) if len(d) > 1 else [d[0], d[0], d[0]]
+                print(f"  goalie at the kick ({len(d)} kicks, every episode): {statistics.median(d):.1f} m from its "
+                      f"rectangle point, quartiles {q[0]:.1f}-{q[2]:.1f} m", flush=True)
     return 0
 
 

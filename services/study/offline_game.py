@@ -84,7 +84,8 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
               knobs: dict[str, TrilearnKnobs] | None = None,
               clock: Callable[[], float] = time.perf_counter,
               adapt: Callable[[dict[str, Any]], None] | None = None,
-              exact: frozenset[str] = frozenset(), setup_cycles: int = 2) -> GameResult:
+              exact: frozenset[str] = frozenset(), setup_cycles: int = 2,
+              observe: Callable[[Simulation], None] | None = None) -> GameResult:
     """Play ``episodes`` episodes of ``experiment`` in this process against ``opponents`` (see
     :func:`make_agents`); see the module docstring.
 
@@ -92,6 +93,7 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
     ``adapt(agents)`` may change or replace the players (player id -> agent) before they join;
     the players in ``exact`` get the exact state in every sense as well (the ``full`` part that the
     server's ``fullstate`` option gives every player), so their world model is the truth.
+    ``observe(sim)``, when given, reads the server's state after every cycle (it must not change it).
     ``setup_cycles`` is the trainer's (``freekick train --setup-cycles``)."""
     values: dict[str, Any] = {"half_time": -1}
     if fullstate:
@@ -146,6 +148,8 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
             for pid, raw in zip(pids, cmds, strict=True):
                 sim.player_cmd(pid, decode_player_cmd(raw))
             sim.end_step()
+            if observe is not None:
+                observe(sim)
             cycles += 1
         log = (out_dir / "episodes.csv").read_text().splitlines()[1:]
         for line in log:   # the game's columns: the policy-concentration ones follow from the weights

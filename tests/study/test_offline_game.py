@@ -146,3 +146,13 @@ def test_what_if_hooks_give_exact_state_to_the_named_players_only_and_adapt_the_
     assert len({tuple(line.split(",")[i] for i in wk) for line in r.rows}) == 1, "a frozen kicker's weights moved"
     with pytest.raises(ValueError, match="unknown players"):
         play_game(episodes=1, exact=frozenset({"r9"}))
+
+
+def test_the_observe_hook_sees_every_cycle_and_leaves_the_game_unchanged() -> None:
+    """play_game's ``observe(sim)`` (opponent_checks --details) runs after every cycle and reads the server's
+    state; the game it watches is the same game, and a longer setup is another one."""
+    seen: list[int] = []
+    plain = play_game(episodes=3, experiment=1, seed=5)
+    watched = play_game(episodes=3, experiment=1, seed=5, observe=lambda sim: seen.append(sim.look()["cycle"]))
+    assert watched.digest == plain.digest and seen == list(range(1, plain.cycles + 1))
+    assert play_game(episodes=3, experiment=1, seed=5, setup_cycles=5).digest != plain.digest
