@@ -216,9 +216,9 @@ def main(argv: list[str] | None = None) -> int:
         windows = {"start": lambda e: e < ns.window, "end": lambda e: e >= episodes - ns.window}
     else:
         windows = {"all": lambda e: True}
+    windows_note = f", windows of {ns.window} episodes" if ns.learn else ""
     print(f"# {'learning' if ns.learn else 'frozen'} learners, {trials} trials x {episodes} episodes per check and "
-          f"experiment, seed {ns.seed} + 1000 e + t, setup {ns.setup_cycles} cycles" + (f", windows of {ns.window} episodes" if ns.learn else ""),
-          flush=True)
+          f"experiment, seed {ns.seed} + 1000 e + t, setup {ns.setup_cycles} cycles{windows_note}", flush=True)
     print(f"{'check':20s} exp {'window':6s} episodes {'passes [95%]':>24s} {'goals [95%]':>24s}  received / converted",
           flush=True)
     for check in checks:

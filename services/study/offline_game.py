@@ -89,12 +89,13 @@ def play_game(episodes: int = 30, experiment: int = 1, seed: int = 0, trial: int
     """Play ``episodes`` episodes of ``experiment`` in this process against ``opponents`` (see
     :func:`make_agents`); see the module docstring.
 
-    Two what-if hooks, for checks that are not settings of a run (benchmarks/opponent_checks.py):
-    ``adapt(agents)`` may change or replace the players (player id -> agent) before they join;
-    the players in ``exact`` get the exact state in every sense as well (the ``full`` part that the
-    server's ``fullstate`` option gives every player), so their world model is the truth.
-    ``observe(sim)``, when given, reads the server's state after every cycle (it must not change it).
-    ``setup_cycles`` is the trainer's (``freekick train --setup-cycles``)."""
+    ``setup_cycles`` is the trainer's (``freekick train --setup-cycles``).  Three hooks, for checks that
+    are not settings of a run (benchmarks/opponent_checks.py):
+
+    * ``adapt(agents)`` may change or replace the players (player id -> agent) before they join;
+    * the players in ``exact`` get the exact state in every sense as well (the ``full`` part that the
+      server's ``fullstate`` option gives every player), so their world model is the truth;
+    * ``observe(sim)`` reads the server's state after every cycle (it must not change it)."""
     values: dict[str, Any] = {"half_time": -1}
     if fullstate:
         values["fullstate"] = True

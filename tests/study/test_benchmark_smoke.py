@@ -59,8 +59,9 @@ def test_coldcache_benchmark_prints_each_ring_size() -> None:
 
 
 def test_opponent_checks_print_a_line_per_check_and_experiment() -> None:
-    out = _run(["benchmarks/opponent_checks.py", "--checks", "freeze,goalie-exact,goalie-sim-intercept,setup-positioning",
-                "--experiments", "1", "3", "--trials", "1", "--episodes", "6", "--setup-cycles", "4", "--details"], 180)
+    out = _run(["benchmarks/opponent_checks.py", "--checks",
+                "freeze,goalie-exact,goalie-sim-intercept,setup-positioning", "--experiments", "1", "3",
+                "--trials", "1", "--episodes", "6", "--setup-cycles", "4", "--details"], 180)
     assert "setup 4 cycles" in out
     assert len(re.findall(r"^  outcomes: \S+/\S+ \d+\.\d%", out, re.M)) == 8, out
     assert len(re.findall(r"^  goalie at the kick \(6 kicks, every episode\): \d+\.\d m", out, re.M)) == 8, out
