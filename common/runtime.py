@@ -84,6 +84,8 @@ def run_cli(prog: str, main: Callable[[], int | None],
 
     User-facing errors: :class:`UsageError` (and subclasses), :class:`common.bus.BusError`, and the
     command's own ``errors``.  ``--help`` still prints the help and exits 0 (argparse's SystemExit).
+    Output piped into a reader that has gone (``... | head``) ends the command quietly with 141, as a
+    shell's SIGPIPE would.
     """
     try:
         rc = main()
@@ -96,6 +98,11 @@ def run_cli(prog: str, main: Callable[[], int | None],
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # the interpreter would flush stdout again at exit and fail once more: point it at /dev/null
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 def die_with_parent() -> None:

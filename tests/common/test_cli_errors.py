@@ -179,3 +179,17 @@ def test_one_error_format_for_config_errors_raised_in_code():
     with pytest.raises(ConfigError, match="--experiment must be one of 1 2 3 4, got 5"):
         RunConfig(experiment=5)
     assert run_cli("prog", lambda: RunConfig(goalie_strength=-1)) == 2
+
+
+def test_output_into_a_closed_pipe_ends_quietly_with_141():
+    """``command | head``: the reader goes, the command's next write fails with EPIPE; run_cli ends it
+    with 141 (a shell's SIGPIPE status) and no traceback."""
+    code = ("import sys\nfrom common.runtime import run_cli\n"
+            "def main():\n    for i in range(200_000):\n        print('line', i)\n"
+            "sys.exit(run_cli('pipe-test', main))\n")
+    p = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=child_env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.read(10)
+    p.stdout.close()                 # the reader goes away while the writer still has 2 MB to write
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 141 and b"Traceback" not in err and err == b"", err
